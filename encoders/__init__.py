@@ -1,0 +1,1 @@
+"""STL encoders (GCN, GRU, Transformer, TreeLSTM, goal-only): arrive with issue #4."""

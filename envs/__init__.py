@@ -1,0 +1,1 @@
+"""Environments (Linear, Dubins, PointMaze, AntMaze, Panda): arrive with issues #3, #7, #8."""

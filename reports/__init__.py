@@ -1,0 +1,1 @@
+"""Figures and tables rebuilt from run results: arrive with issue #6."""

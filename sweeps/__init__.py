@@ -1,0 +1,1 @@
+"""Sweep grid files (YAML), shipped with the package: arrive with issue #6."""
