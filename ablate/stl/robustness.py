@@ -1,0 +1,316 @@
+"""Batched STL robustness (paper eq. 2), exact or smooth, with no Python loop over time.
+
+Semantics: intervals are closed, in steps, relative to t, and clipped at the trace end; an
+empty window gives -inf for ``F`` and ``U`` and +inf for ``G``; ``true`` is +inf; predicates are
+signed margins (positive inside). Exact mode uses min/max; smooth mode replaces every min/max
+over operands or time by a log-sum-exp with temperature ``tau`` (it tends to exact as tau grows).
+
+Each node is evaluated only on the time steps its parents need: the top level needs t = 0
+alone, ``F[a,b]`` asked for [lo, hi) asks its child for [lo+a, hi-1+b], and so on. So a
+formula costs about as much as the parts of the trace its windows actually cover.
+"""
+
+from __future__ import annotations
+
+import functools
+from functools import singledispatch
+from typing import Sequence
+
+import torch
+from torch import Tensor
+
+from ablate.stl.formula import (
+    Always,
+    And,
+    Atom,
+    Box,
+    Circle,
+    Cube,
+    Eventually,
+    Formula,
+    Not,
+    Or,
+    Sphere,
+    TrueF,
+    Until,
+)
+
+INF = float("inf")
+
+
+class _Exact:
+    """Hard min/max."""
+
+    @staticmethod
+    def max(x: Tensor, dim: int) -> Tensor:
+        return x.amax(dim)
+
+    @staticmethod
+    def min(x: Tensor, dim: int) -> Tensor:
+        return x.amin(dim)
+
+    @staticmethod
+    def max_of(xs: list[Tensor]) -> Tensor:
+        return functools.reduce(torch.maximum, xs)
+
+    @staticmethod
+    def min_of(xs: list[Tensor]) -> Tensor:
+        return functools.reduce(torch.minimum, xs)
+
+    @staticmethod
+    def cummin(x: Tensor, dim: int) -> Tensor:
+        return x.cummin(dim).values
+
+    @staticmethod
+    def window_max(x: Tensor, w: int) -> Tensor:
+        return _sliding(x, w, torch.maximum, torch.amax)
+
+    @staticmethod
+    def window_min(x: Tensor, w: int) -> Tensor:
+        return _sliding(x, w, torch.minimum, torch.amin)
+
+
+def _sliding(x: Tensor, w: int, pair, reduce) -> Tensor:
+    """Sliding ``pair``-reduction over windows of ``w``: (B, n + w - 1) -> (B, n), by
+    doubling (m[t] covers x[t : t + k], k = 1, 2, 4, ...): O(n log w)."""
+    n = x.shape[-1] - w + 1
+    if n == 1:
+        return reduce(x, -1, keepdim=True)
+    k, m = 1, x
+    while 2 * k <= w:
+        m = pair(m[..., :-k], m[..., k:])
+        k *= 2
+    return pair(m[..., :n], m[..., w - k : w - k + n])
+
+
+class _LogSumExp(torch.autograd.Function):
+    """``logsumexp`` whose gradient is 0, not NaN, on rows with an infinite result.
+
+    Infinite results (``true``, empty windows, padding) carry no gradient; torch's own
+    backward gives NaN there, and NaN times a zero weight would still poison every finite
+    input upstream."""
+
+    @staticmethod
+    def forward(ctx, y: Tensor, dim: int) -> Tensor:
+        out = torch.logsumexp(y, dim, keepdim=True)
+        ctx.save_for_backward(y, out)
+        ctx.dim = dim
+        return out.squeeze(dim)
+
+    @staticmethod
+    def backward(ctx, grad: Tensor):
+        y, out = ctx.saved_tensors
+        weights = (y - out).exp().nan_to_num(nan=0.0)  # inf - inf -> 0
+        return grad.unsqueeze(ctx.dim) * weights, None
+
+
+class _Smooth:
+    """Log-sum-exp max: the soft max with temperature tau of x is ``logsumexp(tau x) / tau``.
+    Every operator commutes with scaling, so the evaluation works on ``tau x`` throughout
+    (predicates are scaled once) and divides by tau at the end."""
+
+    @staticmethod
+    def max(x: Tensor, dim: int) -> Tensor:
+        return _LogSumExp.apply(x, dim)
+
+    @staticmethod
+    def min(x: Tensor, dim: int) -> Tensor:
+        return -_LogSumExp.apply(-x, dim)
+
+    def max_of(self, xs: list[Tensor]) -> Tensor:
+        return self.max(torch.stack(xs, -1), -1)
+
+    def min_of(self, xs: list[Tensor]) -> Tensor:
+        return self.min(torch.stack(xs, -1), -1)
+
+    @staticmethod
+    def cummin(x: Tensor, dim: int) -> Tensor:
+        # Same care as _LogSumExp: prefixes with an infinite result get no gradient.
+        y = -x
+        top = y.detach().cummax(dim).values
+        ok = torch.isfinite(top)
+        finite = torch.isfinite(y)
+        # -inf entries become a finite value whose exp underflows to exactly 0 beside any
+        # finite entry; prefixes with no finite entry, or with a +inf, are taken from ``top``.
+        floor = torch.where(finite, y.detach(), INF).amin() - 1000.0
+        y = torch.where(finite, y, torch.where(y > 0, 0.0, floor))
+        out = torch.logcumsumexp(y, dim)
+        return -torch.where(ok, out, top)
+
+    @staticmethod
+    def window_max(x: Tensor, w: int) -> Tensor:
+        return _LogSumExp.apply(x.unfold(-1, w, 1), -1)
+
+    @staticmethod
+    def window_min(x: Tensor, w: int) -> Tensor:
+        return -_LogSumExp.apply(-x.unfold(-1, w, 1), -1)
+
+
+class _Eval:
+    """What every node evaluation shares: the trace, the min/max flavour, and the scale
+    of the signals (tau in smooth mode, see :class:`_Smooth`; 1 in exact mode)."""
+
+    def __init__(self, pos: Tensor, tau: float | None) -> None:
+        if tau is not None and not tau > 0:
+            raise ValueError(f"smooth robustness needs a positive temperature, got tau={tau}")
+        self.pos = pos
+        self.scale = 1.0 if tau is None else float(tau)
+        # One contiguous (B, L) plane per coordinate: predicates read rows, not strided columns.
+        self.axes = pos[..., :3].permute(2, 0, 1).contiguous().unbind(0)
+        self.length = pos.shape[1]
+        self.ops = _Exact() if tau is None else _Smooth()
+
+    def scaled(self, x: Tensor) -> Tensor:
+        return x if self.scale == 1.0 else x * self.scale
+
+    def full(self, n: int, value: float) -> Tensor:
+        return self.pos.new_full((self.pos.shape[0], n), value)
+
+    def window(self, node: Formula, a: int, b: int, lo: int, hi: int, largest: bool) -> Tensor:
+        """Max (``largest``, for F) or min (for G) of ``node`` over [t+a, t+b], clipped at the
+        trace end, for t in [lo, hi): (B, hi - lo). Empty windows give -inf (max), +inf (min)."""
+        n, identity = hi - lo, (-INF if largest else INF)
+        clo, chi = lo + a, min(hi - 1 + b, self.length - 1) + 1
+        if clo >= chi:  # every window starts past the trace end
+            return self.full(n, identity)
+        x = _signal(node, self, clo, chi)
+        pad = (hi - 1 + b + 1) - chi
+        if pad:
+            x = torch.cat([x, self.full(pad, identity)], dim=-1)
+        window = self.ops.window_max if largest else self.ops.window_min
+        return window(x, b - a + 1)
+
+
+@singledispatch
+def _signal(node: Formula, ev: _Eval, lo: int, hi: int) -> Tensor:
+    """Robustness of ``node`` at times lo..hi-1: (B, hi - lo)."""
+    raise TypeError(f"no robustness semantics for {type(node).__name__}")
+
+
+@_signal.register
+def _(node: TrueF, ev: _Eval, lo: int, hi: int) -> Tensor:
+    return ev.full(hi - lo, INF)
+
+
+def _offsets(node: Atom, ev: _Eval, lo: int, hi: int) -> list[Tensor]:
+    """Per-axis position minus the atom's center at times lo..hi-1: ``dim`` tensors (B, hi-lo)."""
+    if len(ev.axes) < node.dim:
+        raise ValueError(f"{node.kind} needs {node.dim}-D positions, got d = {len(ev.axes)}")
+    return [axis[:, lo:hi] - c for axis, c in zip(ev.axes, node.center)]
+
+
+class _Norm(torch.autograd.Function):
+    """Euclidean norm of per-axis offsets (hypot), with gradient 0 at the origin (hypot's
+    own gradient is 0/0 there, which a trajectory through a goal's center would hit)."""
+
+    @staticmethod
+    def forward(ctx, *offsets: Tensor) -> Tensor:
+        norm = torch.hypot(offsets[0], offsets[1])
+        for d in offsets[2:]:
+            norm = torch.hypot(norm, d)
+        ctx.save_for_backward(norm, *offsets)
+        return norm
+
+    @staticmethod
+    def backward(ctx, grad: Tensor):
+        norm, *offsets = ctx.saved_tensors
+        unit = grad / norm  # inf or nan only where every offset is 0
+        return tuple((unit * d).nan_to_num(nan=0.0) for d in offsets)
+
+
+@_signal.register(Circle)
+@_signal.register(Sphere)
+def _(node: Atom, ev: _Eval, lo: int, hi: int) -> Tensor:
+    return ev.scaled(node.size - _Norm.apply(*_offsets(node, ev, lo, hi)))
+
+
+@_signal.register(Box)
+@_signal.register(Cube)
+def _(node: Atom, ev: _Eval, lo: int, hi: int) -> Tensor:
+    d = [x.abs() for x in _offsets(node, ev, lo, hi)]
+    dist = torch.maximum(d[0], d[1]) if len(d) == 2 else torch.maximum(torch.maximum(d[0], d[1]), d[2])
+    return ev.scaled(0.5 * node.size - dist)
+
+
+@_signal.register
+def _(node: Not, ev: _Eval, lo: int, hi: int) -> Tensor:
+    return -_signal(node.child, ev, lo, hi)
+
+
+@_signal.register
+def _(node: And, ev: _Eval, lo: int, hi: int) -> Tensor:
+    return ev.ops.min_of([_signal(c, ev, lo, hi) for c in node.args])
+
+
+@_signal.register
+def _(node: Or, ev: _Eval, lo: int, hi: int) -> Tensor:
+    return ev.ops.max_of([_signal(c, ev, lo, hi) for c in node.args])
+
+
+@_signal.register
+def _(node: Eventually, ev: _Eval, lo: int, hi: int) -> Tensor:
+    return ev.window(node.child, node.a, node.b, lo, hi, largest=True)
+
+
+@_signal.register
+def _(node: Always, ev: _Eval, lo: int, hi: int) -> Tensor:
+    return ev.window(node.child, node.a, node.b, lo, hi, largest=False)
+
+
+@_signal.register
+def _(node: Until, ev: _Eval, lo: int, hi: int) -> Tensor:
+    # rho(t) = max_{j < w} min(right(t+a+j), min_{s in [t, t+a+j]} left(s)), t+a+j <= L-1.
+    n, a, w = hi - lo, node.a, node.b - node.a + 1
+    end = min(hi - 1 + node.b, ev.length - 1) + 1  # last needed step + 1
+    if lo + a >= end:
+        return ev.full(n, -INF)
+    pad = (hi - 1 + node.b + 1) - end
+    right = _signal(node.right, ev, lo + a, end)
+    right = torch.cat([right, ev.full(pad, -INF)], -1) if pad else right
+    left = _signal(node.left, ev, lo, end)
+    left = torch.cat([left, ev.full(pad, INF)], -1) if pad else left
+    # min of left over [t, t+a] (always inside the padded trace), then running min beyond.
+    head = ev.ops.window_min(left[:, : n + a], a + 1) if a else left[:, :n]
+    running = ev.ops.cummin(left[:, a:].unfold(-1, w, 1), -1)  # (B, n, w)
+    inner = ev.ops.min_of([running, head.unsqueeze(-1).expand_as(running)])
+    terms = ev.ops.min_of([right.unfold(-1, w, 1), inner])
+    return ev.ops.max(terms, -1)
+
+
+def signal(formula: Formula, pos: Tensor, tau: float | None = None) -> Tensor:
+    """Robustness at every step: ``pos`` (B, L, d) -> (B, L)."""
+    _check_pos(pos)
+    ev = _Eval(pos, tau)
+    return _signal(formula, ev, 0, pos.shape[1]) / ev.scale
+
+
+def robustness(formula: Formula, pos: Tensor, tau: float | None = None) -> Tensor:
+    """Robustness at t = 0: ``pos`` (B, L, d) -> (B,). Exact if ``tau`` is None."""
+    _check_pos(pos)
+    ev = _Eval(pos, tau)
+    return _signal(formula, ev, 0, 1)[:, 0] / ev.scale
+
+
+def batch_robustness(
+    formulas: Sequence[Formula], pos: Tensor, tau: float | None = None
+) -> Tensor:
+    """Many formulas, each on its own trajectories: ``pos`` (F, S, L, d) -> (F, S).
+
+    A single batch ``pos`` (S, L, d) is shared by every formula."""
+    if pos.dim() == 3:
+        pos = pos.unsqueeze(0).expand(len(formulas), *pos.shape)
+    if pos.dim() != 4 or pos.shape[0] != len(formulas):
+        raise ValueError(
+            f"batch_robustness: pos must be (F, S, L, d) with F = {len(formulas)} formulas, "
+            f"got {tuple(pos.shape)}"
+        )
+    return torch.stack([robustness(f, p, tau) for f, p in zip(formulas, pos)])
+
+
+def _check_pos(pos: Tensor) -> None:
+    if not isinstance(pos, Tensor):
+        raise TypeError(f"pos must be a torch.Tensor, got {type(pos).__name__}")
+    if pos.dim() != 3 or pos.shape[1] == 0:
+        raise ValueError(f"pos must be (B, L, d) with L >= 1, got {tuple(pos.shape)}")
+    if not pos.is_floating_point():
+        raise TypeError(f"pos must be floating point, got {pos.dtype}")
