@@ -1,0 +1,51 @@
+"""The ``ablate`` command: one subcommand per job; each module registers its own parser."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+
+from ablate.cli import stl
+
+# Jobs that later issues fill in; until then they say so and exit with status 2.
+PLANNED = {
+    "fit": ("train one encoder x backbone pairing", "#4"),
+    "eval": ("evaluate a trained run", "#4"),
+    "data": ("generate demonstration datasets", "#3"),
+    "sweep": ("run a grid of experiments", "#6"),
+    "report": ("rebuild figures and tables from run results", "#6"),
+}
+
+
+class CLIError(Exception):
+    """A user-facing error: printed as one message, no traceback, exit status 2."""
+
+
+def _planned(name: str, issue: str):
+    def run(args: argparse.Namespace) -> int:
+        print(f"ablate {name}: not implemented yet (planned in issue {issue}).", file=sys.stderr)
+        return 2
+
+    return run
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="ablate", description=__doc__)
+    subs = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    stl.register(subs)
+    for name, (summary, issue) in PLANNED.items():
+        p = subs.add_parser(name, help=f"{summary} (not implemented yet: issue {issue})")
+        p.add_argument("overrides", nargs="*", help="key=value settings")
+        p.set_defaults(func=_planned(name, issue))
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except (CLIError, ValueError, FileNotFoundError) as exc:
+        print(f"ablate {args.command}: error: {exc}", file=sys.stderr)
+        return 2

@@ -1,0 +1,110 @@
+"""``ablate stl show | rho | sample``: inspect, score and draw specifications."""
+
+from __future__ import annotations
+
+import argparse
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+
+from ablate.stl import Always, Atom, Eventually, Formula, Until, parse
+from ablate.stl.templates import TEMPLATES, SceneConfig, sample_template
+
+
+def register(subs) -> None:
+    p = subs.add_parser("stl", help="inspect, score and sample STL specifications")
+    stl_subs = p.add_subparsers(dest="stl_command", required=True, metavar="STL_COMMAND")
+
+    show = stl_subs.add_parser("show", help="print the parsed tree and facts about a formula")
+    show.add_argument("formula", help='STL text, e.g. "F[0,20] circle(1, 2, 0.5)"')
+    show.set_defaults(func=run_show)
+
+    rho = stl_subs.add_parser("rho", help="robustness of trajectories stored in a .npy file")
+    rho.add_argument("formula")
+    rho.add_argument("trajectories", type=Path, help=".npy of shape (L, d) or (B, L, d)")
+    rho.add_argument("--tau", type=float, default=None, help="smooth mode temperature")
+    rho.set_defaults(func=run_rho)
+
+    sample = stl_subs.add_parser("sample", help="draw specifications from the templates")
+    sample.add_argument("--template", choices=TEMPLATES, default=None, help="default: cycle")
+    sample.add_argument("-n", type=int, default=4, help="how many")
+    sample.add_argument("--seed", type=int, default=0)
+    sample.set_defaults(func=run_sample)
+
+
+def _label(node: Formula) -> str:
+    if isinstance(node, Atom) or not node.children:
+        return str(node)
+    interval = f"[{node.a},{node.b}]" if isinstance(node, (Eventually, Always, Until)) else ""
+    return f"{node.symbol}{interval}"
+
+
+def tree_lines(node: Formula, indent: int = 0) -> list[str]:
+    """An indented outline of the syntax tree, one node per line."""
+    lines = ["  " * indent + _label(node)]
+    for child in node.children:
+        lines += tree_lines(child, indent + 1)
+    return lines
+
+
+def describe(formula: Formula) -> str:
+    atoms = list(dict.fromkeys(n for n in formula.walk() if isinstance(n, Atom)))
+    ops = Counter(_label(n).split("[")[0] for n in formula.walk() if n.children)
+    return "\n".join(
+        [
+            f"formula: {formula}",
+            "tree:",
+            *("  " + line for line in tree_lines(formula)),
+            f"nodes: {formula.num_nodes}   depth: {formula.depth}   "
+            f"horizon needed: {formula.horizon} steps (t = 0 .. {formula.horizon - 1})",
+            f"operators: {', '.join(f'{k} x{v}' for k, v in sorted(ops.items())) or 'none'}",
+            f"objects ({len(atoms)}): {', '.join(map(str, atoms)) or 'none'}",
+        ]
+    )
+
+
+def run_show(args: argparse.Namespace) -> int:
+    print(describe(parse(args.formula)))
+    return 0
+
+
+def load_trajectories(path: Path) -> np.ndarray:
+    """Read a (L, d) or (B, L, d) float array; clear errors for anything else."""
+    if not path.exists():
+        raise FileNotFoundError(f"{path}: no such file")
+    try:
+        array = np.load(path, allow_pickle=False)
+    except ValueError as exc:
+        raise ValueError(f"{path}: not a plain .npy array ({exc})") from None
+    if array.ndim == 2:
+        array = array[None]
+    if array.ndim != 3 or not np.issubdtype(array.dtype, np.number):
+        raise ValueError(f"{path}: expected a numeric array (L, d) or (B, L, d), got {array.shape}")
+    return array.astype(np.float64)
+
+
+def run_rho(args: argparse.Namespace) -> int:
+    import torch
+
+    formula = parse(args.formula)
+    pos = torch.from_numpy(load_trajectories(args.trajectories))
+    if pos.shape[1] < formula.horizon:
+        print(f"note: trace has {pos.shape[1]} steps, the formula looks {formula.horizon} ahead; "
+              "windows are clipped at the trace end")
+    rho = formula.robustness(pos, tau=args.tau).numpy()
+    for i, value in enumerate(rho):
+        print(f"{i}\t{value:.6g}\t{'satisfied' if value > 0 else 'violated'}")
+    print(f"satisfied: {int((rho > 0).sum())}/{len(rho)}")
+    return 0
+
+
+def run_sample(args: argparse.Namespace) -> int:
+    rng = np.random.default_rng(args.seed)
+    scene = SceneConfig()
+    for i in range(args.n):
+        template = args.template or TEMPLATES[i % len(TEMPLATES)]
+        s = sample_template(template, scene, rng)
+        print(f"[{template}] start={np.round(s.start, 3).tolist()} nodes={s.formula.num_nodes}")
+        print(f"  {s.formula}")
+    return 0
