@@ -200,14 +200,16 @@ def _offsets(node: Atom, ev: _Eval, lo: int, hi: int) -> list[Tensor]:
 
 
 class _Norm(torch.autograd.Function):
-    """Euclidean norm of per-axis offsets (hypot), with gradient 0 at the origin (hypot's
-    own gradient is 0/0 there, which a trajectory through a goal's center would hit)."""
+    """Euclidean norm of per-axis offsets, with gradient 0 at the origin (the plain gradient
+    is 0/0 there, which a trajectory through a goal's center would hit). Squares and a
+    square root: about 3x faster than ``torch.hypot`` on the CPU here."""
 
     @staticmethod
     def forward(ctx, *offsets: Tensor) -> Tensor:
-        norm = torch.hypot(offsets[0], offsets[1])
-        for d in offsets[2:]:
-            norm = torch.hypot(norm, d)
+        squares = offsets[0] * offsets[0]
+        for d in offsets[1:]:
+            squares = torch.addcmul(squares, d, d)
+        norm = squares.sqrt_()
         ctx.save_for_backward(norm, *offsets)
         return norm
 
