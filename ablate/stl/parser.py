@@ -15,7 +15,17 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 
-from ablate.stl.formula import ATOMS, Always, And, Eventually, Formula, Not, Or, TrueF, Until
+from ablate.stl.formula import (
+    ATOMS,
+    Always,
+    And,
+    Eventually,
+    Formula,
+    Not,
+    Or,
+    TrueF,
+    Until,
+)
 
 _TOKEN = re.compile(
     r"\s*(?:(?P<num>[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?)|(?P<word>[A-Za-z_]\w*)"

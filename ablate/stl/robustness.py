@@ -23,17 +23,14 @@ from ablate.stl.formula import (
     Always,
     And,
     Atom,
-    Box,
-    Circle,
-    Cube,
     Eventually,
     Formula,
     Not,
     Or,
-    Sphere,
     TrueF,
     Until,
 )
+from ablate.stl.margins import atom_margins, distinct_atoms
 
 INF = float("inf")
 
@@ -150,21 +147,14 @@ class _Eval:
     """What every node evaluation shares: the trace, the min/max flavour, and the scale
     of the signals (tau in smooth mode, see :class:`_Smooth`; 1 in exact mode)."""
 
-    def __init__(self, pos: Tensor, tau: float | None) -> None:
-        if tau is not None and not tau > 0:
-            raise ValueError(f"smooth robustness needs a positive temperature, got tau={tau}")
-        self.pos = pos
-        self.scale = 1.0 if tau is None else float(tau)
-        # One contiguous (B, L) plane per coordinate: predicates read rows, not strided columns.
-        self.axes = pos[..., :3].permute(2, 0, 1).contiguous().unbind(0)
-        self.length = pos.shape[1]
+    def __init__(self, margins: dict[Atom, Tensor], like: Tensor, tau: float | None) -> None:
+        self.margins = margins  # atom -> (B, L), already times the scale
+        self.like = like  # any (B, L) tensor of the right dtype and device
+        self.length = like.shape[1]
         self.ops = _Exact() if tau is None else _Smooth()
 
-    def scaled(self, x: Tensor) -> Tensor:
-        return x if self.scale == 1.0 else x * self.scale
-
     def full(self, n: int, value: float) -> Tensor:
-        return self.pos.new_full((self.pos.shape[0], n), value)
+        return self.like.new_full((self.like.shape[0], n), value)
 
     def window(self, node: Formula, a: int, b: int, lo: int, hi: int, largest: bool) -> Tensor:
         """Max (``largest``, for F) or min (for G) of ``node`` over [t+a, t+b], clipped at the
@@ -192,46 +182,9 @@ def _(node: TrueF, ev: _Eval, lo: int, hi: int) -> Tensor:
     return ev.full(hi - lo, INF)
 
 
-def _offsets(node: Atom, ev: _Eval, lo: int, hi: int) -> list[Tensor]:
-    """Per-axis position minus the atom's center at times lo..hi-1: ``dim`` tensors (B, hi-lo)."""
-    if len(ev.axes) < node.dim:
-        raise ValueError(f"{node.kind} needs {node.dim}-D positions, got d = {len(ev.axes)}")
-    return [axis[:, lo:hi] - c for axis, c in zip(ev.axes, node.center)]
-
-
-class _Norm(torch.autograd.Function):
-    """Euclidean norm of per-axis offsets, with gradient 0 at the origin (the plain gradient
-    is 0/0 there, which a trajectory through a goal's center would hit). Squares and a
-    square root: about 3x faster than ``torch.hypot`` on the CPU here."""
-
-    @staticmethod
-    def forward(ctx, *offsets: Tensor) -> Tensor:
-        squares = offsets[0] * offsets[0]
-        for d in offsets[1:]:
-            squares = torch.addcmul(squares, d, d)
-        norm = squares.sqrt_()
-        ctx.save_for_backward(norm, *offsets)
-        return norm
-
-    @staticmethod
-    def backward(ctx, grad: Tensor):
-        norm, *offsets = ctx.saved_tensors
-        unit = grad / norm  # inf or nan only where every offset is 0
-        return tuple((unit * d).nan_to_num(nan=0.0) for d in offsets)
-
-
-@_signal.register(Circle)
-@_signal.register(Sphere)
+@_signal.register
 def _(node: Atom, ev: _Eval, lo: int, hi: int) -> Tensor:
-    return ev.scaled(node.size - _Norm.apply(*_offsets(node, ev, lo, hi)))
-
-
-@_signal.register(Box)
-@_signal.register(Cube)
-def _(node: Atom, ev: _Eval, lo: int, hi: int) -> Tensor:
-    d = [x.abs() for x in _offsets(node, ev, lo, hi)]
-    dist = torch.maximum(d[0], d[1]) if len(d) == 2 else torch.maximum(torch.maximum(d[0], d[1]), d[2])
-    return ev.scaled(0.5 * node.size - dist)
+    return ev.margins[node][:, lo:hi]
 
 
 @_signal.register
@@ -279,18 +232,45 @@ def _(node: Until, ev: _Eval, lo: int, hi: int) -> Tensor:
     return ev.ops.max(terms, -1)
 
 
+# Formulas are evaluated in chunks whose atom margins hold at most this many numbers.
+CHUNK_ELEMENTS = 1 << 22
+
+
+def _evaluate(formulas: Sequence[Formula], pos: Tensor, tau: float | None, steps: int) -> list[Tensor]:
+    """Robustness at steps 0..steps-1 of formula i on pos[i] (pos[0] if F = 1): list of (S, steps)."""
+    if tau is not None and not tau > 0:
+        raise ValueError(f"smooth robustness needs a positive temperature, got tau={tau}")
+    scale = 1.0 if tau is None else float(tau)
+    F, S, L = pos.shape[:3]
+    # one (S, L) plane per coordinate, so margins read rows rather than strided columns
+    axes = pos[..., :3].permute(0, 3, 1, 2).contiguous()  # (F, d, S, L)
+    like = pos[0, :, :, 0]
+    per_atom = axes.shape[1] * S * L
+    outs: list[Tensor] = []
+    start = 0
+    while start < len(formulas):
+        stop, atoms = start, 0
+        while stop < len(formulas) and (stop == start or atoms * per_atom < CHUNK_ELEMENTS):
+            atoms += len(distinct_atoms(formulas[stop]))
+            stop += 1
+        chunk_axes = axes if F == 1 else axes[start:stop]
+        for f, margins in zip(formulas[start:stop], atom_margins(formulas[start:stop], chunk_axes, scale)):
+            out = _signal(f, _Eval(margins, like, tau), 0, steps)
+            outs.append(out if tau is None else out / scale)
+        start = stop
+    return outs
+
+
 def signal(formula: Formula, pos: Tensor, tau: float | None = None) -> Tensor:
     """Robustness at every step: ``pos`` (B, L, d) -> (B, L)."""
     _check_pos(pos)
-    ev = _Eval(pos, tau)
-    return _signal(formula, ev, 0, pos.shape[1]) / ev.scale
+    return _evaluate([formula], pos[None], tau, pos.shape[1])[0]
 
 
 def robustness(formula: Formula, pos: Tensor, tau: float | None = None) -> Tensor:
     """Robustness at t = 0: ``pos`` (B, L, d) -> (B,). Exact if ``tau`` is None."""
     _check_pos(pos)
-    ev = _Eval(pos, tau)
-    return _signal(formula, ev, 0, 1)[:, 0] / ev.scale
+    return _evaluate([formula], pos[None], tau, 1)[0][:, 0]
 
 
 def batch_robustness(
@@ -298,15 +278,21 @@ def batch_robustness(
 ) -> Tensor:
     """Many formulas, each on its own trajectories: ``pos`` (F, S, L, d) -> (F, S).
 
-    A single batch ``pos`` (S, L, d) is shared by every formula."""
+    A single batch ``pos`` (S, L, d) is shared by every formula. Atom margins of many
+    formulas are computed together, so small batches cost far less than F separate calls."""
+    if not isinstance(pos, Tensor):
+        raise TypeError(f"pos must be a torch.Tensor, got {type(pos).__name__}")
     if pos.dim() == 3:
-        pos = pos.unsqueeze(0).expand(len(formulas), *pos.shape)
-    if pos.dim() != 4 or pos.shape[0] != len(formulas):
+        pos = pos[None]
+    if pos.dim() != 4 or pos.shape[0] not in (1, len(formulas)):
         raise ValueError(
             f"batch_robustness: pos must be (F, S, L, d) with F = {len(formulas)} formulas, "
             f"got {tuple(pos.shape)}"
         )
-    return torch.stack([robustness(f, p, tau) for f, p in zip(formulas, pos)])
+    _check_pos(pos[0])
+    if not formulas:
+        return pos.new_zeros(0, pos.shape[1])
+    return torch.stack([out[:, 0] for out in _evaluate(formulas, pos, tau, 1)])
 
 
 def _check_pos(pos: Tensor) -> None:

@@ -15,7 +15,17 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ablate.stl.formula import ATOMS, Always, And, Atom, Eventually, Formula, Not, Or, Until
+from ablate.stl.formula import (
+    ATOMS,
+    Always,
+    And,
+    Atom,
+    Eventually,
+    Formula,
+    Not,
+    Or,
+    Until,
+)
 
 TEMPLATES: tuple[str, ...] = ("single", "multi", "sequential", "partial")
 
