@@ -1,1 +1,8 @@
-"""Environments (Linear, Dubins, PointMaze, AntMaze, Panda): arrive with issues #3, #7, #8."""
+"""Environments, picked by name: ``make("linear")``. Config name = registry key = file name."""
+
+from __future__ import annotations
+
+from envs import dubins, linear  # noqa: F401  (fill the registry)
+from envs.base import ENVS, Env, Task, make, register
+
+__all__ = ["Env", "Task", "ENVS", "make", "register"]

@@ -1,0 +1,141 @@
+"""The environment interface: batched differentiable dynamics, positions, tasks, drawing.
+
+Trajectories are ``T + 1`` states ``x_0 .. x_T`` driven by ``T`` controls ``u_0 .. u_{T-1}``
+(T = ``horizon``); STL is scored on the positions of all ``T + 1`` states.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import ClassVar
+
+import numpy as np
+import torch
+from torch import Tensor
+
+from ablate.stl import Atom, Formula, Not
+from ablate.stl.templates import SceneConfig, sample_template
+
+ENVS: dict[str, type["Env"]] = {}
+
+
+def register(cls: type["Env"]) -> type["Env"]:
+    """Class decorator: add an environment to the registry under ``cls.name``."""
+    ENVS[cls.name] = cls
+    return cls
+
+
+def make(name: str, **overrides) -> "Env":
+    """The environment registered as ``name``; an unknown name lists the choices."""
+    if name not in ENVS:
+        raise ValueError(f"unknown env {name!r}; choose one of {sorted(ENVS)}")
+    return ENVS[name](**overrides)
+
+
+@dataclass(frozen=True)
+class Task:
+    """One planning problem: reach/avoid specification, template and initial state (n,)."""
+
+    formula: Formula
+    template: str
+    x0: np.ndarray = field(compare=False)
+
+
+@dataclass(frozen=True)
+class Env:
+    """Base class. Subclasses set the class constants and implement ``step_all``."""
+
+    name: ClassVar[str]
+    state_dim: ClassVar[int]
+    control_dim: ClassVar[int]
+    dt: float = 0.5
+    horizon: int = 64
+    control_limit: tuple[float, ...] = (1.0, 1.0)
+    scene: SceneConfig = SceneConfig()
+
+    # -- dynamics
+    def clip_controls(self, u: Tensor) -> Tensor:
+        """Controls clamped to ``|u_i| <= control_limit[i]``: (..., m)."""
+        limit = u.new_tensor(self.control_limit)
+        return torch.maximum(torch.minimum(u, limit), -limit)
+
+    def squash(self, z: Tensor) -> Tensor:
+        """Unconstrained parameters to controls within the limits (tanh): (..., m)."""
+        return torch.tanh(z) * z.new_tensor(self.control_limit)
+
+    def rollout(self, x0: Tensor, u: Tensor) -> Tensor:
+        """States from an initial state and controls, limits enforced by clamping.
+
+        x0: (B, n), u: (B, T, m) -> states (B, T + 1, n), states[:, 0] = x0."""
+        if x0.shape[-1] != self.state_dim or u.shape[-1] != self.control_dim:
+            raise ValueError(
+                f"{self.name}: x0 (B, {self.state_dim}) and u (B, T, {self.control_dim}) "
+                f"expected, got {tuple(x0.shape)} and {tuple(u.shape)}"
+            )
+        return self.integrate(x0, self.clip_controls(u))
+
+    def integrate(self, x0: Tensor, u: Tensor) -> Tensor:
+        raise NotImplementedError
+
+    def positions(self, states: Tensor) -> Tensor:
+        """What the predicates read: (..., T + 1, n) -> (..., T + 1, 2)."""
+        return states[..., :2]
+
+    # -- tasks
+    def start_state(self, position: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """A full initial state (n,) at a start position (2,)."""
+        return np.asarray(position, dtype=np.float64)
+
+    def sample_task(self, template: str, rng: np.random.Generator) -> Task:
+        s = sample_template(template, self.scene, rng)
+        return Task(s.formula, template, self.start_state(s.start, rng))
+
+    # -- drawing
+    def draw(self, ax, formula: Formula, trajectories=None, x0=None, title: str | None = None):
+        """Goals (green), obstacles (red), paths with their starts (dots), ``x0`` (black).
+
+        trajectories: (k, T + 1, n) states, array or tensor; x0: (n,)."""
+        from matplotlib import patches
+
+        for atom, negative_only in atom_polarity(formula).items():
+            color = "tab:red" if negative_only else "tab:green"
+            if atom.kind == "circle":
+                shape = patches.Circle(atom.center, atom.r, color=color, alpha=0.35)
+            else:
+                half = atom.side / 2
+                shape = patches.Rectangle(
+                    (atom.x - half, atom.y - half), atom.side, atom.side, color=color, alpha=0.35
+                )
+            ax.add_patch(shape)
+        if trajectories is not None:
+            paths = np.asarray(torch.as_tensor(trajectories).detach().cpu())[..., :2]
+            for path in paths.reshape(-1, *paths.shape[-2:]):
+                (line,) = ax.plot(path[:, 0], path[:, 1], lw=1.2, alpha=0.9)
+                ax.plot(path[0, 0], path[0, 1], "o", color=line.get_color(), ms=3)
+        if x0 is not None:
+            ax.plot(x0[0], x0[1], "ko", ms=4)
+        lower, upper = self.scene.lower, self.scene.upper
+        ax.set_xlim(lower[0], upper[0])
+        ax.set_ylim(lower[1], upper[1])
+        ax.set_aspect("equal")
+        ax.set_xticks([])
+        ax.set_yticks([])
+        if title:
+            ax.set_title(title, fontsize=7)
+
+
+def atom_polarity(formula: Formula) -> dict[Atom, bool]:
+    """Each atom -> True if it only ever appears under an odd number of negations (an
+    obstacle), False if it appears positively somewhere (a goal)."""
+    seen: dict[Atom, bool] = {}
+
+    def visit(node: Formula, negated: bool) -> None:
+        if isinstance(node, Atom):
+            seen[node] = seen.get(node, True) and negated
+        for child in node.children:
+            visit(child, negated != isinstance(node, Not))
+
+    visit(formula, False)
+    return seen
+
+
