@@ -1,0 +1,124 @@
+"""Gradient-based trajectory optimisation for STL tasks (demonstrations, Grad / Grad-lite).
+
+For each task: several start states (the task's own first) x several control
+initialisations, optimised together by Adam on the paper's loss (appendix A.1)::
+
+    relu(margin - rho_smooth) + control_cost * mean(u^2)
+
+Controls are ``limit * tanh(z)``, so every rollout is within the control limits by
+construction (the paper's ``relu(u^2 - 1)`` penalty is then always 0 and left out). Many tasks
+are solved in one call: their rollouts are one batch, and each task's loss depends on its own
+parameters only, so a task's result does not depend on which other tasks share its batch.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+from torch import Tensor
+
+from ablate.stl import Atom, batch_robustness
+from ablate.stl.templates import sample_start
+from envs.base import Env, Task
+
+
+@dataclass(frozen=True)
+class SolverConfig:
+    starts: int = 8  # start states per task, the task's own first
+    inits: int = 8  # control initialisations per start state
+    iterations: int = 150
+    lr: float = 0.1
+    tau: float = 20.0  # smooth robustness temperature
+    margin: float = 0.5
+    control_cost: float = 0.01
+    init_scale: float = 0.1  # std of the initial tanh pre-activations (small: smooth demos)
+    # Early stop: a task stops once this many of its start states reach exact robustness
+    # >= stop_rho (checked every check_every iterations); 0 runs every task to the end.
+    stop_starts: int = 0
+    stop_rho: float = 0.25
+    check_every: int = 10
+
+
+@dataclass
+class Solution:
+    """Best trajectory per start state of each of S tasks (K = ``starts``).
+
+    x0: (S, K, n); controls: (S, K, T, m); states: (S, K, T + 1, n); robustness: (S, K),
+    exact, of the rollout of ``controls`` in float64."""
+
+    x0: Tensor
+    controls: Tensor
+    states: Tensor
+    robustness: Tensor
+
+
+def start_states(env: Env, task: Task, count: int, rng: np.random.Generator) -> np.ndarray:
+    """The task's x0 and ``count - 1`` more start states clear of its objects: (count, n)."""
+    atoms = list(dict.fromkeys(n for n in task.formula.walk() if isinstance(n, Atom)))
+    extra = [env.start_state(sample_start(atoms, env.scene, rng), rng) for _ in range(count - 1)]
+    return np.stack([task.x0, *extra])
+
+
+def solve(
+    env: Env, tasks: list[Task], rngs: list[np.random.Generator], config: SolverConfig = SolverConfig()
+) -> Solution:
+    """Optimise controls for every task at once; ``rngs[i]`` draws task i's starts and inits."""
+    S, K, P, T = len(tasks), config.starts, config.starts * config.inits, env.horizon
+    x0 = np.stack([start_states(env, t, K, r) for t, r in zip(tasks, rngs)])  # (S, K, n)
+    z0 = np.stack([r.normal(0.0, config.init_scale, (P, T, env.control_dim)) for r in rngs])
+    x0_all = torch.as_tensor(np.repeat(x0, config.inits, axis=1), dtype=torch.float32)
+    z = torch.tensor(z0, dtype=torch.float32, requires_grad=True)  # (S, P, T, m)
+    final = z.detach().clone()  # each task's parameters when it stopped
+    active = torch.arange(S)
+    optimizer = torch.optim.Adam([z], lr=config.lr)
+    for it in range(config.iterations):
+        formulas = [tasks[i].formula for i in active.tolist()]
+        u = env.squash(z[active])
+        states = env.rollout(x0_all[active].flatten(0, 1), u.flatten(0, 1))
+        pos = env.positions(states).view(len(active), P, T + 1, -1)
+        rho = batch_robustness(formulas, pos, tau=config.tau)  # (S_active, P)
+        loss = torch.relu(config.margin - rho).sum() + config.control_cost * u.square().mean((2, 3)).sum()
+        optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        optimizer.step()
+        if config.stop_starts and (it + 1) % config.check_every == 0:
+            finished = _finished(env, formulas, x0_all[active], z[active].detach(), config)
+            final[active[finished]] = z[active[finished]].detach()
+            active = active[~finished]
+            if len(active) == 0:
+                break
+    final[active] = z[active].detach()
+    controls = env.squash(final).double()  # float32 values, exactly representable
+    formulas = [t.formula for t in tasks]
+    return best_per_start(env, formulas, x0_all.double(), controls, config)
+
+
+def _finished(env: Env, formulas, x0_all: Tensor, z: Tensor, config: SolverConfig) -> Tensor:
+    """(S,) bool: tasks with at least ``stop_starts`` starts at exact robustness >= stop_rho."""
+    S, P, T, _ = z.shape
+    with torch.no_grad():
+        states = env.rollout(x0_all.flatten(0, 1), env.squash(z).flatten(0, 1))
+        rho = batch_robustness(formulas, env.positions(states).view(S, P, T + 1, -1))
+    best = rho.view(S, config.starts, config.inits).amax(-1)
+    return (best >= config.stop_rho).sum(-1) >= config.stop_starts
+
+
+def best_per_start(env: Env, formulas, x0_all: Tensor, controls: Tensor, config: SolverConfig) -> Solution:
+    """Exact float64 scoring of every rollout; keep the best initialisation per start state."""
+    S, P, T, m = controls.shape
+    K = config.starts
+    with torch.no_grad():
+        states = env.rollout(x0_all.flatten(0, 1), controls.flatten(0, 1)).view(S, P, T + 1, -1)
+        rho = batch_robustness(formulas, env.positions(states)).view(S, K, config.inits)
+        best = rho.argmax(-1)  # (S, K)
+        pick = (best + torch.arange(K) * config.inits).view(S, K)
+
+        def take(x: Tensor) -> Tensor:
+            return torch.stack([x[i, pick[i]] for i in range(S)])
+
+        return Solution(
+            x0=take(x0_all), controls=take(controls), states=take(states),
+            robustness=rho.gather(-1, best[..., None])[..., 0],
+        )

@@ -1,0 +1,70 @@
+"""The gradient solver: solves easy tasks, reports exact robustness of feasible rollouts,
+and gives each task the same answer whatever batch it is solved in."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+import envs
+from ablate.solver import SolverConfig, solve
+from ablate.stl import batch_robustness
+
+SMALL = SolverConfig(starts=2, inits=4, iterations=100)
+
+
+def tasks_for(env, template: str, seeds: range):
+    rngs = [np.random.default_rng([7, s]) for s in seeds]
+    return [env.sample_task(template, r) for r in rngs], rngs
+
+
+def rngs_for(seeds: range):
+    return [np.random.default_rng([7, s, 1]) for s in seeds]
+
+
+def test_solves_easy_single_goal_linear_tasks() -> None:
+    env = envs.make("linear")
+    tasks, _ = tasks_for(env, "single", range(20))
+    sol = solve(env, tasks, rngs_for(range(20)), SMALL)
+    solved = (sol.robustness > 0).any(1).float().mean().item()
+    assert solved >= 0.9, f"solved {solved:.2f} of easy single-goal tasks"
+
+
+@pytest.mark.parametrize("name", sorted(envs.ENVS))
+def test_solution_is_the_exact_score_of_a_feasible_rollout(name) -> None:
+    env = envs.make(name)
+    tasks, _ = tasks_for(env, "multi", range(4))
+    sol = solve(env, tasks, rngs_for(range(4)), SolverConfig(starts=3, inits=2, iterations=20))
+    S, K, T = 4, 3, env.horizon
+    assert sol.controls.shape == (S, K, T, env.control_dim) and sol.states.shape == (S, K, T + 1, env.state_dim)
+    assert (sol.controls.abs() <= torch.tensor(env.control_limit, dtype=torch.float64)).all()
+    # the first start state of every task is the task's own x0 (as float32)
+    for task, x0 in zip(tasks, sol.x0[:, 0]):
+        np.testing.assert_array_equal(x0.numpy(), task.x0.astype(np.float32))
+    states = env.rollout(sol.x0.flatten(0, 1), sol.controls.flatten(0, 1)).view(S, K, T + 1, -1)
+    torch.testing.assert_close(states, sol.states, rtol=0, atol=0)
+    rho = batch_robustness([t.formula for t in tasks], env.positions(states))
+    torch.testing.assert_close(rho, sol.robustness, rtol=0, atol=0)
+
+
+def test_a_task_gets_the_same_answer_alone_or_in_a_batch() -> None:
+    env = envs.make("linear")
+    config = SolverConfig(starts=2, inits=2, iterations=30, stop_starts=1, check_every=5)
+    tasks, _ = tasks_for(env, "sequential", range(5))
+    together = solve(env, tasks, rngs_for(range(5)), config)
+    alone = solve(env, tasks[3:4], rngs_for(range(3, 4)), config)
+    torch.testing.assert_close(alone.controls[0], together.controls[3], rtol=0, atol=0)
+    torch.testing.assert_close(alone.robustness[0], together.robustness[3], rtol=0, atol=0)
+
+
+def test_early_stop_keeps_solutions_that_met_the_threshold() -> None:
+    env = envs.make("linear")
+    tasks, _ = tasks_for(env, "single", range(8))
+    config = SolverConfig(starts=2, inits=4, iterations=100, stop_starts=2, stop_rho=0.2)
+    sol = solve(env, tasks, rngs_for(range(8)), config)
+    stopped = (sol.robustness >= 0.2 - 1e-4).all(1)
+    assert stopped.float().mean() >= 0.75  # most easy tasks reach the threshold and stop there
+    full = solve(env, tasks, rngs_for(range(8)), SolverConfig(starts=2, inits=4, iterations=100))
+    # running every task to the end can only help the margin of the kept trajectory
+    assert (full.robustness > 0).any(1).sum() >= (sol.robustness > 0).any(1).sum() - 1
