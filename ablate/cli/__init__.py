@@ -4,15 +4,15 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import sys
 
-from ablate.cli import stl
+from ablate.cli import data, stl
 
 # Jobs that later issues fill in; until then they say so and exit with status 2.
 PLANNED = {
     "fit": ("train one encoder x backbone pairing", "#4"),
     "eval": ("evaluate a trained run", "#4"),
-    "data": ("generate demonstration datasets", "#3"),
     "sweep": ("run a grid of experiments", "#6"),
     "report": ("rebuild figures and tables from run results", "#6"),
 }
@@ -34,6 +34,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="ablate", description=__doc__)
     subs = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     stl.register(subs)
+    data.register(subs)
     for name, (summary, issue) in PLANNED.items():
         p = subs.add_parser(name, help=f"{summary} (not implemented yet: issue {issue})")
         p.add_argument("overrides", nargs="*", help="key=value settings")
@@ -42,10 +43,17 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run one subcommand. User errors print one line (set ABLATE_DEBUG=1 for a traceback)."""
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     args = build_parser().parse_args(argv)
     try:
         return int(args.func(args) or 0)
     except (CLIError, ValueError, FileNotFoundError) as exc:
+        if os.environ.get("ABLATE_DEBUG"):
+            raise
         print(f"ablate {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print(f"ablate {args.command}: interrupted; finished work is kept, rerun the same "
+              "command to resume", file=sys.stderr)
+        return 130

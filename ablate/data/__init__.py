@@ -1,0 +1,1 @@
+"""Datasets: generation (``ablate data``), HDF5 shards, rendering, and the DataModule."""

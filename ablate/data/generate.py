@@ -1,0 +1,247 @@
+"""``ablate data``: demonstrations for procedurally generated specifications, in HDF5 shards.
+
+Specification i uses template ``TEMPLATES[i % 4]`` (so each template gets a quarter), the
+random stream ``default_rng([seed, i])`` for its objects, start states and control inits,
+and the validation split iff ``i % 5 == 4`` (20%, and 20% of every template). A shard holds
+``shard_size`` consecutive specifications and is solved as one batch, so its bytes depend
+only on the settings and the seed: an interrupted run resumes at the first missing shard and
+ends with the same dataset as an uninterrupted one.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import multiprocessing
+import os
+import time
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+import envs
+from ablate.config import to_dict
+from ablate.data.shards import (
+    CONFIG,
+    MANIFEST,
+    SCHEMA_VERSION,
+    DatasetError,
+    Shard,
+    read_json,
+    read_shard,
+    shard_is_complete,
+    shard_path,
+    write_json,
+    write_shard,
+)
+from ablate.solver import SolverConfig, solve
+from ablate.stl.templates import TEMPLATES
+
+log = logging.getLogger(__name__)
+VAL_EVERY = 5  # spec i is in the validation split iff i % VAL_EVERY == VAL_EVERY - 1
+
+
+@dataclass
+class DataConfig:
+    env: str = "linear"
+    n_specs: int = 2000
+    demos_per_spec: int = 2
+    workers: int = 2  # processes; the data do not depend on it
+    seed: int = 0
+    shard_size: int = 64
+    out: str = ""  # default: $ABLATE_HOME/data/<env>-n<n_specs>-d<demos>-s<seed>
+    early_stop: bool = True  # stop a task once demos_per_spec start states are solved
+    solver: SolverConfig = field(default_factory=SolverConfig)
+
+    @property
+    def n_shards(self) -> int:
+        return -(-self.n_specs // self.shard_size)
+
+    def solver_config(self) -> SolverConfig:
+        return replace(self.solver, stop_starts=self.demos_per_spec if self.early_stop else 0)
+
+
+def ablate_home() -> Path:
+    """Root for data and runs: ``$ABLATE_HOME``, default ``~/.cache/ablate``."""
+    return Path(os.environ.get("ABLATE_HOME", Path.home() / ".cache" / "ablate"))
+
+
+def dataset_dir(config: DataConfig) -> Path:
+    if config.out:
+        return Path(config.out)
+    name = f"{config.env}-n{config.n_specs}-d{config.demos_per_spec}-s{config.seed}"
+    return ablate_home() / "data" / name
+
+
+def content_settings(config: DataConfig) -> dict:
+    """The settings that determine the dataset's content (not workers or the folder)."""
+    settings = to_dict(config)
+    for key in ("workers", "out"):
+        settings.pop(key)
+    return settings
+
+
+def generate_shard(config: DataConfig, index: int) -> Shard:
+    """Sample and solve the specifications of shard ``index`` (one batched solve)."""
+    env = envs.make(config.env)
+    first = index * config.shard_size
+    ids = list(range(first, min(first + config.shard_size, config.n_specs)))
+    rngs = [np.random.default_rng([config.seed, i]) for i in ids]
+    tasks = [env.sample_task(TEMPLATES[i % len(TEMPLATES)], r) for i, r in zip(ids, rngs)]
+    sol = solve(env, tasks, rngs, config.solver_config())
+    rho = sol.robustness.numpy()
+    keep = []  # (spec position, start) pairs, best robustness first within each spec
+    n_demos = []
+    for s in range(len(ids)):
+        order = [k for k in np.argsort(-rho[s], kind="stable") if rho[s, k] > 0]
+        chosen = order[: config.demos_per_spec]
+        keep += [(s, k) for k in chosen]
+        n_demos.append(len(chosen))
+    spec_pos = np.array([s for s, _ in keep], dtype=np.int64)
+    start = np.array([k for _, k in keep], dtype=np.int16)
+
+    def pick(x: torch.Tensor, dtype) -> np.ndarray:
+        out = x.numpy()[spec_pos, start] if keep else np.zeros((0, *x.shape[2:]))
+        return out.astype(dtype)
+
+    ids_arr = np.array(ids, dtype=np.int64)
+    return Shard(
+        attrs={"schema_version": SCHEMA_VERSION, "env": config.env, "seed": config.seed,
+               "first_spec": first, "n_specs": len(ids)},
+        specs={
+            "spec_index": ids_arr,
+            "formula": np.array([str(t.formula) for t in tasks], dtype=object),
+            "template": np.array([TEMPLATES.index(t.template) for t in tasks], dtype=np.int8),
+            "split": (ids_arr % VAL_EVERY == VAL_EVERY - 1).astype(np.int8),
+            "n_demos": np.array(n_demos, dtype=np.int16),
+        },
+        demos={
+            "spec_index": ids_arr[spec_pos] if keep else np.zeros(0, np.int64),
+            "start": start,
+            "x0": pick(sol.x0, np.float32),
+            "states": pick(sol.states, np.float32),
+            "controls": pick(sol.controls, np.float32),
+            "robustness": pick(sol.robustness, np.float64),
+        },
+    )
+
+
+@contextlib.contextmanager
+def single_thread():
+    """One torch thread while generating: same numbers whatever the worker count."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
+
+
+def _work(job: tuple[DataConfig, Path, int]) -> int:
+    config, root, index = job
+    with single_thread():
+        shard = generate_shard(config, index)
+    write_shard(shard_path(root, index), shard)
+    return int(shard.attrs["n_specs"])
+
+
+def _check_settings(root: Path, config: DataConfig) -> None:
+    """Refuse to mix settings in one folder; record them on first use."""
+    wanted = content_settings(config)
+    path = root / CONFIG
+    if path.exists():
+        have = read_json(path)
+        diff = sorted(k for k in set(have) | set(wanted) if have.get(k) != wanted.get(k))
+        if diff:
+            raise DatasetError(
+                f"{root} holds a dataset made with other settings ({', '.join(diff)}); "
+                "choose another out= or delete the folder"
+            )
+    else:
+        write_json(path, wanted)
+
+
+def run(config: DataConfig, progress: bool = True) -> Path:
+    """Generate (or finish) the dataset; returns its folder. Idempotent."""
+    envs.make(config.env)  # fail fast on an unknown env, listing the choices
+    if config.n_specs < 1 or config.shard_size < 1 or config.workers < 1:
+        raise ValueError("n_specs, shard_size and workers must be >= 1")
+    root = dataset_dir(config)
+    root.mkdir(parents=True, exist_ok=True)
+    _check_settings(root, config)
+    if (root / MANIFEST).exists():
+        log.info("dataset already complete: %s", root)
+        return root
+    todo = [i for i in range(config.n_shards) if not shard_is_complete(shard_path(root, i))]
+    done = config.n_specs - sum(
+        min(config.shard_size, config.n_specs - i * config.shard_size) for i in todo
+    )
+    start = time.perf_counter()
+    bar = tqdm(total=config.n_specs, initial=done, unit="spec", disable=not progress,
+               desc=f"ablate data {config.env}")
+    jobs = [(config, root, i) for i in todo]
+    if config.workers > 1 and len(jobs) > 1:
+        ctx = multiprocessing.get_context("spawn")
+        with ctx.Pool(min(config.workers, len(jobs))) as pool:
+            for n in pool.imap_unordered(_work, jobs):
+                bar.update(n)
+    else:
+        for job in jobs:
+            bar.update(_work(job))
+    bar.close()
+    manifest = build_manifest(root, config, time.perf_counter() - start, len(todo))
+    write_json(root / MANIFEST, manifest)
+    log.info(format_summary(manifest))
+    return root
+
+
+def build_manifest(root: Path, config: DataConfig, seconds: float, generated: int) -> dict:
+    """Summary per template and normalisation statistics over the training demos."""
+    per_template = {t: {"specs": 0, "solved": 0, "fully_solved": 0, "demos": 0} for t in TEMPLATES}
+    sums: dict[str, list] = {"states": [], "controls": []}
+    for i in range(config.n_shards):
+        shard = read_shard(shard_path(root, i))
+        for template, n in zip(shard.specs["template"], shard.specs["n_demos"]):
+            row = per_template[TEMPLATES[template]]
+            row["specs"] += 1
+            row["solved"] += int(n > 0)
+            row["fully_solved"] += int(n == config.demos_per_spec)
+            row["demos"] += int(n)
+        train = (shard.demos["spec_index"] % VAL_EVERY) != VAL_EVERY - 1
+        for key in sums:
+            x = shard.demos[key][train].astype(np.float64)
+            sums[key].append((len(x) * x.shape[1], x.sum((0, 1)), np.square(x).sum((0, 1))))
+    stats = {}
+    for key, parts in sums.items():
+        count = sum(p[0] for p in parts)
+        if count == 0:
+            raise DatasetError(f"{root}: no training demonstration was solved; nothing to learn from")
+        mean = sum(p[1] for p in parts) / count
+        var = sum(p[2] for p in parts) / count - mean**2
+        stats[key] = {"mean": mean.tolist(), "std": np.sqrt(np.maximum(var, 1e-12)).tolist()}
+    return {
+        "schema_version": SCHEMA_VERSION,
+        "settings": content_settings(config),
+        "shards": [shard_path(root, i).name for i in range(config.n_shards)],
+        "templates": per_template,
+        "stats": stats,
+        "seconds_last_run": round(seconds, 2),
+        "shards_generated_last_run": generated,
+    }
+
+
+def format_summary(manifest: dict) -> str:
+    rows = manifest["templates"]
+    lines = [f"{'template':<12} {'specs':>7} {'solved':>7} {'rate':>6} {'demos':>7}"]
+    for name, r in rows.items():
+        rate = r["solved"] / r["specs"] if r["specs"] else 0.0
+        lines.append(f"{name:<12} {r['specs']:>7} {r['solved']:>7} {rate:>6.2f} {r['demos']:>7}")
+    total = {k: sum(r[k] for r in rows.values()) for k in ("specs", "solved", "demos")}
+    lines.append(f"{'all':<12} {total['specs']:>7} {total['solved']:>7} "
+                 f"{total['solved'] / max(total['specs'], 1):>6.2f} {total['demos']:>7}")
+    lines.append(f"time this run: {manifest['seconds_last_run']:.1f} s "
+                 f"({manifest['shards_generated_last_run']} shards generated)")
+    return "\n".join(lines)

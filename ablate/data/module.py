@@ -1,0 +1,120 @@
+"""A LightningDataModule over a generated dataset: demonstrations in memory, formulas
+featurised once, trajectories normalised with the statistics stored in the dataset."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any, Callable
+
+import lightning as L
+import numpy as np
+import torch
+from torch import Tensor
+from torch.utils.data import DataLoader, Dataset
+
+from ablate.data.collate import collate_graphs, collate_sequences  # noqa: F401 (re-exported)
+from ablate.data.shards import MANIFEST, DatasetError, read_json, read_shard
+from ablate.stl import Formula, parse
+from ablate.stl.encode import graph
+
+Featurize = Callable[[Formula], Any]
+Collate = Callable[[list], Any]
+
+# (dataset folder, its manifest, featuriser) -> {spec index: features}: each formula is
+# featurised once per process, and a dataset regenerated in place gets fresh features
+_FEATURE_CACHE: dict[tuple[str, str, str], dict[int, Any]] = {}
+
+
+class Normalizer:
+    """Per-dimension standardisation with the dataset's training statistics."""
+
+    def __init__(self, stats: dict) -> None:
+        self.mean = {k: torch.tensor(v["mean"], dtype=torch.float32) for k, v in stats.items()}
+        self.std = {k: torch.tensor(v["std"], dtype=torch.float32) for k, v in stats.items()}
+
+    def encode(self, key: str, x: Tensor) -> Tensor:
+        return (x - self.mean[key].to(x)) / self.std[key].to(x)
+
+    def decode(self, key: str, x: Tensor) -> Tensor:
+        return x * self.std[key].to(x) + self.mean[key].to(x)
+
+
+class DemoDataset(Dataset):
+    """Demonstrations of one split. Item: dict with ``states`` (T+1, n) and ``controls``
+    (T, m), normalised; ``x0`` (n,) normalised like the states; ``cond`` the formula's
+    features; ``spec`` the specification index."""
+
+    def __init__(self, demos: dict[str, np.ndarray], features: dict[int, Any], norm: Normalizer):
+        self.states = norm.encode("states", torch.from_numpy(demos["states"]))
+        self.controls = norm.encode("controls", torch.from_numpy(demos["controls"]))
+        self.spec = demos["spec_index"]
+        self.features = features
+
+    def __len__(self) -> int:
+        return len(self.spec)
+
+    def __getitem__(self, i: int) -> dict:
+        return {"states": self.states[i], "controls": self.controls[i], "x0": self.states[i, 0],
+                "cond": self.features[int(self.spec[i])], "spec": int(self.spec[i])}
+
+
+def load_dataset(root: Path) -> tuple[dict, dict[str, np.ndarray], dict[str, np.ndarray]]:
+    """Manifest, specs and demos of a complete dataset, shards concatenated."""
+    root = Path(root)
+    if not (root / MANIFEST).exists():
+        raise DatasetError(
+            f"{root}: no {MANIFEST}, so the dataset is missing or unfinished; "
+            "run `ablate data ...` with the same settings to finish it"
+        )
+    manifest = read_json(root / MANIFEST)
+    shards = [read_shard(root / name) for name in manifest["shards"]]
+    specs = {k: np.concatenate([s.specs[k] for s in shards]) for k in shards[0].specs}
+    demos = {k: np.concatenate([s.demos[k] for s in shards]) for k in shards[0].demos}
+    return manifest, specs, demos
+
+
+class STLDataModule(L.LightningDataModule):
+    """Train/val loaders over a dataset folder. ``featurize`` turns a formula into encoder
+    input (default: PyG graph) and ``collate`` batches those (default: PyG ``Batch``)."""
+
+    def __init__(self, root: str | Path, batch_size: int = 256, featurize: Featurize = graph,
+                 collate: Collate = collate_graphs, num_workers: int = 0) -> None:
+        super().__init__()
+        self.root, self.batch_size, self.num_workers = Path(root), batch_size, num_workers
+        self.featurize, self.collate_cond = featurize, collate
+        self.datasets: dict[str, DemoDataset] = {}
+
+    def setup(self, stage: str | None = None) -> None:
+        if self.datasets:
+            return
+        manifest, specs, demos = load_dataset(self.root)
+        self.manifest, self.normalizer = manifest, Normalizer(manifest["stats"])
+        key = (str(self.root.resolve()), json.dumps(manifest["settings"], sort_keys=True),
+               getattr(self.featurize, "__qualname__", repr(self.featurize)))
+        cache = _FEATURE_CACHE.setdefault(key, {})
+        for index, text in zip(specs["spec_index"].tolist(), specs["formula"]):
+            if index not in cache:
+                cache[index] = self.featurize(parse(text))
+        split_of = dict(zip(specs["spec_index"].tolist(), specs["split"].tolist()))
+        in_val = np.array([split_of[i] == 1 for i in demos["spec_index"].tolist()], dtype=bool)
+        for name, mask in (("train", ~in_val), ("val", in_val)):
+            part = {k: v[mask] for k, v in demos.items()}
+            self.datasets[name] = DemoDataset(part, cache, self.normalizer)
+
+    def collate(self, items: list[dict]) -> dict:
+        out = {k: torch.stack([it[k] for it in items]) for k in ("states", "controls", "x0")}
+        out["cond"] = self.collate_cond([it["cond"] for it in items])
+        out["spec"] = torch.tensor([it["spec"] for it in items])
+        return out
+
+    def _loader(self, split: str, shuffle: bool) -> DataLoader:
+        self.setup()
+        return DataLoader(self.datasets[split], batch_size=self.batch_size, shuffle=shuffle,
+                          collate_fn=self.collate, num_workers=self.num_workers)
+
+    def train_dataloader(self) -> DataLoader:
+        return self._loader("train", shuffle=True)
+
+    def val_dataloader(self) -> DataLoader:
+        return self._loader("val", shuffle=False)
