@@ -1,1 +1,15 @@
-"""STL encoders (GCN, GRU, Transformer, TreeLSTM, goal-only): arrive with issue #4."""
+"""STL encoders, picked by name: ``make("treelstm", hidden=128)``.
+
+Config name = registry key = file name: ``gcn`` -> ``encoders/gcn.py`` -> ``GCNEncoder``.
+Every encoder has the same tiny interface (:class:`encoders.base.Encoder`): ``featurize`` one
+formula, ``collate`` a list of them, ``forward`` a batch to ``(B, out_dim)``. Members: GCN
+(graph), GRU and Transformer (token sequence), TreeLSTM (syntax tree) and goal (the objects only,
+for the goal-conditioned baselines).
+"""
+
+from __future__ import annotations
+
+from encoders import gcn, goal, gru, transformer, treelstm  # noqa: F401  (fill the registry)
+from encoders.base import ENCODERS, Encoder, make, register, to_device
+
+__all__ = ["ENCODERS", "Encoder", "make", "register", "to_device"]

@@ -1,0 +1,253 @@
+"""Encoders: every registry member builds, encodes and backpropagates a batch, batches exactly
+like it encodes alone, and has the symmetries its structure promises; TreeLSTM against a
+recursive reference; featurization is pure and CPU-only."""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import random
+import socket
+
+import pytest
+import torch
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from strategies import formulas
+
+from ablate.stl import Always, And, Box, Circle, Eventually, Formula, Not, Or, Sphere, TrueF, Until
+from ablate.stl.encode import node_features
+from encoders import ENCODERS, Encoder, make, to_device
+
+NAMES = sorted(ENCODERS)
+INVARIANT = ["gcn", "goal", "treelstm"]  # set/tree models: And/Or operand order is irrelevant
+ORDERED = ["gru", "transformer"]  # sequence models read the infix order
+
+A, B, C = Circle(1, 2, 0.5), Box(-1, 0, 1), Circle(2, -2, 0.75)
+S = Sphere(0.5, -0.5, 1.5, 0.25)
+THREE = [
+    Until(0, 5, Not(B), A),  # Until
+    Eventually(0, 10, Always(0, 3, And((A, Not(B))))),  # nested F / G
+    Or((A, B, Eventually(2, 4, C))),  # 3-ary Or
+]
+LONG = And((Eventually(0, 9, A), Always(0, 9, Not(B)), Or((C, Until(1, 4, A, Not(C))))))
+MIXED = And((Eventually(0, 5, A), Always(0, 8, Not(B)), Or((B, C, Not(A)))))
+MIXED_PERMUTED = And((Or((Not(A), C, B)), Eventually(0, 5, A), Always(0, 8, Not(B))))
+
+
+@functools.cache
+def small(name: str) -> Encoder:
+    """A small encoder in eval mode, shared by the tests that only run it without gradients."""
+    torch.manual_seed(0)
+    return make(name, hidden=32, out_dim=16).eval()
+
+
+def embed(enc: Encoder, fs: list[Formula]) -> torch.Tensor:
+    with torch.no_grad():
+        return enc.embed(fs)
+
+
+def tensors(obj) -> list[torch.Tensor]:
+    """Every tensor inside a featurized item or batch (tensor, PyG data, dataclass, tuple)."""
+    if isinstance(obj, torch.Tensor):
+        return [obj]
+    if dataclasses.is_dataclass(obj):
+        return [t for f in dataclasses.fields(obj) for t in tensors(getattr(obj, f.name))]
+    if isinstance(obj, (tuple, list)):
+        return [t for o in obj for t in tensors(o)]
+    if hasattr(obj, "items"):  # PyG Data / Batch, dict
+        return [t for _, v in obj.items() for t in tensors(v)]
+    return []
+
+
+def permute(f: Formula, rnd: random.Random) -> Formula:
+    """``f`` with the operands of every And / Or shuffled, recursively."""
+    kids = tuple(permute(c, rnd) for c in f.children)
+    if isinstance(f, (And, Or)):
+        kids = tuple(rnd.sample(kids, len(kids)))
+    return f.with_children(kids) if kids else f
+
+
+# ----------------------------------------------------------------------------- registry
+
+
+def test_registry_has_the_five_encoders_and_names_match_files() -> None:
+    assert {"gcn", "goal", "gru", "transformer", "treelstm"} <= set(ENCODERS)
+    for name, cls in ENCODERS.items():
+        assert cls.name == name and cls.__module__ == f"encoders.{name}"
+        assert cls.__name__.endswith("Encoder") and issubclass(cls, Encoder)
+
+
+def test_unknown_name_lists_the_choices() -> None:
+    with pytest.raises(ValueError, match="nope") as err:
+        make("nope")
+    assert all(name in str(err.value) for name in NAMES)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_builds_with_defaults_and_small_sizes(name: str) -> None:
+    enc = make(name)
+    assert enc.out_dim == 256
+    assert embed(enc.eval(), THREE).shape == (3, 256)
+    assert small(name).out_dim == 16
+
+
+def test_defaults_follow_the_paper() -> None:
+    gcn, gru, tf, tree = make("gcn"), make("gru"), make("transformer"), make("treelstm")
+    assert [c.out_channels for c in gcn.convs] == [256] * 4 and gcn.convs[0].in_channels == 8
+    assert (gru.gru.hidden_size, gru.gru.num_layers, gru.gru.input_size) == (256, 4, 14)
+    cfg = tf.bert.config
+    assert (cfg.hidden_size, cfg.num_attention_heads, cfg.intermediate_size) == (256, 2, 512)
+    assert 2 <= cfg.num_hidden_layers <= 4 and tf.bert.pooler is None
+    assert tree.hidden == 256
+
+
+def test_transformer_builds_without_network(monkeypatch: pytest.MonkeyPatch) -> None:
+    def refuse(*args, **kwargs):
+        raise OSError("network access attempted")
+
+    monkeypatch.setattr(socket.socket, "connect", refuse)
+    enc = make("transformer", hidden=32, heads=2, layers=2, ffn=64)
+    assert torch.isfinite(embed(enc.eval(), THREE)).all()
+
+
+# ----------------------------------------------------------------------------- forward, backward
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_forward_and_gradients(name: str) -> None:
+    torch.manual_seed(1)
+    enc = make(name, hidden=32, out_dim=16)
+    out = enc.embed(THREE)
+    assert out.shape == (3, 16) and torch.isfinite(out).all()
+    (out * torch.randn_like(out)).sum().backward()
+    params = [(n, p) for n, p in enc.named_parameters() if p.requires_grad]
+    for n, p in params:
+        assert p.grad is None or torch.isfinite(p.grad).all(), n
+    nonzero = [n for n, p in params if p.grad is not None and p.grad.abs().sum() > 0]
+    assert len(nonzero) >= 0.8 * len(params), sorted({n for n, _ in params} - set(nonzero))
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_a_formula_embeds_the_same_in_a_batch_and_alone(name: str) -> None:
+    enc = small(name)
+    fs = [*THREE, LONG, TrueF(), A]  # different lengths, so padding / offsets matter
+    batched = embed(enc, fs)
+    backwards = embed(enc, fs[::-1]).flip(0)
+    for k, f in enumerate(fs):
+        torch.testing.assert_close(batched[k], embed(enc, [f])[0], atol=1e-5, rtol=0)
+    torch.testing.assert_close(batched, backwards, atol=1e-5, rtol=0)
+    assert (batched[0] - batched[2]).abs().max() > 1e-4  # different formulas, different outputs
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_to_device_moves_every_tensor(name: str) -> None:
+    enc = small(name)
+    batch = to_device(enc.collate([enc.featurize(f) for f in THREE]), "meta")
+    assert tensors(batch) and all(t.device.type == "meta" for t in tensors(batch))
+
+
+# ----------------------------------------------------------------------------- symmetries
+
+
+@pytest.mark.parametrize("name", INVARIANT)
+def test_operand_order_does_not_matter_hand_example(name: str) -> None:
+    assert MIXED != MIXED_PERMUTED
+    out = embed(small(name), [MIXED, MIXED_PERMUTED])
+    torch.testing.assert_close(out[0], out[1], atol=1e-5, rtol=0)
+
+
+@settings(max_examples=10, deadline=None)
+@given(formulas, st.randoms(use_true_random=False))
+def test_operand_order_does_not_matter_random(f: Formula, rnd: random.Random) -> None:
+    g = permute(f, rnd)
+    for name in INVARIANT:
+        out = embed(small(name), [f, g])
+        torch.testing.assert_close(out[0], out[1], atol=1e-5, rtol=0, msg=f"{name}: {f} vs {g}")
+
+
+@pytest.mark.parametrize("name", ORDERED)
+def test_sequence_models_are_order_sensitive(name: str) -> None:
+    out = embed(small(name), [MIXED, MIXED_PERMUTED])
+    assert (out[0] - out[1]).abs().max() > 1e-4
+
+
+# ----------------------------------------------------------------------------- TreeLSTM oracle
+
+
+def treelstm_reference(enc: Encoder, formula: Formula) -> torch.Tensor:
+    """Child-sum TreeLSTM by plain recursion over the formula, in float64, from the module's
+    own weights: -> (out_dim,)."""
+    W = {k: v.detach().double() for k, v in enc.state_dict().items()}
+    W_iou, b_iou, U_iou = W["iou_x.weight"], W["iou_x.bias"], W["iou_h.weight"]
+    W_f, b_f, U_f = W["f_x.weight"], W["f_x.bias"], W["f_h.weight"]
+
+    def cell(node: Formula, is_left: bool) -> tuple[torch.Tensor, torch.Tensor]:
+        kids = [cell(c, isinstance(node, Until) and k == 0) for k, c in enumerate(node.children)]
+        x = torch.tensor(node_features(node, is_left), dtype=torch.float64)
+        h_tilde = sum((h for h, _ in kids), torch.zeros(enc.hidden, dtype=torch.float64))
+        i, o, u = (W_iou @ x + b_iou + U_iou @ h_tilde).chunk(3)
+        c = torch.sigmoid(i) * torch.tanh(u)
+        for h_k, c_k in kids:
+            c = c + torch.sigmoid(W_f @ x + b_f + U_f @ h_k) * c_k
+        return torch.sigmoid(o) * torch.tanh(c), c
+
+    h_root, _ = cell(formula, False)
+    return W["readout.weight"] @ h_root + W["readout.bias"]
+
+
+def test_treelstm_matches_a_recursive_reference() -> None:
+    torch.manual_seed(2)
+    enc = make("treelstm", hidden=24, out_dim=8)
+    for p in enc.parameters():  # larger weights than the default init, so every term matters
+        torch.nn.init.normal_(p, std=0.5)
+    fs = [*THREE, LONG, MIXED, A]
+    batch = enc.collate([enc.featurize(f) for f in fs])
+    assert len(batch.levels) == max(f.depth for f in fs)  # one step per height, not per node
+    with torch.no_grad():
+        out = enc(batch)
+    expected = torch.stack([treelstm_reference(enc, f) for f in fs]).float()
+    torch.testing.assert_close(out, expected, atol=1e-5, rtol=0)
+
+
+# ----------------------------------------------------------------------------- featurization
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_featurize_is_pure_and_on_the_cpu(name: str) -> None:
+    cls = ENCODERS[name]  # static: no instance, hence no parameters, involved
+    for f in [*THREE, TrueF()]:
+        first, second = tensors(cls.featurize(f)), tensors(cls.featurize(f))
+        assert first and all(t.device.type == "cpu" for t in first)
+        assert len(first) == len(second)
+        assert all(torch.equal(a, b) for a, b in zip(first, second, strict=True))
+
+
+def test_goal_rows_are_the_distinct_atoms_with_obstacle_flags() -> None:
+    f = And((
+        Eventually(0, 5, A),
+        Always(0, 9, Not(B)),
+        Always(0, 9, Not(S)),
+        Or((Not(C), Eventually(1, 2, A))),
+        Not(Not(C)),  # C appears positively here, so it is a goal
+    ))
+    rows = ENCODERS["goal"].featurize(f)
+    expected = torch.tensor([
+        [1, 2, -1, 0.5, 0],  # A: goal, 2-D (z = -1), listed once although used twice
+        [-1, 0, -1, 1, 1],  # B: obstacle, side 1 in the size slot
+        [0.5, -0.5, 1.5, 0.25, 1],  # S: obstacle, 3-D
+        [2, -2, -1, 0.75, 0],  # C: goal
+    ])
+    assert rows.shape == (4, 5)
+    # row order is not part of the contract: compare as sets of rows
+    assert sorted(map(tuple, rows.tolist())) == sorted(map(tuple, expected.tolist()))
+
+
+def test_goal_encoder_handles_a_formula_without_atoms() -> None:
+    enc = small("goal")
+    assert ENCODERS["goal"].featurize(TrueF()).shape == (0, 5)
+    out = embed(enc, [TrueF(), A])
+    assert torch.isfinite(out).all()
+    with torch.no_grad():  # the empty set gets the learned empty embedding
+        torch.testing.assert_close(out[0], enc.readout(enc.empty))
+    assert (out[0] - out[1]).abs().max() > 1e-4
