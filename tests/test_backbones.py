@@ -1,0 +1,268 @@
+"""Backbones: every registered one trains a step and samples; the U-Net's contract; flow and DDPM
+math against closed forms (networks replaced by exact stubs); guidance as an argument."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+import torch
+
+import backbones
+from backbones.ddpm import DDPM
+from backbones.flow import FlowMatching
+from backbones.unet import TemporalUNet
+
+SMALL = {"channels": 2, "horizon": 16, "cond_dim": 6, "dim": 8}  # dim 8: GroupNorm(8) divides every width
+
+
+@pytest.fixture(autouse=True)
+def _seed() -> None:
+    torch.manual_seed(0)
+
+
+def seeded(seed: int = 1) -> torch.Generator:
+    """A fresh generator: two samplers given ``seeded()`` draw the same noise."""
+    return torch.Generator().manual_seed(seed)
+
+
+# -- registry and shared interface
+
+
+@pytest.mark.parametrize("name", sorted(backbones.BACKBONES))
+def test_every_backbone_trains_a_step_and_samples(name: str) -> None:
+    model = backbones.make(name, **SMALL)
+    assert type(model).__module__ == f"backbones.{name}"  # config name = registry key = file name
+    x1, cond = torch.randn(3, 16, 2), torch.randn(3, 6)
+    opt = torch.optim.Adam(model.parameters(), lr=1e-3)
+    loss = model.loss(x1, cond)
+    loss.backward()
+    assert loss.ndim == 0 and torch.isfinite(loss)
+    for pname, p in model.named_parameters():
+        assert p.grad is not None and torch.isfinite(p.grad).all(), pname
+    before = [p.detach().clone() for p in model.parameters()]
+    opt.step()
+    assert any(not torch.equal(b, p) for b, p in zip(before, model.parameters()))
+    for steps in (1, 2, 10):
+        x = model.sample(cond, steps=steps, generator=seeded())
+        assert x.shape == (3, 16, 2) and torch.isfinite(x).all()
+
+
+def test_unknown_name_lists_the_choices() -> None:
+    with pytest.raises(ValueError, match="unknown backbone 'nope'") as err:
+        backbones.make("nope")
+    assert all(name in str(err.value) for name in ("ddpm", "flow"))
+
+
+@pytest.mark.parametrize("name", sorted(backbones.BACKBONES))
+def test_guidance_is_an_argument(name: str) -> None:
+    model = backbones.make(name, **SMALL)
+    cond = torch.randn(3, 6)
+    plain = model.sample(cond, steps=10, generator=seeded())
+    zero = model.sample(cond, steps=10, guide=lambda x, t: torch.zeros_like(x), generator=seeded())
+    shifted = model.sample(cond, steps=10, guide=lambda x, t: torch.ones_like(x), generator=seeded())
+    assert torch.equal(plain, model.sample(cond, steps=10, generator=seeded()))
+    assert torch.equal(plain, zero)
+    assert (shifted - plain).abs().max() > 1e-3
+
+
+@pytest.mark.parametrize("name", sorted(backbones.BACKBONES))
+def test_guide_sees_normalised_time_and_can_differentiate(name: str) -> None:
+    model, seen = backbones.make(name, **SMALL), []
+
+    def guide(x: torch.Tensor, t: torch.Tensor) -> torch.Tensor:
+        seen.append(t)
+        x = x.requires_grad_()
+        return -torch.autograd.grad(x.square().sum(), x)[0]
+
+    model.sample(torch.randn(2, 6), steps=5, guide=guide)
+    assert len(seen) == 5 and all(t.shape == (2,) and 0 <= t.min() and t.max() <= 1 for t in seen)
+
+
+# -- the U-Net
+
+
+def test_unet_rejects_a_horizon_not_divisible_by_8() -> None:
+    net = TemporalUNet(channels=2, cond_dim=6, dim=8)
+    with pytest.raises(ValueError, match="divisible by 8, got T = 12"):
+        net(torch.randn(1, 12, 2), torch.zeros(1), torch.zeros(1, 6))
+    with pytest.raises(ValueError, match="divisible by 8"):
+        backbones.make("flow", **{**SMALL, "horizon": 20})
+
+
+def test_unet_output_depends_on_input_time_and_condition() -> None:
+    net = TemporalUNet(channels=2, cond_dim=6, dim=8)
+    x, t, cond = torch.randn(2, 16, 2), torch.tensor([0.3, 0.7]), torch.randn(2, 6)
+    out = net(x, t, cond)
+    assert out.shape == (2, 16, 2)
+    for changed in (net(x + 0.5, t, cond), net(x, t + 0.01, cond), net(x, t, cond + 0.5)):
+        assert (changed - out).abs().max() > 1e-5
+    # batch rows are independent: row 0's output does not see row 1's time or condition
+    other = net(x, torch.tensor([0.3, 0.1]), torch.cat([cond[:1], -cond[1:]]))
+    assert torch.allclose(other[0], out[0], atol=1e-6) and not torch.allclose(other[1], out[1])
+
+
+def test_unet_size_at_dim_32() -> None:
+    count = sum(p.numel() for p in TemporalUNet(channels=4, cond_dim=256 + 32, dim=32).parameters())
+    assert 4.0e6 < count < 5.0e6, count
+
+
+# -- flow matching math
+
+
+def test_flow_euler_step_with_a_constant_velocity() -> None:
+    model, v = FlowMatching(**SMALL), torch.randn(16, 2)
+    model.velocity = lambda x, t, cond: v.expand_as(x)
+    cond = torch.randn(3, 6)
+    x0 = torch.randn((3, 16, 2), generator=seeded())
+    assert torch.equal(model.sample(cond, steps=1, generator=seeded()), x0 + v)
+    assert torch.allclose(model.sample(cond, steps=7, generator=seeded()), x0 + v, atol=1e-6)
+
+
+def test_flow_loss_regresses_x1_minus_x0_at_grid_times() -> None:
+    model, x1, cond = FlowMatching(**SMALL, train_steps=7), torch.randn(4, 16, 2), torch.randn(4, 6)
+    torch.manual_seed(5)
+    loss = model.loss(x1, cond)
+    torch.manual_seed(5)  # the same draws, in the documented order
+    x0 = torch.randn_like(x1)
+    t = torch.randint(0, 7, (4,)).float() / 7
+    xt = t[:, None, None] * x1 + (1 - t[:, None, None]) * x0
+    assert torch.allclose(loss, (model.net(xt, t, cond) - (x1 - x0)).square().mean())
+
+
+def test_flow_training_times_lie_on_the_grid() -> None:
+    model, seen = FlowMatching(**SMALL, train_steps=7), []
+    model.velocity = lambda x, t, cond: seen.append(t) or torch.zeros_like(x)
+    x1 = torch.randn(300, 16, 2)
+    loss = model.loss(x1, torch.zeros(300, 6))
+    k = seen[0] * 7
+    assert torch.allclose(k, k.round(), atol=1e-5) and k.min() >= 0 and k.max() <= 6
+    assert len(k.round().unique()) == 7
+    assert abs(loss.item() - (x1.square().mean().item() + 1)) < 0.05  # E|x1 - x0|^2 with zero velocity
+
+
+def test_flow_point_mass_velocity_lands_on_the_point() -> None:
+    model, mu = FlowMatching(**SMALL), torch.randn(16, 2)
+    model.velocity = lambda x, t, cond: (mu - x) / (1 - t)[:, None, None]
+    for steps in (1, 3, 100):
+        assert torch.allclose(model.sample(torch.zeros(5, 6), steps=steps), mu.expand(5, 16, 2), atol=1e-4)
+
+
+def test_flow_gaussian_velocity_follows_the_closed_form_flow_map() -> None:
+    """Linear path from N(0, I) to N(mu, sigma^2 I): x_t = t mu + s_t x0, s_t = sqrt((1-t)^2 + t^2 sigma^2),
+    v(x, t) = mu + (s_t' / s_t)(x - t mu); so Euler's end point approaches mu + sigma x0."""
+    model, mu, sigma = FlowMatching(**SMALL), torch.randn(16, 2), 0.5
+
+    def velocity(x: torch.Tensor, t: torch.Tensor, cond: torch.Tensor) -> torch.Tensor:
+        t = t[:, None, None]
+        s2 = (1 - t) ** 2 + t**2 * sigma**2
+        return mu + (t * sigma**2 - (1 - t)) / s2 * (x - t * mu)
+
+    model.velocity = velocity
+    target = mu + sigma * torch.randn((4, 16, 2), generator=seeded())
+    err = {n: (model.sample(torch.zeros(4, 6), n, generator=seeded()) - target).abs().max().item() for n in (100, 400)}
+    assert err[400] < 1e-2 and 3.5 < err[100] / err[400] < 4.5, err  # Euler: first order in 1 / steps
+
+
+# -- DDPM math
+
+
+@pytest.mark.parametrize("K", [100, 37])
+def test_ddpm_cosine_schedule(K: int) -> None:
+    abar, s = DDPM(**SMALL, steps=K).alpha_bar.double(), 0.008
+    f = [math.cos((k / K + s) / (1 + s) * math.pi / 2) ** 2 for k in range(K + 1)]
+    betas = [min(1 - f[k + 1] / f[k], 0.999) for k in range(K)]
+    assert betas[-1] == 0.999 and all(b < 0.999 for b in betas[:-1])  # only the last is clipped
+    expected = torch.tensor([f[k + 1] / f[0] for k in range(K - 1)] + [f[K - 1] / f[0] * 0.001]).double()
+    assert torch.allclose(abar, expected, rtol=1e-5, atol=1e-12)
+    assert (abar[1:] < abar[:-1]).all() and abar[0] < 1 and abar[-1] > 0
+
+
+def test_ddpm_forward_marginal_and_loss() -> None:
+    model, seen = DDPM(**{**SMALL, "horizon": 8}), []
+    model.epsilon = lambda x, k, cond: seen.append((x, k)) or torch.zeros_like(x)
+    mu = torch.full((8, 2), 2.0)
+    loss = model.loss(mu.expand(4000, 8, 2), torch.zeros(4000, 6))
+    xk, k = seen[0]
+    ab = model.alpha_bar[k][:, None, None]
+    assert k.min() == 0 and k.max() == 99 and len(k.unique()) > 90
+    for rows in (k < 30, k >= 70):  # early (mean ~ mu) and late (mean ~ 0) steps
+        z = (xk[rows] - ab[rows].sqrt() * mu) / (1 - ab[rows]).sqrt()
+        assert abs(z.mean().item()) < 0.05 and abs(z.var().item() - 1) < 0.05
+    assert abs(loss.item() - 1) < 0.05  # E|eps|^2 with a zero predictor
+
+
+def test_ddpm_loss_is_the_mse_on_eps_of_the_same_draws() -> None:
+    model, x1, cond = DDPM(**SMALL), torch.randn(4, 16, 2), torch.randn(4, 6)
+    torch.manual_seed(3)
+    loss = model.loss(x1, cond)
+    torch.manual_seed(3)
+    eps, k = torch.randn_like(x1), torch.randint(0, 100, (4,))
+    ab = model.alpha_bar[k][:, None, None]
+    pred = model.net(ab.sqrt() * x1 + (1 - ab).sqrt() * eps, k / 100, cond)
+    assert torch.allclose(loss, (pred - eps).square().mean())
+
+
+@pytest.mark.parametrize("steps", [None, 10, 2, 1])
+def test_ddpm_perfect_predictor_returns_the_point_mass(steps: int | None) -> None:
+    model, mu = DDPM(**SMALL), 2 * torch.rand(16, 2) - 1
+
+    def epsilon(x: torch.Tensor, k: torch.Tensor, cond: torch.Tensor) -> torch.Tensor:
+        ab = model.alpha_bar[k][:, None, None]
+        return (x - ab.sqrt() * mu) / (1 - ab).sqrt()
+
+    model.epsilon = epsilon
+    x = model.sample(torch.zeros(5, 6), steps=steps, generator=seeded())
+    assert torch.allclose(x, mu.expand(5, 16, 2), atol=1e-3)
+
+
+def point_mass_epsilon(model: DDPM, mu: torch.Tensor, seen: list):
+    """The exact eps predictor for data = mu, recording each (x_k, k) it is asked about."""
+
+    def epsilon(x: torch.Tensor, k: torch.Tensor, cond: torch.Tensor) -> torch.Tensor:
+        seen.append((x, k))
+        ab = model.alpha_bar[k][:, None, None]
+        return (x - ab.sqrt() * mu) / (1 - ab).sqrt()
+
+    return epsilon
+
+
+@pytest.mark.parametrize("steps", [None, 10])
+def test_ddpm_reverse_steps_keep_the_forward_marginals(steps: int | None) -> None:
+    """With the exact x0, a posterior step maps q(x_k | x0) to q(x_k' | x0): every intermediate
+    sample is N(sqrt(abar_k) mu, 1 - abar_k)."""
+    model, mu, seen = DDPM(**SMALL), torch.full((16, 2), 1.5), []
+    model.epsilon = point_mass_epsilon(model, mu, seen)
+    model.sample(torch.zeros(1000, 6), steps=steps, generator=seeded())
+    assert len(seen) == (steps or 100)
+    for x, k in seen[1:]:
+        ab = model.alpha_bar[k[0]]
+        z = (x - ab.sqrt() * mu) / (1 - ab).sqrt()
+        assert abs(z.mean().item()) < 0.03 and abs(z.var().item() - 1) < 0.03, k[0].item()
+
+
+def test_ddpm_guide_is_scaled_by_the_posterior_variance() -> None:
+    model, mu, plain, guided = DDPM(**SMALL), torch.zeros(16, 2), [], []
+    model.epsilon = point_mass_epsilon(model, mu, plain)
+    model.sample(torch.zeros(3, 6), steps=2, generator=seeded())
+    model.epsilon = point_mass_epsilon(model, mu, guided)
+    model.sample(torch.zeros(3, 6), steps=2, guide=lambda x, t: torch.full_like(x, 2.0), generator=seeded())
+    ab, ab_prev = model.alpha_bar[99].item(), model.alpha_bar[0].item()
+    beta_tilde = (1 - ab_prev) / (1 - ab) * (1 - ab / ab_prev)  # first of the two steps, 99 -> 0
+    assert torch.allclose(guided[1][0] - plain[1][0], torch.full((3, 16, 2), 2.0 * beta_tilde), atol=1e-6)
+
+
+def test_ddpm_clips_the_predicted_x0() -> None:
+    model = DDPM(**SMALL, clip=1.5)
+    model.epsilon = lambda x, k, cond: -10 * x  # predicts a huge x0
+    x = model.sample(torch.zeros(5, 6), steps=10, generator=seeded())
+    assert x.abs().max() <= 1.5 + 1e-5 and x.abs().max() > 1.4
+
+
+def test_ddpm_strided_timesteps() -> None:
+    model = DDPM(**SMALL)
+    assert model.timesteps(1) == [99] and model.timesteps(2) == [99, 0]
+    assert model.timesteps(100) == list(range(99, -1, -1))
+    assert len(set(model.timesteps(37))) == 37
+    with pytest.raises(ValueError, match="1 .. 100 steps, got 101"):
+        model.sample(torch.zeros(1, 6), steps=101)
