@@ -11,7 +11,7 @@ def register(subs) -> None:
     p = subs.add_parser(
         "data",
         help="generate demonstrations (ablate data env=linear n_specs=2000 workers=2), "
-        "or draw them (ablate data show path=DIR n=16)",
+        "or draw them (ablate data show [path=DIR] [n=16]; default: the default dataset)",
     )
     p.add_argument("overrides", nargs="*", help="key=value settings, or 'show' then key=value")
     p.set_defaults(func=run)
@@ -22,8 +22,6 @@ def run(args: argparse.Namespace) -> int:
         from ablate.data.show import ShowConfig, show
 
         config = apply_overrides(ShowConfig(), args.overrides[1:])
-        if not config.path:
-            raise ValueError("ablate data show needs path=<dataset folder>")
         print(f"wrote {show(config)}")
         return 0
     from ablate.data.generate import DataConfig

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import envs
+from ablate.data.generate import DataConfig, dataset_dir
 from ablate.data.shards import MANIFEST, DatasetError, read_json, read_shard
 from ablate.stl import parse
 from ablate.stl.templates import TEMPLATES
@@ -14,7 +15,7 @@ from ablate.stl.templates import TEMPLATES
 
 @dataclass
 class ShowConfig:
-    path: str = ""  # dataset folder
+    path: str = ""  # dataset folder; default: the built-in default dataset's
     n: int = 16  # scenes to draw
     out: str = ""  # PNG path, default <path>/show.png
     split: str = "train"  # train, val or all
@@ -27,7 +28,7 @@ def show(config: ShowConfig) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    root = Path(config.path)
+    root = Path(config.path) if config.path else dataset_dir(DataConfig())
     if not (root / MANIFEST).exists():
         raise DatasetError(f"{root}: no {MANIFEST}; not a complete dataset folder")
     manifest = read_json(root / MANIFEST)
