@@ -372,7 +372,7 @@ def test_other_schema_version_is_refused(linear_root, tmp_path) -> None:
     assert f"reads {SCHEMA_VERSION}" in str(info.value)
 
 
-def test_unfinished_folder_is_refused(linear_root, tmp_path, capsys) -> None:
+def test_unfinished_folder_is_refused(linear_root, tmp_path, capsys, monkeypatch) -> None:
     root = copy_of(linear_root, tmp_path)
     (root / MANIFEST).unlink()
     with pytest.raises(DatasetError, match="dataset.json"):
@@ -387,8 +387,11 @@ def test_unfinished_folder_is_refused(linear_root, tmp_path, capsys) -> None:
     assert "Traceback" not in err
     assert main(["data", "show", f"path={tmp_path / 'nowhere'}"]) == 2
     assert "dataset.json" in capsys.readouterr().err
+    # without path=, show reads the default dataset, which does not exist under this ABLATE_HOME
+    monkeypatch.setenv("ABLATE_HOME", str(tmp_path / "home"))
     assert main(["data", "show"]) == 2
-    assert "path=" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert str(tmp_path / "home" / "data" / "linear-n2000-d2-s0") in err and "dataset.json" in err
 
 
 def test_unreadable_manifest_is_a_dataset_error(linear_root, tmp_path) -> None:

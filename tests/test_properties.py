@@ -10,7 +10,17 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from strategies import formulas, formulas_with_true, trace
 
-from ablate.stl import Always, And, Eventually, Formula, Not, Or, Until, parse, robustness
+from ablate.stl import (
+    Always,
+    And,
+    Eventually,
+    Formula,
+    Not,
+    Or,
+    Until,
+    parse,
+    robustness,
+)
 from ablate.stl.augment import augment
 
 SETTINGS = settings(max_examples=150, deadline=None)
