@@ -5,7 +5,7 @@
 For each env: the full pipeline (`ablate data`, 64-spec shards solved as one batch, 2 worker
 processes) on ``--specs`` specifications, and, as the baseline measured in the same run, the
 same solver one task at a time (one spec per solve call, as the reference implementation does)
-on a few specifications in one process. Prints medians over ``--repeats`` runs and the time a
+on the first ``--baseline-specs`` specifications, also with 2 workers. Prints medians over ``--repeats`` runs and the time a
 paper-size dataset (40,000 specifications) would take at the measured rate.
 """
 
@@ -31,7 +31,7 @@ def timed_run(config: DataConfig) -> tuple[float, dict]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--specs", type=int, default=256)
-    parser.add_argument("--baseline-specs", type=int, default=8)
+    parser.add_argument("--baseline-specs", type=int, default=32)
     parser.add_argument("--envs", nargs="+", default=["linear", "dubins"])
     parser.add_argument("--repeats", type=int, default=3)
     args = parser.parse_args()
@@ -46,7 +46,7 @@ def main() -> None:
                 for name, row in manifest["templates"].items():
                     for key in totals[name]:
                         totals[name][key] += row[key]
-                base = DataConfig(env=env, n_specs=args.baseline_specs, shard_size=1, workers=1,
+                base = DataConfig(env=env, n_specs=args.baseline_specs, shard_size=1, workers=2,
                                   seed=r, out=f"{tmp}/{env}-single-{r}")
                 seconds, _ = timed_run(base)
                 one_by_one.append(args.baseline_specs / seconds)
@@ -57,8 +57,8 @@ def main() -> None:
             for name in TEMPLATES:
                 t = totals[name]
                 print(f"| {name} | {t['specs']} | {t['solved']} | {t['solved'] / t['specs']:.2f} | {t['demos']} |")
-            print(f"batched pipeline: {rate:.2f} specs/s; one task per solve call (1 process): "
-                  f"{base_rate:.2f} specs/s; ratio {rate / base_rate:.1f}x")
+            print(f"batched pipeline: {rate:.2f} specs/s; one task per solve call: "
+                  f"{base_rate:.2f} specs/s; ratio {rate / base_rate:.2f}x")
             print(f"40,000 specs at {rate:.2f} specs/s: {40000 / rate / 3600:.2f} h")
 
 
