@@ -8,9 +8,10 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+from pathlib import Path
 from typing import Sequence, TypeVar
 
-from omegaconf import OmegaConf
+from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
 T = TypeVar("T")
@@ -54,3 +55,73 @@ def apply_overrides(schema: T, overrides: Sequence[str]) -> T:
 def to_dict(config) -> dict:
     """A plain, JSON-able dict of a (nested) dataclass config."""
     return dataclasses.asdict(config)
+
+
+# ----------------------------------------------------------------------------- run configs
+
+CONFIG_DIR = Path(__file__).parent / "configs"
+GROUPS = ("encoder", "backbone", "env")
+
+
+def _choices(group: str) -> list[str]:
+    return sorted(p.stem for p in (CONFIG_DIR / group).glob("*.yaml"))
+
+
+def _load(path: Path) -> DictConfig:
+    return OmegaConf.load(path)  # YAML safe loading; no tags, no code
+
+
+def _all_keys(cfg, prefix: str = "") -> list[str]:
+    out = []
+    for key, value in cfg.items():
+        name = f"{prefix}{key}"
+        out += _all_keys(value, name + ".") if isinstance(value, DictConfig) else [name]
+    return out
+
+
+def compose(overrides: Sequence[str] = ()) -> DictConfig:
+    """The run config: ``base.yaml``, then the ``scale`` preset, then the selected group files,
+    then dotted overrides. Unknown keys are errors that suggest the nearest name."""
+    pairs = []
+    for item in overrides:
+        if "=" not in item:
+            raise ConfigError(f"expected key=value, got {item!r}")
+        pairs.append(item.split("=", 1))
+    cfg = _load(CONFIG_DIR / "base.yaml")
+    chosen = {k: v for k, v in pairs if k in GROUPS or k == "scale"}
+    scale = chosen.get("scale", cfg.scale)
+    if scale not in _choices("scale"):
+        raise ConfigError(f"unknown scale {scale!r}; choose one of {_choices('scale')}")
+    cfg = OmegaConf.merge(cfg, _load(CONFIG_DIR / "scale" / f"{scale}.yaml"), {"scale": scale})
+    for group in GROUPS:
+        name = chosen.get(group, cfg[group])
+        if name not in _choices(group):
+            raise ConfigError(f"unknown {group} {name!r}; choose one of {_choices(group)}")
+        cfg[group] = _load(CONFIG_DIR / group / f"{name}.yaml")
+    OmegaConf.set_struct(cfg, True)
+    dotted = [(k, v) for k, v in pairs if k not in chosen]
+    valid = _all_keys(cfg)
+    for key, _ in dotted:
+        if key not in valid or key.endswith(".name"):
+            near = difflib.get_close_matches(key, [k for k in valid if not k.endswith(".name")], n=1)
+            hint = f"; did you mean {near[0]!r}?" if near else ""
+            raise ConfigError(f"unknown key {key!r}{hint}")
+    try:
+        merged = OmegaConf.merge(cfg, OmegaConf.from_dotlist([f"{k}={v}" for k, v in dotted]))
+    except OmegaConfBaseException as exc:
+        key = getattr(exc, "full_key", None)
+        reason = str(exc).splitlines()[0]
+        raise ConfigError(f"{key}: {reason}" if key else reason) from None
+    for key, text in dotted:  # YAML configs carry no types: check against the defaults
+        old, new = OmegaConf.select(cfg, key), OmegaConf.select(merged, key)
+        numeric = isinstance(old, float) and isinstance(new, int) and not isinstance(new, bool)
+        if old is not None and type(old) is not type(new) and not numeric:
+            raise ConfigError(f"{key}={text}: expected {type(old).__name__}, like the default {old!r}")
+    return merged
+
+
+def group_kwargs(section: DictConfig) -> dict:
+    """A group's settings as constructor arguments (everything but ``name``)."""
+    out = OmegaConf.to_container(section, resolve=True)
+    out.pop("name")
+    return out

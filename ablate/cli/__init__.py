@@ -7,12 +7,10 @@ import logging
 import os
 import sys
 
-from ablate.cli import data, stl
+from ablate.cli import data, fit, stl
 
 # Jobs that later issues fill in; until then they say so and exit with status 2.
 PLANNED = {
-    "fit": ("train one encoder x backbone pairing", "#4"),
-    "eval": ("evaluate a trained run", "#4"),
     "sweep": ("run a grid of experiments", "#6"),
     "report": ("rebuild figures and tables from run results", "#6"),
 }
@@ -35,6 +33,7 @@ def build_parser() -> argparse.ArgumentParser:
     subs = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     stl.register(subs)
     data.register(subs)
+    fit.register(subs)
     for name, (summary, issue) in PLANNED.items():
         p = subs.add_parser(name, help=f"{summary} (not implemented yet: issue {issue})")
         p.add_argument("overrides", nargs="*", help="key=value settings")

@@ -1,0 +1,44 @@
+"""``ablate fit [key=value ...]`` trains and evaluates; ``ablate eval run=DIR [key=value ...]``."""
+
+from __future__ import annotations
+
+import argparse
+
+
+def register(subs) -> None:
+    p = subs.add_parser("fit", help="train one encoder x backbone pairing, then evaluate it "
+                        "(ablate fit encoder=treelstm backbone=flow env=dubins trainer.max_epochs=50)")
+    p.add_argument("overrides", nargs="*", help="key=value settings; a bare group name selects a group file")
+    p.set_defaults(func=run_fit)
+    e = subs.add_parser("eval", help="evaluate a trained run "
+                        "(ablate eval run=DIR split=val n_specs=256 samples=1024 ode_steps=10 ood=0)")
+    e.add_argument("overrides", nargs="*", help="run=DIR, then eval settings as key=value")
+    e.set_defaults(func=run_eval)
+
+
+def run_fit(args: argparse.Namespace) -> int:
+    from ablate.data.shards import read_json
+    from ablate.fit import fit
+
+    folder = fit(args.overrides)
+    metrics = read_json(folder / "results.json")["metrics"]
+    for split, m in metrics.items():
+        print(f"{split}: satisfaction {m['satisfaction']:.3f} over {m['n_specs']} specs "
+              f"(predicted states {m['satisfaction_predicted_states']:.3f})")
+    print(f"run: {folder}")
+    return 0
+
+
+def run_eval(args: argparse.Namespace) -> int:
+    from ablate.fit import evaluate_run
+
+    runs = [o for o in args.overrides if o.startswith("run=")]
+    if len(runs) != 1:
+        raise ValueError("ablate eval needs exactly one run=<run folder>")
+    rest = [o for o in args.overrides if not o.startswith("run=")]
+    tag = "-" + "-".join(o.replace("=", "") for o in rest) if rest else "-eval"
+    summary = evaluate_run(runs[0].split("=", 1)[1], overrides=rest, tag=tag)
+    for split, m in summary.items():
+        print(f"{split}: satisfaction {m['satisfaction']:.3f} over {m['n_specs']} specs, "
+              f"{m['seconds_median']:.3f} s/spec median")
+    return 0

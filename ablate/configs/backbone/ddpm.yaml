@@ -1,0 +1,3 @@
+name: ddpm
+steps: 100
+clip: 5.0

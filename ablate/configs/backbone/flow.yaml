@@ -1,0 +1,2 @@
+name: flow
+train_steps: 100

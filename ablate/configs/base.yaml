@@ -1,0 +1,39 @@
+# Defaults of `ablate fit` and `ablate eval`. Override any key as key=value on the command
+# line; a bare group name (encoder=treelstm) selects configs/<group>/<name>.yaml.
+seed: 0
+scale: cpu            # preset applied first: cpu (small, minutes on a laptop) or paper
+encoder: gcn          # group: gcn | gru | transformer | treelstm | goal
+backbone: flow        # group: flow | ddpm
+env: linear           # group: linear | dubins
+data:
+  path: ""            # a dataset folder; empty: build/find the one these settings describe
+  n_specs: 2000
+  demos_per_spec: 2
+  seed: 0
+  workers: 2
+model:
+  dim: 32             # U-Net base width (channels dim x (1, 2, 4, 8))
+  x0_dim: 32          # width of the initial-state embedding beside the encoder's
+optim:
+  lr: 5.0e-4
+  final_lr: 5.0e-5    # reached by cosine decay at decay_fraction of training, then constant
+  decay_fraction: 0.9
+trainer:
+  max_epochs: 40
+  batch_size: 256
+  accelerator: auto
+  devices: 1
+  precision: 32-true
+  num_workers: 0
+  log_every_n_steps: 10
+eval:
+  n_specs: 64         # per split
+  samples: 256        # trajectories sampled per specification; the best is kept
+  ode_steps: 10       # sampling steps (flow: Euler steps; ddpm: strided steps)
+  ood: 0              # OOD augmentation k (0: none)
+  splits: [train, val]
+logger:
+  wandb: offline      # online | offline | disabled
+run:
+  dir: ""             # default: $ABLATE_HOME/runs/<encoder>-<backbone>-<env>-s<seed>
+  resume: false

@@ -1,0 +1,4 @@
+name: gcn
+hidden: 256
+out_dim: 256
+layers: 4

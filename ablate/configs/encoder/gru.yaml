@@ -1,0 +1,4 @@
+name: gru
+hidden: 256
+out_dim: 256
+layers: 4

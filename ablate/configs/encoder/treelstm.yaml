@@ -1,0 +1,3 @@
+name: treelstm
+hidden: 256
+out_dim: 256

@@ -1,0 +1,124 @@
+"""The evaluation protocol, scored honestly.
+
+For each specification: sample ``samples`` plans in one batch, roll their controls through the
+env's dynamics, score every rollout with exact robustness, keep the best. A specification is
+satisfied if its best rollout has robustness > 0. The reference scored the model's predicted
+states instead; that score is reported beside ours. Runtime per specification runs from
+featurising the formula to the last score (the GPU is synchronised before reading the clock).
+"""
+
+from __future__ import annotations
+
+import csv
+import statistics
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from ablate.data.shards import write_json
+from ablate.stl import parse, robustness
+from ablate.stl.augment import augment
+from ablate.stl.templates import TEMPLATES
+
+SPLITS = {"train": 0, "val": 1}
+
+
+@dataclass
+class EvalSpec:
+    index: int
+    formula: str
+    template: int
+    split: str
+    x0: np.ndarray  # (n,) initial state of the spec's first demonstration
+
+
+def eval_specs(specs: dict, demos: dict, split: str, n: int) -> list[EvalSpec]:
+    """The first ``n`` specifications of ``split`` that have a demonstration."""
+    if split not in SPLITS:
+        raise ValueError(f"split must be one of {sorted(SPLITS)}, got {split!r}")
+    first_demo = {}
+    for row, index in enumerate(demos["spec_index"].tolist()):
+        first_demo.setdefault(index, row)
+    out = []
+    for j, index in enumerate(specs["spec_index"].tolist()):
+        if specs["split"][j] == SPLITS[split] and index in first_demo:
+            out.append(EvalSpec(index, str(specs["formula"][j]), int(specs["template"][j]), split,
+                                demos["x0"][first_demo[index]]))
+            if len(out) == n:
+                break
+    return out
+
+
+def _sync(device: torch.device) -> None:
+    if device.type == "cuda":
+        torch.cuda.synchronize(device)
+
+
+def evaluate(planner, env, items: list[EvalSpec], samples: int, steps: int, ood: int = 0,
+             seed: int = 0, progress: bool = True) -> list[dict]:
+    """One row per specification: best exact robustness of the rollouts, of the predicted
+    states, satisfaction of each, and seconds."""
+    planner.eval()
+    device = planner.device
+    encoder = planner.encoder
+    generator = torch.Generator(device=device).manual_seed(seed)
+    rng = np.random.default_rng(seed)
+    rows = []
+    for item in tqdm(items, desc="eval", unit="spec", disable=not progress):
+        formula = parse(item.formula)
+        if ood:
+            formula = augment(formula, ood, rng)
+        _sync(device)
+        start = time.perf_counter()
+        cond = encoder.to_device(encoder.collate([encoder.featurize(formula)]), device)
+        x0 = torch.as_tensor(item.x0, dtype=torch.float32, device=device)
+        controls, predicted = planner.sample(cond, x0, samples, steps, generator=generator)
+        with torch.no_grad():
+            rollout = env.rollout(x0[None].expand(samples, -1), controls)
+            rho = robustness(formula, env.positions(rollout))
+            rho_pred = robustness(formula, env.positions(predicted))
+            best, best_pred = rho.max().item(), rho_pred.max().item()
+        _sync(device)
+        rows.append({
+            "spec": item.index, "split": item.split, "template": TEMPLATES[item.template],
+            "nodes": formula.num_nodes, "ood": ood, "best_rho": best, "satisfied": best > 0,
+            "best_rho_predicted": best_pred, "satisfied_predicted": best_pred > 0,
+            "seconds": time.perf_counter() - start,
+        })
+    return rows
+
+
+def summarize(rows: list[dict]) -> dict:
+    """Satisfaction rates (overall and per template) and runtimes, per split."""
+    out = {}
+    for split in sorted({r["split"] for r in rows}):
+        part = [r for r in rows if r["split"] == split]
+        seconds = [r["seconds"] for r in part]
+        out[split] = {
+            "n_specs": len(part),
+            "satisfaction": float(np.mean([r["satisfied"] for r in part])),
+            "satisfaction_predicted_states": float(np.mean([r["satisfied_predicted"] for r in part])),
+            "per_template": {
+                t: float(np.mean([r["satisfied"] for r in part if r["template"] == t]))
+                for t in TEMPLATES if any(r["template"] == t for r in part)
+            },
+            "seconds_median": statistics.median(seconds),
+            "seconds_mean": statistics.fmean(seconds),
+        }
+    return out
+
+
+def write_results(folder: Path, rows: list[dict], summary: dict, settings: dict, tag: str = "") -> Path:
+    """``results{tag}.json`` (summary and settings) and ``eval{tag}.csv`` (one row per spec)."""
+    folder = Path(folder)
+    with open(folder / f"eval{tag}.csv", "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    path = folder / f"results{tag}.json"
+    write_json(path, {"eval": settings, "metrics": summary})
+    return path

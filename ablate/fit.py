@@ -1,0 +1,161 @@
+"""``ablate fit`` and ``ablate eval``: train one encoder x backbone pairing, then score it.
+
+A run folder holds the resolved ``config.yaml``, ``git.txt`` (commit), ``stats.json``
+(normalisation), ``logs/metrics.csv`` (Lightning CSVLogger), ``checkpoints/`` (last and
+best by val loss), ``results.json`` and ``eval.csv``; wandb writes under ``wandb/``.
+"""
+
+from __future__ import annotations
+
+import difflib
+import logging
+import subprocess
+from pathlib import Path
+
+import torch
+from omegaconf import DictConfig, OmegaConf
+
+import backbones
+import encoders
+import envs
+from ablate.config import compose, group_kwargs
+from ablate.data import generate
+from ablate.data.module import Normalizer, STLDataModule, load_dataset
+from ablate.data.shards import read_json, write_json
+from ablate.evaluate import eval_specs, evaluate, summarize, write_results
+from ablate.planner import Planner
+
+log = logging.getLogger(__name__)
+
+
+def run_dir(cfg: DictConfig) -> Path:
+    if cfg.run.dir:
+        return Path(cfg.run.dir)
+    name = f"{cfg.encoder.name}-{cfg.backbone.name}-{cfg.env.name}-{cfg.scale}-s{cfg.seed}"
+    return generate.ablate_home() / "runs" / name
+
+
+def dataset_root(cfg: DictConfig) -> Path:
+    """The configured dataset folder, generated first if these settings have none yet."""
+    if cfg.data.path:
+        return Path(cfg.data.path)
+    return generate.run(generate.DataConfig(
+        env=cfg.env.name, n_specs=cfg.data.n_specs, demos_per_spec=cfg.data.demos_per_spec,
+        seed=cfg.data.seed, workers=cfg.data.workers))
+
+
+def build_planner(cfg: DictConfig, stats: dict) -> tuple[Planner, object]:
+    env = envs.make(cfg.env.name)
+    encoder = encoders.make(cfg.encoder.name, **group_kwargs(cfg.encoder))
+    backbone = backbones.make(
+        cfg.backbone.name, channels=env.state_dim + env.control_dim, horizon=env.horizon,
+        cond_dim=encoder.out_dim + cfg.model.x0_dim, dim=cfg.model.dim, **group_kwargs(cfg.backbone))
+    planner = Planner(encoder, backbone, Normalizer(stats), env.state_dim, env.control_dim,
+                      x0_dim=cfg.model.x0_dim, lr=cfg.optim.lr, final_lr=cfg.optim.final_lr,
+                      decay_fraction=cfg.optim.decay_fraction)
+    return planner, env
+
+
+def _git_commit() -> str:
+    try:
+        here = Path(__file__).parent
+        return subprocess.run(["git", "-C", str(here), "rev-parse", "HEAD"], capture_output=True,
+                              text=True, timeout=10).stdout.strip() or "unknown"
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
+def _loggers(cfg: DictConfig, folder: Path) -> list:
+    from lightning.pytorch.loggers import CSVLogger, WandbLogger
+
+    loggers = [CSVLogger(folder, name="logs", version="")]
+    if cfg.logger.wandb != "disabled":
+        if cfg.logger.wandb not in ("online", "offline"):
+            raise ValueError(f"logger.wandb must be online, offline or disabled, got {cfg.logger.wandb!r}")
+        loggers.append(WandbLogger(save_dir=str(folder), mode=cfg.logger.wandb, project="ablate",
+                                   name=folder.name, config=OmegaConf.to_container(cfg)))
+    return loggers
+
+
+def fit(overrides: list[str]) -> Path:
+    """Train as configured, evaluate, write the run folder; returns it."""
+    import lightning as L
+    from lightning.pytorch.callbacks import ModelCheckpoint
+
+    cfg = compose(overrides)
+    L.seed_everything(cfg.seed, workers=True)
+    folder = run_dir(cfg)
+    folder.mkdir(parents=True, exist_ok=True)
+    root = dataset_root(cfg)
+    manifest, _, _ = load_dataset(root)
+    if manifest["settings"]["env"] != cfg.env.name:
+        raise ValueError(f"{root} holds {manifest['settings']['env']} data, but env={cfg.env.name}")
+    OmegaConf.save(OmegaConf.merge(cfg, {"data": {"path": str(root)}}), folder / "config.yaml")
+    (folder / "git.txt").write_text(_git_commit() + "\n")
+    write_json(folder / "stats.json", manifest["stats"])
+    planner, env = build_planner(cfg, manifest["stats"])
+    module = STLDataModule(root, batch_size=cfg.trainer.batch_size, featurize=type(planner.encoder).featurize,
+                           collate=type(planner.encoder).collate, num_workers=cfg.trainer.num_workers)
+    checkpoints = ModelCheckpoint(dirpath=folder / "checkpoints", filename="best", monitor="val/loss",
+                                  save_last=True, save_top_k=1)
+    trainer = L.Trainer(
+        max_epochs=cfg.trainer.max_epochs, accelerator=cfg.trainer.accelerator,
+        devices=cfg.trainer.devices, precision=cfg.trainer.precision, logger=_loggers(cfg, folder),
+        callbacks=[checkpoints], default_root_dir=folder, log_every_n_steps=cfg.trainer.log_every_n_steps,
+        deterministic=False, enable_model_summary=False)
+    last = folder / "checkpoints" / "last.ckpt"
+    resume = cfg.run.resume and last.exists()
+    trainer.fit(planner, module, ckpt_path=str(last) if resume else None)
+    evaluate_run(folder, planner=planner.to(_device(cfg)), env=env, cfg=cfg)
+    return folder
+
+
+def _device(cfg: DictConfig) -> torch.device:
+    wants_gpu = cfg.trainer.accelerator in ("auto", "gpu", "cuda")
+    return torch.device("cuda" if wants_gpu and torch.cuda.is_available() else "cpu")
+
+
+def load_run(folder: Path) -> tuple[DictConfig, Planner, object]:
+    """Config, planner (weights of the last checkpoint, ``weights_only``) and env of a run."""
+    folder = Path(folder)
+    for needed in ("config.yaml", "stats.json", "checkpoints/last.ckpt"):
+        if not (folder / needed).exists():
+            raise FileNotFoundError(f"{folder}: no {needed}; is this a finished `ablate fit` run?")
+    cfg = OmegaConf.load(folder / "config.yaml")
+    planner, env = build_planner(cfg, read_json(folder / "stats.json"))
+    state = torch.load(folder / "checkpoints" / "last.ckpt", map_location="cpu", weights_only=True)
+    planner.load_state_dict(state["state_dict"])
+    return cfg, planner.to(_device(cfg)), env
+
+
+def compose_eval(cfg: DictConfig, overrides: list[str]) -> DictConfig:
+    """A run's config with ``eval`` overrides (``split=val`` is short for ``splits=[val]``)."""
+    dotted = []
+    for item in overrides:
+        key, _, value = item.partition("=")
+        if key == "split":
+            key, value = "splits", f"[{value}]"
+        if key not in cfg.eval:
+            near = difflib.get_close_matches(key, [*cfg.eval, "split"], n=1)
+            raise ValueError(f"unknown eval key {key!r}" + (f"; did you mean {near[0]!r}?" if near else
+                             f"; keys: {', '.join(cfg.eval)}"))
+        dotted.append(f"eval.{key}={value}")
+    return OmegaConf.merge(cfg, OmegaConf.from_dotlist(dotted))
+
+
+def evaluate_run(folder: Path, planner=None, env=None, cfg: DictConfig | None = None,
+                 overrides: list[str] = (), tag: str = "") -> dict:
+    """Evaluate a run (its config's ``eval`` section, overridable) and write its results."""
+    if planner is None:
+        cfg, planner, env = load_run(folder)
+    if overrides:
+        cfg = compose_eval(cfg, overrides)
+    _, specs, demos = load_dataset(Path(cfg.data.path) if cfg.data.path else dataset_root(cfg))
+    items = [it for split in cfg.eval.splits for it in eval_specs(specs, demos, split, cfg.eval.n_specs)]
+    rows = evaluate(planner, env, items, cfg.eval.samples, cfg.eval.ode_steps, cfg.eval.ood, cfg.seed)
+    summary = summarize(rows)
+    write_results(folder, rows, summary, OmegaConf.to_container(cfg.eval), tag)
+    for split, s in summary.items():
+        log.info("%s: satisfaction %.3f (predicted states %.3f) on %d specs, %.3f s/spec median",
+                 split, s["satisfaction"], s["satisfaction_predicted_states"], s["n_specs"], s["seconds_median"])
+    return summary

@@ -1,0 +1,165 @@
+"""Configs, the Planner over every encoder x backbone, the evaluation protocol, and a tiny
+end-to-end fit + eval + resume through the CLI."""
+
+from __future__ import annotations
+
+import csv
+import itertools
+import json
+import math
+
+import numpy as np
+import pytest
+import torch
+from omegaconf import OmegaConf
+
+import backbones
+import encoders
+import envs
+from ablate.cli import main
+from ablate.config import ConfigError, compose
+from ablate.data.generate import DataConfig, run
+from ablate.data.module import STLDataModule, load_dataset
+from ablate.evaluate import eval_specs, evaluate, summarize
+from ablate.fit import build_planner
+from ablate.planner import paper_schedule
+from ablate.solver import SolverConfig
+from ablate.stl import parse
+
+SMALL = ["encoder.hidden=16", "encoder.out_dim=16", "model.dim=8", "model.x0_dim=8"]
+
+
+@pytest.fixture(scope="module")
+def tiny_data(tmp_path_factory):
+    out = tmp_path_factory.mktemp("data") / "linear"
+    config = DataConfig(env="linear", n_specs=10, shard_size=5, workers=1, out=str(out),
+                        solver=SolverConfig(starts=2, inits=2, iterations=40))
+    return run(config, progress=False)
+
+
+@pytest.mark.parametrize("encoder,backbone,env,scale", itertools.product(
+    sorted(encoders.ENCODERS), sorted(backbones.BACKBONES), sorted(envs.ENVS), ["cpu", "paper"]))
+def test_every_config_composes(encoder, backbone, env, scale) -> None:
+    cfg = compose([f"encoder={encoder}", f"backbone={backbone}", f"env={env}", f"scale={scale}"])
+    assert (cfg.encoder.name, cfg.backbone.name, cfg.env.name, cfg.scale) == (encoder, backbone, env, scale)
+    assert cfg.trainer.max_epochs == (1000 if scale == "paper" else 40)
+
+
+def test_config_errors_name_the_key() -> None:
+    with pytest.raises(ConfigError, match=r"unknown encoder 'gnn'; choose one of \['gcn'"):
+        compose(["encoder=gnn"])
+    with pytest.raises(ConfigError, match="did you mean 'trainer.max_epochs'"):
+        compose(["trainer.max_epoch=3"])
+    with pytest.raises(ConfigError, match="did you mean 'encoder.hidden'"):
+        compose(["encoder=gru", "encoder.hiden=3"])
+    with pytest.raises(ConfigError, match="eval.samples=many: expected int"):
+        compose(["eval.samples=many"])
+    assert compose(["encoder=treelstm", "encoder.hidden=128"]).encoder.hidden == 128
+    assert compose(["optim.lr=1"]).optim.lr == 1  # an int where a float is expected is fine
+
+
+def test_paper_schedule() -> None:
+    lr, final, total = 5e-4, 5e-5, 1000
+    values = [paper_schedule(s, total, lr, final, 0.9) * lr for s in range(total)]
+    assert values[0] == pytest.approx(lr)
+    assert values[450] == pytest.approx((lr + final) / 2)  # half way through the cosine
+    assert values[900] == pytest.approx(final) and values[999] == pytest.approx(final)
+    assert all(a >= b - 1e-15 for a, b in zip(values, values[1:]))
+
+
+FORMULAS = [
+    "!circle(0, 0, 1) U[0,30] circle(2, 2, 0.5) & G[0,63] !circle(-2, 0, 1)",
+    "F[0,20] G[0,5] circle(1, 1, 0.6) | F[30,60] circle(-3, 3, 0.5)",
+    "F[2,30] (circle(3, -3, 0.5) & F[0,10] circle(-3, -3, 0.5))",
+]
+
+
+@pytest.mark.parametrize("encoder,backbone", itertools.product(sorted(encoders.ENCODERS), sorted(backbones.BACKBONES)))
+def test_planner_trains_and_samples_for_every_pairing(encoder, backbone, tiny_data) -> None:
+    manifest, _, _ = load_dataset(tiny_data)
+    cfg = compose([f"encoder={encoder}", f"backbone={backbone}", *SMALL])
+    planner, env = build_planner(cfg, manifest["stats"])
+    enc = planner.encoder
+    batch = {"cond": enc.collate([enc.featurize(parse(f)) for f in FORMULAS]),
+             "controls": torch.randn(3, 64, 2), "states": torch.randn(3, 65, 2)}
+    batch["x0"] = batch["states"][:, 0]
+    loss = planner.backbone.loss(planner.rows(batch), planner.condition(batch["cond"], batch["x0"]))
+    loss.backward()
+    assert torch.isfinite(loss)
+    grads = [p.grad for p in planner.parameters() if p.requires_grad]
+    assert all(g is None or torch.isfinite(g).all() for g in grads)
+    assert sum(g is not None and g.abs().sum() > 0 for g in grads) >= 0.8 * len(grads)
+    one = enc.collate([enc.featurize(parse(FORMULAS[0]))])
+    controls, states = planner.sample(one, torch.tensor([1.0, -1.0]), samples=5, steps=2)
+    assert controls.shape == (5, 64, 2) and states.shape == (5, 65, 2)
+    assert torch.equal(states[:, 0], torch.tensor([[1.0, -1.0]]).expand(5, 2))
+
+
+class DemoPlanner:
+    """A stand-in planner that 'plans' a specification's stored demonstration (controls) and
+    predicts states far from anything: the protocol must score the rollout, not the states."""
+
+    def __init__(self, demos: dict, encoder) -> None:
+        self.demos, self.encoder, self.device = demos, encoder, torch.device("cpu")
+        self.current = None
+
+    def eval(self):
+        return self
+
+    def sample(self, cond, x0, samples, steps, generator=None):
+        row = int(np.nonzero(np.all(self.demos["x0"] == x0.numpy(), axis=1))[0][0])
+        controls = torch.from_numpy(self.demos["controls"][row]).float()[None].expand(samples, -1, -1)
+        return controls, torch.full((samples, 65, 2), 99.0)
+
+
+def test_evaluation_scores_rollouts_of_the_planned_controls(tiny_data) -> None:
+    _, specs, demos = load_dataset(tiny_data)
+    items = eval_specs(specs, demos, "train", 100) + eval_specs(specs, demos, "val", 100)
+    assert {it.split for it in items} == {"train", "val"} and len(items) == len(set(demos["spec_index"].tolist()))
+    env = envs.make("linear")
+    rows = evaluate(DemoPlanner(demos, encoders.make("gcn", hidden=8, out_dim=8)), env, items,
+                    samples=3, steps=1, progress=False)
+    assert all(r["satisfied"] and not r["satisfied_predicted"] for r in rows)
+    for r in rows:  # the best rollout is the demo itself: its stored robustness
+        stored = demos["robustness"][np.nonzero(demos["spec_index"] == r["spec"])[0][0]]
+        assert r["best_rho"] == pytest.approx(stored, abs=1e-4)
+    summary = summarize(rows)
+    assert summary["train"]["satisfaction"] == 1.0 and summary["val"]["satisfaction_predicted_states"] == 0.0
+    assert set(summary["train"]["per_template"]) <= {"single", "multi", "sequential", "partial"}
+
+
+def test_fit_eval_and_resume_end_to_end(tiny_data, tmp_path, capsys) -> None:
+    run_dir = tmp_path / "run"
+    args = ["fit", f"data.path={tiny_data}", f"run.dir={run_dir}", "trainer.max_epochs=1", "logger.wandb=disabled",
+            "eval.n_specs=2", "eval.samples=4", "eval.ode_steps=2", "trainer.batch_size=8", *SMALL]
+    assert main(args) == 0
+    out = capsys.readouterr().out
+    assert "train: satisfaction" in out and f"run: {run_dir}" in out
+    for name in ("config.yaml", "git.txt", "stats.json", "logs/metrics.csv", "checkpoints/last.ckpt",
+                 "checkpoints/best.ckpt", "results.json", "eval.csv"):
+        assert (run_dir / name).exists(), name
+    assert OmegaConf.load(run_dir / "config.yaml").data.path == str(tiny_data)
+    results = json.loads((run_dir / "results.json").read_text())
+    for split in ("train", "val"):
+        m = results["metrics"][split]
+        assert m["n_specs"] == 2 and 0 <= m["satisfaction"] <= 1 and m["seconds_median"] > 0
+    with open(run_dir / "eval.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 4 and {"best_rho", "best_rho_predicted", "seconds"} <= set(rows[0])
+    # eval of the saved run with other settings
+    assert main(["eval", f"run={run_dir}", "split=val", "n_specs=1", "samples=2", "ode_steps=1"]) == 0
+    tagged = json.loads((run_dir / "results-splitval-n_specs1-samples2-ode_steps1.json").read_text())
+    assert list(tagged["metrics"]) == ["val"] and tagged["eval"]["samples"] == 2
+    assert main(["eval", f"run={run_dir}", "sample=2"]) == 2
+    assert "did you mean 'samples'" in capsys.readouterr().err
+    # resume continues from the last checkpoint: epoch 1 is trained, epoch 0 is not redone
+    assert main([*args, "trainer.max_epochs=2", "run.resume=true"]) == 0
+    epochs = [float(r["epoch"]) for r in csv.DictReader(open(run_dir / "logs" / "metrics.csv")) if r.get("epoch")]
+    assert max(epochs) == 1 and math.isfinite(max(epochs))
+
+
+def test_data_module_uses_the_encoders_featurisation(tiny_data) -> None:
+    enc = encoders.make("treelstm", hidden=8, out_dim=8)
+    dm = STLDataModule(tiny_data, batch_size=4, featurize=type(enc).featurize, collate=type(enc).collate)
+    batch = next(iter(dm.train_dataloader()))
+    assert enc(batch["cond"]).shape == (len(batch["x0"]), 8)
