@@ -115,7 +115,7 @@ def compose(overrides: Sequence[str] = ()) -> DictConfig:
     for key, text in dotted:  # YAML configs carry no types: check against the defaults
         old, new = OmegaConf.select(cfg, key), OmegaConf.select(merged, key)
         numeric = isinstance(old, float) and isinstance(new, int) and not isinstance(new, bool)
-        if old is not None and type(old) is not type(new) and not numeric:
+        if old is not None and type(old) is not type(new) and not numeric:  # None: any type
             raise ConfigError(f"{key}={text}: expected {type(old).__name__}, like the default {old!r}")
     return merged
 

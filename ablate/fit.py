@@ -99,7 +99,7 @@ def fit(overrides: list[str]) -> Path:
     checkpoints = ModelCheckpoint(dirpath=folder / "checkpoints", filename="best", monitor="val/loss",
                                   save_last=True, save_top_k=1)
     trainer = L.Trainer(
-        max_epochs=cfg.trainer.max_epochs, accelerator=cfg.trainer.accelerator,
+        max_epochs=cfg.trainer.max_epochs, max_time=cfg.trainer.max_time, accelerator=cfg.trainer.accelerator,
         devices=cfg.trainer.devices, precision=cfg.trainer.precision, logger=_loggers(cfg, folder),
         callbacks=[checkpoints], default_root_dir=folder, log_every_n_steps=cfg.trainer.log_every_n_steps,
         deterministic=False, enable_model_summary=False)

@@ -30,7 +30,12 @@ from ablate.data.generate import (
     run,
     single_thread,
 )
-from ablate.data.module import Normalizer, STLDataModule, collate_sequences, load_dataset
+from ablate.data.module import (
+    Normalizer,
+    STLDataModule,
+    collate_sequences,
+    load_dataset,
+)
 from ablate.data.shards import (
     CONFIG,
     MANIFEST,

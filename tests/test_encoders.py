@@ -15,7 +15,19 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from strategies import formulas
 
-from ablate.stl import Always, And, Box, Circle, Eventually, Formula, Not, Or, Sphere, TrueF, Until
+from ablate.stl import (
+    Always,
+    And,
+    Box,
+    Circle,
+    Eventually,
+    Formula,
+    Not,
+    Or,
+    Sphere,
+    TrueF,
+    Until,
+)
 from ablate.stl.encode import node_features
 from encoders import ENCODERS, Encoder, make, to_device
 

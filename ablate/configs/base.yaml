@@ -20,6 +20,7 @@ optim:
   decay_fraction: 0.9
 trainer:
   max_epochs: 40
+  max_time: null      # optional wall-clock limit, DD:HH:MM:SS (Lightning's max_time)
   batch_size: 256
   accelerator: auto
   devices: 1
