@@ -152,6 +152,14 @@ def test_fit_eval_and_resume_end_to_end(tiny_data, tmp_path, capsys) -> None:
     assert list(tagged["metrics"]) == ["val"] and tagged["eval"]["samples"] == 2
     assert main(["eval", f"run={run_dir}", "sample=2"]) == 2
     assert "did you mean 'samples'" in capsys.readouterr().err
+    # plan for a typed specification: a PNG and the best robustness
+    assert main(["plan", FORMULAS[1], f"run={run_dir}", "x0=[1,1]", "samples=4", "ode_steps=1"]) == 0
+    assert "best robustness" in capsys.readouterr().out
+    assert (run_dir / "plan.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert main(["plan", FORMULAS[1], f"run={run_dir}", "x0=[1,1,1]"]) == 2
+    assert "x0 needs 2 numbers (x, y) for linear, got 3" in capsys.readouterr().err
+    assert main(["plan", "F[0,3] circle(1, 1", f"run={run_dir}", "x0=[1,1]"]) == 2
+    assert "column" in capsys.readouterr().err
     # resume continues from the last checkpoint: epoch 1 is trained, epoch 0 is not redone
     assert main([*args, "trainer.max_epochs=2", "run.resume=true"]) == 0
     epochs = [float(r["epoch"]) for r in csv.DictReader(open(run_dir / "logs" / "metrics.csv")) if r.get("epoch")]

@@ -34,6 +34,7 @@ def build_parser() -> argparse.ArgumentParser:
     stl.register(subs)
     data.register(subs)
     fit.register(subs)
+    fit.register_plan(subs)
     for name, (summary, issue) in PLANNED.items():
         p = subs.add_parser(name, help=f"{summary} (not implemented yet: issue {issue})")
         p.add_argument("overrides", nargs="*", help="key=value settings")

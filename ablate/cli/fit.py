@@ -42,3 +42,20 @@ def run_eval(args: argparse.Namespace) -> int:
         print(f"{split}: satisfaction {m['satisfaction']:.3f} over {m['n_specs']} specs, "
               f"{m['seconds_median']:.3f} s/spec median")
     return 0
+
+
+def register_plan(subs) -> None:
+    p = subs.add_parser("plan", help='plan for a typed specification and draw it '
+                        '(ablate plan "F[0,40] circle(2, 2, 0.6)" run=DIR x0=[-3,-3])')
+    p.add_argument("formula", help="STL text")
+    p.add_argument("overrides", nargs="*", help="run=DIR x0=[x,y] samples=256 ode_steps=10 show=8 out=PNG")
+    p.set_defaults(func=run_plan)
+
+
+def run_plan(args: argparse.Namespace) -> int:
+    from ablate.config import apply_overrides
+    from ablate.plan import PlanConfig, plan
+
+    out, best = plan(args.formula, apply_overrides(PlanConfig(), args.overrides))
+    print(f"best robustness {best:.4f} ({'satisfied' if best > 0 else 'violated'}); wrote {out}")
+    return 0
