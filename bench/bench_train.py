@@ -1,0 +1,108 @@
+"""Training and sampling benchmark of the Planner (flow backbone, Linear, U-Net width 32).
+
+    python bench/bench_train.py [--steps 6] [--repeats 3]
+
+Per encoder: training steps/s at batch 256 on real batches of the default dataset (built if
+missing), plain eager fp32 against bf16 autocast, measured side by side; then sampling time
+per specification for 1024 samples at 10 and 100 Euler steps (gcn). Each measurement runs in a
+fresh process so that its peak memory (max RSS) is its own. Medians over ``--repeats`` (one
+run at 100 sampling steps).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import resource
+import statistics
+import subprocess
+import sys
+import time
+
+ENCODERS = ["gcn", "gru", "transformer", "treelstm", "goal"]
+
+
+def measure(kind: str, encoder: str, precision: str, steps: int, repeats: int) -> dict:
+    """Runs in the child process: one configuration, timings and peak RSS."""
+    import torch
+
+    from ablate.config import compose
+    from ablate.data.generate import DataConfig, run
+    from ablate.data.module import STLDataModule, load_dataset
+    from ablate.fit import build_planner
+
+    root = run(DataConfig(), progress=False)
+    planner, _ = build_planner(compose([f"encoder={encoder}", "model.dim=32"]), load_dataset(root)[0]["stats"])
+    enc = type(planner.encoder)
+    dm = STLDataModule(root, batch_size=256, featurize=enc.featurize, collate=enc.collate)
+    dm.setup()
+    dtype = torch.bfloat16 if precision == "bf16" else None
+    times = []
+    if kind == "train":
+        batch = next(iter(dm.train_dataloader()))
+        optimizer = torch.optim.Adam(planner.parameters(), lr=1e-4)
+
+        def step():
+            with torch.autocast("cpu", dtype=dtype, enabled=dtype is not None):
+                loss = planner.backbone.loss(planner.rows(batch), planner.condition(batch["cond"], batch["x0"]))
+            optimizer.zero_grad()
+            loss.backward()
+            optimizer.step()
+
+        step()
+        for _ in range(repeats):
+            start = time.perf_counter()
+            for _ in range(steps):
+                step()
+            times.append((time.perf_counter() - start) / steps)
+    else:
+        item = dm.datasets["val"][0]
+        cond = planner.encoder.collate([item["cond"]])
+        x0 = planner.normalizer.decode("states", item["x0"])
+        planner.eval()
+        for _ in range(repeats):
+            start = time.perf_counter()
+            with torch.autocast("cpu", dtype=dtype, enabled=dtype is not None):
+                planner.sample(cond, x0, samples=1024, steps=steps)
+            times.append(time.perf_counter() - start)
+    peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    return {"seconds": statistics.median(times), "peak_mb": peak_mb}
+
+
+def child(kind: str, target: str, precision: str, common: list[str]) -> dict:
+    """One measurement in a fresh process (its own peak memory)."""
+    command = [sys.executable, __file__, "--child", kind, target, precision, *common]
+    out = subprocess.run(command, capture_output=True, text=True, check=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--steps", type=int, default=6)
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--child", nargs=3, metavar=("KIND", "ENCODER", "PRECISION"))
+    args = parser.parse_args()
+    if args.child:
+        kind, encoder, precision = args.child
+        n = args.steps if kind == "train" else int(encoder.split(":")[1])
+        print(json.dumps(measure(kind, encoder.split(":")[0], precision, n, args.repeats)))
+        return
+    common = ["--steps", str(args.steps), "--repeats", str(args.repeats)]
+    print("training, batch 256, flow, U-Net width 32 (4.5M parameters with the gcn encoder)")
+    print("| encoder | fp32 s/step | fp32 steps/s | bf16 s/step | bf16 / fp32 | peak RSS fp32 (MB) |")
+    print("|---|---|---|---|---|---|")
+    for encoder in ENCODERS:
+        fp32, bf16 = (child("train", encoder, p, common) for p in ("fp32", "bf16"))
+        print(f"| {encoder} | {fp32['seconds']:.3f} | {1 / fp32['seconds']:.2f} | {bf16['seconds']:.3f} | "
+              f"{bf16['seconds'] / fp32['seconds']:.2f} | {fp32['peak_mb']:.0f} |")
+    print("\nsampling 1024 trajectories for one specification (gcn + flow)")
+    print("| Euler steps | fp32 s | bf16 s | peak RSS fp32 (MB) |")
+    print("|---|---|---|---|")
+    for steps in (10, 100):  # 100 steps once each: it takes minutes on a CPU
+        runs = common if steps == 10 else ["--repeats", "1"]
+        fp32, bf16 = (child("sample", f"gcn:{steps}", p, runs) for p in ("fp32", "bf16"))
+        print(f"| {steps} | {fp32['seconds']:.2f} | {bf16['seconds']:.2f} | {fp32['peak_mb']:.0f} |")
+
+
+if __name__ == "__main__":
+    main()
