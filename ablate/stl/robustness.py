@@ -43,10 +43,6 @@ class _Exact:
         return x.amax(dim)
 
     @staticmethod
-    def min(x: Tensor, dim: int) -> Tensor:
-        return x.amin(dim)
-
-    @staticmethod
     def max_of(xs: list[Tensor]) -> Tensor:
         return functools.reduce(torch.maximum, xs)
 
@@ -110,15 +106,11 @@ class _Smooth:
     def max(x: Tensor, dim: int) -> Tensor:
         return _LogSumExp.apply(x, dim)
 
-    @staticmethod
-    def min(x: Tensor, dim: int) -> Tensor:
-        return -_LogSumExp.apply(-x, dim)
-
     def max_of(self, xs: list[Tensor]) -> Tensor:
         return self.max(torch.stack(xs, -1), -1)
 
     def min_of(self, xs: list[Tensor]) -> Tensor:
-        return self.min(torch.stack(xs, -1), -1)
+        return -_LogSumExp.apply(-torch.stack(xs, -1), -1)
 
     @staticmethod
     def cummin(x: Tensor, dim: int) -> Tensor:

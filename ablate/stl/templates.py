@@ -96,10 +96,6 @@ class TemplateSample:
     obstacles: tuple[Atom, ...]
     start: np.ndarray = field(compare=False)  # (dim,)
 
-    @property
-    def template_id(self) -> int:
-        return TEMPLATES.index(self.template)
-
 
 # ----------------------------------------------------------------------------- placement
 
