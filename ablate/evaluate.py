@@ -10,6 +10,7 @@ featurising the formula to the last score (the GPU is synchronised before readin
 from __future__ import annotations
 
 import csv
+import os
 import statistics
 import time
 from dataclasses import dataclass
@@ -115,10 +116,13 @@ def summarize(rows: list[dict]) -> dict:
 def write_results(folder: Path, rows: list[dict], summary: dict, settings: dict, tag: str = "") -> Path:
     """``results{tag}.json`` (summary and settings) and ``eval{tag}.csv`` (one row per spec)."""
     folder = Path(folder)
-    with open(folder / f"eval{tag}.csv", "w", newline="") as f:
+    table = folder / f"eval{tag}.csv"
+    tmp = table.with_name(f".{table.name}.tmp-{os.getpid()}")
+    with open(tmp, "w", newline="") as f:  # atomic, like every other result file
         writer = csv.DictWriter(f, fieldnames=list(rows[0]))
         writer.writeheader()
         writer.writerows(rows)
+    os.replace(tmp, table)
     path = folder / f"results{tag}.json"
     write_json(path, {"eval": settings, "metrics": summary})
     return path

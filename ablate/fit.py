@@ -90,7 +90,8 @@ def fit(overrides: list[str]) -> Path:
     manifest, _, _ = load_dataset(root)
     if manifest["settings"]["env"] != cfg.env.name:
         raise ValueError(f"{root} holds {manifest['settings']['env']} data, but env={cfg.env.name}")
-    OmegaConf.save(OmegaConf.merge(cfg, {"data": {"path": str(root)}}), folder / "config.yaml")
+    cfg = OmegaConf.merge(cfg, {"data": {"path": str(root)}})  # the run reads this folder from now on
+    OmegaConf.save(cfg, folder / "config.yaml")
     (folder / "git.txt").write_text(_git_commit() + "\n")
     write_json(folder / "stats.json", manifest["stats"])
     planner, env = build_planner(cfg, manifest["stats"])
@@ -150,7 +151,7 @@ def evaluate_run(folder: Path, planner=None, env=None, cfg: DictConfig | None = 
         cfg, planner, env = load_run(folder)
     if overrides:
         cfg = compose_eval(cfg, overrides)
-    _, specs, demos = load_dataset(Path(cfg.data.path) if cfg.data.path else dataset_root(cfg))
+    _, specs, demos = load_dataset(dataset_root(cfg))
     items = [it for split in cfg.eval.splits for it in eval_specs(specs, demos, split, cfg.eval.n_specs)]
     rows = evaluate(planner, env, items, cfg.eval.samples, cfg.eval.ode_steps, cfg.eval.ood, cfg.seed)
     summary = summarize(rows)
