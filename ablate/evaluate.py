@@ -59,29 +59,27 @@ def _sync(device: torch.device) -> None:
         torch.cuda.synchronize(device)
 
 
-def evaluate(planner, env, items: list[EvalSpec], samples: int, steps: int, ood: int = 0,
-             seed: int = 0, progress: bool = True) -> list[dict]:
-    """One row per specification: best exact robustness of the rollouts, of the predicted
-    states, satisfaction of each, and seconds."""
-    planner.eval()
-    device = planner.device
-    encoder = planner.encoder
+def evaluate(method, env, items: list[EvalSpec], ood: int = 0, seed: int = 0,
+             progress: bool = True) -> list[dict]:
+    """One row per specification: best exact robustness of the rollouts of ``method``'s
+    controls (:class:`ablate.methods.Method`), of its predicted states, satisfaction of each,
+    and seconds from featurising the formula to the last score."""
+    device = method.device
     generator = torch.Generator(device=device).manual_seed(seed)
     rng = np.random.default_rng(seed)
     rows = []
-    for item in tqdm(items, desc="eval", unit="spec", disable=not progress):
+    for item in tqdm(items, desc=f"eval {method.name}", unit="spec", disable=not progress):
         formula = parse(item.formula)
         if ood:
             formula = augment(formula, ood, rng)
         _sync(device)
         start = time.perf_counter()
-        cond = encoder.to_device(encoder.collate([encoder.featurize(formula)]), device)
         x0 = torch.as_tensor(item.x0, dtype=torch.float32, device=device)
-        controls, predicted = planner.sample(cond, x0, samples, steps, generator=generator)
+        plans = method.plan(formula, x0, generator)
         with torch.no_grad():
-            rollout = env.rollout(x0[None].expand(samples, -1), controls)
+            rollout = env.rollout(x0[None].expand(len(plans.controls), -1), plans.controls)
             rho = robustness(formula, env.positions(rollout))
-            rho_pred = robustness(formula, env.positions(predicted))
+            rho_pred = robustness(formula, env.positions(plans.predicted))
             best, best_pred = rho.max().item(), rho_pred.max().item()
         _sync(device)
         rows.append({

@@ -13,7 +13,7 @@ import subprocess
 from pathlib import Path
 
 import torch
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig, OmegaConf, open_dict
 
 import backbones
 import encoders
@@ -23,6 +23,7 @@ from ablate.data import generate
 from ablate.data.module import Normalizer, STLDataModule, load_dataset
 from ablate.data.shards import read_json, write_json
 from ablate.evaluate import eval_specs, evaluate, summarize, write_results
+from ablate.methods.learned import Learned, LearnedConfig
 from ablate.planner import Planner
 
 log = logging.getLogger(__name__)
@@ -123,6 +124,8 @@ def load_run(folder: Path) -> tuple[DictConfig, Planner, object]:
         if not (folder / needed).exists():
             raise FileNotFoundError(f"{folder}: no {needed}; is this a finished `ablate fit` run?")
     cfg = OmegaConf.load(folder / "config.yaml")
+    with open_dict(cfg):  # eval keys added since the run was made get their defaults
+        cfg.eval = OmegaConf.merge(compose([]).eval, cfg.eval)
     planner, env = build_planner(cfg, read_json(folder / "stats.json"))
     state = torch.load(folder / "checkpoints" / "last.ckpt", map_location="cpu", weights_only=True)
     planner.load_state_dict(state["state_dict"])
@@ -144,6 +147,12 @@ def compose_eval(cfg: DictConfig, overrides: list[str]) -> DictConfig:
     return OmegaConf.merge(cfg, OmegaConf.from_dotlist(dotted))
 
 
+def learned_config(section: DictConfig) -> LearnedConfig:
+    """The sampling and refinement settings of an ``eval`` config section."""
+    return LearnedConfig(samples=section.samples, ode_steps=section.ode_steps, refine_steps=section.refine_steps,
+                         refine_keep=section.refine_keep, refine_lr=section.refine_lr)
+
+
 def evaluate_run(folder: Path, planner=None, env=None, cfg: DictConfig | None = None,
                  overrides: list[str] = (), tag: str = "") -> dict:
     """Evaluate a run (its config's ``eval`` section, overridable) and write its results."""
@@ -153,7 +162,8 @@ def evaluate_run(folder: Path, planner=None, env=None, cfg: DictConfig | None = 
         cfg = compose_eval(cfg, overrides)
     _, specs, demos = load_dataset(dataset_root(cfg))
     items = [it for split in cfg.eval.splits for it in eval_specs(specs, demos, split, cfg.eval.n_specs)]
-    rows = evaluate(planner, env, items, cfg.eval.samples, cfg.eval.ode_steps, cfg.eval.ood, cfg.seed)
+    method = Learned(env, planner.eval(), learned_config(cfg.eval))
+    rows = evaluate(method, env, items, cfg.eval.ood, cfg.seed)
     summary = summarize(rows)
     write_results(folder, rows, summary, OmegaConf.to_container(cfg.eval), tag)
     for split, s in summary.items():

@@ -45,15 +45,31 @@ class Planner(L.LightningModule):
         """Standardised controls (B, T, m) and states (B, T+1, n) -> rows (B, T, m + n)."""
         return torch.cat([batch["controls"], batch["states"][:, 1:]], dim=-1)
 
-    def training_step(self, batch: dict, batch_idx: int) -> Tensor:
-        loss = self.backbone.loss(self.rows(batch), self.condition(batch["cond"], batch["x0"]))
-        self.log("train/loss", loss, prog_bar=True, batch_size=len(batch["x0"]))
+    def _loss(self, batch: dict, stage: str) -> Tensor:
+        rows = self.rows(batch)
+        loss = self.backbone.loss(rows, self.condition(batch["cond"], batch["x0"]))
+        size = len(batch["x0"])
+        if hasattr(self.backbone, "auxiliary_loss"):  # e.g. LTLDoG's score predictor
+            self.log(f"{stage}/generative_loss", loss, batch_size=size)
+            aux = self.backbone.auxiliary_loss(rows, batch["formula"], self)
+            self.log(f"{stage}/auxiliary_loss", aux, batch_size=size)
+            loss = loss + aux
+        self.log(f"{stage}/loss", loss, prog_bar=True, batch_size=size)
         return loss
 
+    def training_step(self, batch: dict, batch_idx: int) -> Tensor:
+        return self._loss(batch, "train")
+
     def validation_step(self, batch: dict, batch_idx: int) -> Tensor:
-        loss = self.backbone.loss(self.rows(batch), self.condition(batch["cond"], batch["x0"]))
-        self.log("val/loss", loss, prog_bar=True, batch_size=len(batch["x0"]))
-        return loss
+        return self._loss(batch, "val")
+
+    def decode(self, rows: Tensor, x0: Tensor) -> tuple[Tensor, Tensor]:
+        """Standardised rows (B, T, m + n) and x0 (n,) in world units -> controls (B, T, m)
+        and states (B, T+1, n) with x0 first, in world units (differentiable)."""
+        controls = self.normalizer.decode("controls", rows[..., : self.control_dim])
+        states = self.normalizer.decode("states", rows[..., self.control_dim :])
+        states = torch.cat([x0.to(states)[None, None].expand(len(rows), 1, -1), states], dim=1)
+        return controls, states
 
     def configure_optimizers(self):
         optimizer = torch.optim.Adam(self.parameters(), lr=self.lr)
@@ -64,13 +80,16 @@ class Planner(L.LightningModule):
 
     @torch.no_grad()
     def sample(self, cond_batch: Any, x0: Tensor, samples: int, steps: int,
-               generator: torch.Generator | None = None) -> tuple[Tensor, Tensor]:
+               generator: torch.Generator | None = None, formula=None, env=None) -> tuple[Tensor, Tensor]:
         """Plans for ONE formula: cond_batch of one formula, x0 (n,) in world units ->
-        controls (samples, T, m) and predicted states (samples, T+1, n), in world units."""
-        x0n = self.normalizer.encode("states", x0.to(self.device, torch.float32))
-        cond = self.condition(cond_batch, x0n[None]).expand(samples, -1)
-        rows = self.backbone.sample(cond, steps=steps, generator=generator)
-        controls = self.normalizer.decode("controls", rows[..., : self.control_dim])
-        states = self.normalizer.decode("states", rows[..., self.control_dim :])
-        states = torch.cat([x0.to(states)[None, None].expand(samples, 1, -1), states], dim=1)
-        return controls, states
+        controls (samples, T, m) and predicted states (samples, T+1, n), in world units.
+
+        A guided backbone (one with ``guide(formula, env, x0, planner, steps)``) is guided
+        when ``formula`` and ``env`` are given."""
+        x0 = x0.to(self.device, torch.float32)
+        cond = self.condition(cond_batch, self.normalizer.encode("states", x0)[None]).expand(samples, -1)
+        guide = None
+        if formula is not None and env is not None and hasattr(self.backbone, "guide"):
+            guide = self.backbone.guide(formula, env, x0, self, steps)
+        rows = self.backbone.sample(cond, steps=steps, guide=guide, generator=generator)
+        return self.decode(rows, x0)

@@ -65,34 +65,46 @@ def solve(
     env: Env, tasks: list[Task], rngs: list[np.random.Generator], config: SolverConfig = SolverConfig()
 ) -> Solution:
     """Optimise controls for every task at once; ``rngs[i]`` draws task i's starts and inits."""
-    S, K, P, T = len(tasks), config.starts, config.starts * config.inits, env.horizon
+    K, P, T = config.starts, config.starts * config.inits, env.horizon
     x0 = np.stack([start_states(env, t, K, r) for t, r in zip(tasks, rngs)])  # (S, K, n)
     z0 = np.stack([r.normal(0.0, config.init_scale, (P, T, env.control_dim)) for r in rngs])
     x0_all = torch.as_tensor(np.repeat(x0, config.inits, axis=1), dtype=torch.float32)
-    z = torch.tensor(z0, dtype=torch.float32, requires_grad=True)  # (S, P, T, m)
-    final = z.detach().clone()  # each task's parameters when it stopped
+    formulas = [t.formula for t in tasks]
+    z = optimize(env, formulas, x0_all, torch.as_tensor(z0, dtype=torch.float32), config)
+    controls = env.squash(z).double()  # float32 values, exactly representable
+    return best_per_start(env, formulas, x0_all.double(), controls, config)
+
+
+def optimize(env: Env, formulas: list, x0_all: Tensor, z0: Tensor, config: SolverConfig,
+             iterations: int | None = None) -> Tensor:
+    """Adam on the solver's loss for S tasks at once, P candidates each.
+
+    formulas: S; x0_all: (S, P, n); z0: (S, P, T, m) initial tanh pre-activations ->
+    final pre-activations (S, P, T, m), detached (a task stopped early keeps the parameters
+    it stopped with). ``iterations`` defaults to ``config.iterations``."""
+    S, P, T = z0.shape[0], z0.shape[1], z0.shape[2]
+    z = z0.clone().requires_grad_(True)
+    final = z0.clone()
     active = torch.arange(S)
     optimizer = torch.optim.Adam([z], lr=config.lr)
-    for it in range(config.iterations):
-        formulas = [tasks[i].formula for i in active.tolist()]
+    for it in range(config.iterations if iterations is None else iterations):
+        active_formulas = [formulas[i] for i in active.tolist()]
         u = env.squash(z[active])
         states = env.rollout(x0_all[active].flatten(0, 1), u.flatten(0, 1))
         pos = env.positions(states).view(len(active), P, T + 1, -1)
-        rho = batch_robustness(formulas, pos, tau=config.tau)  # (S_active, P)
+        rho = batch_robustness(active_formulas, pos, tau=config.tau)  # (S_active, P)
         loss = torch.relu(config.margin - rho).sum() + config.control_cost * u.square().mean((2, 3)).sum()
         optimizer.zero_grad(set_to_none=True)
         loss.backward()
         optimizer.step()
         if config.stop_starts and (it + 1) % config.check_every == 0:
-            finished = _finished(env, formulas, x0_all[active], z[active].detach(), config)
+            finished = _finished(env, active_formulas, x0_all[active], z[active].detach(), config)
             final[active[finished]] = z[active[finished]].detach()
             active = active[~finished]
             if len(active) == 0:
                 break
     final[active] = z[active].detach()
-    controls = env.squash(final).double()  # float32 values, exactly representable
-    formulas = [t.formula for t in tasks]
-    return best_per_start(env, formulas, x0_all.double(), controls, config)
+    return final
 
 
 def _finished(env: Env, formulas, x0_all: Tensor, z: Tensor, config: SolverConfig) -> Tensor:
@@ -107,7 +119,7 @@ def _finished(env: Env, formulas, x0_all: Tensor, z: Tensor, config: SolverConfi
 
 def best_per_start(env: Env, formulas, x0_all: Tensor, controls: Tensor, config: SolverConfig) -> Solution:
     """Exact float64 scoring of every rollout; keep the best initialisation per start state."""
-    S, P, T, m = controls.shape
+    S, P, T, _ = controls.shape
     K = config.starts
     with torch.no_grad():
         states = env.rollout(x0_all.flatten(0, 1), controls.flatten(0, 1)).view(S, P, T + 1, -1)

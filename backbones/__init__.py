@@ -35,6 +35,6 @@ def make(name: str, **kwargs) -> nn.Module:
     return BACKBONES[name](**kwargs)
 
 
-from backbones import ddpm, flow  # noqa: F401  (fill the registry)
+from backbones import ctg, ddpm, flow, ltldog  # noqa: F401  (fill the registry)
 
 __all__ = ["BACKBONES", "make", "register"]

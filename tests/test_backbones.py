@@ -39,6 +39,8 @@ def test_every_backbone_trains_a_step_and_samples(name: str) -> None:
     loss.backward()
     assert loss.ndim == 0 and torch.isfinite(loss)
     for pname, p in model.named_parameters():
+        if pname.startswith("scorer."):
+            continue  # LTLDoG's score predictor trains through auxiliary_loss (tests/test_ltldog.py)
         assert p.grad is not None and torch.isfinite(p.grad).all(), pname
     before = [p.detach().clone() for p in model.parameters()]
     opt.step()

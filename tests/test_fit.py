@@ -18,23 +18,14 @@ import encoders
 import envs
 from ablate.cli import main
 from ablate.config import ConfigError, compose
-from ablate.data.generate import DataConfig, run
 from ablate.data.module import STLDataModule, load_dataset
 from ablate.evaluate import eval_specs, evaluate, summarize
 from ablate.fit import build_planner
+from ablate.methods import Method, Plans
 from ablate.planner import paper_schedule
-from ablate.solver import SolverConfig
 from ablate.stl import parse
 
 SMALL = ["encoder.hidden=16", "encoder.out_dim=16", "model.dim=8", "model.x0_dim=8"]
-
-
-@pytest.fixture(scope="module")
-def tiny_data(tmp_path_factory):
-    out = tmp_path_factory.mktemp("data") / "linear"
-    config = DataConfig(env="linear", n_specs=10, shard_size=5, workers=1, out=str(out),
-                        solver=SolverConfig(starts=2, inits=2, iterations=40))
-    return run(config, progress=False)
 
 
 @pytest.mark.parametrize("encoder,backbone,env,scale", itertools.product(
@@ -95,21 +86,19 @@ def test_planner_trains_and_samples_for_every_pairing(encoder, backbone, tiny_da
     assert torch.equal(states[:, 0], torch.tensor([[1.0, -1.0]]).expand(5, 2))
 
 
-class DemoPlanner:
-    """A stand-in planner that 'plans' a specification's stored demonstration (controls) and
+class DemoMethod(Method):
+    """A stand-in method that 'plans' a specification's stored demonstration (controls) and
     predicts states far from anything: the protocol must score the rollout, not the states."""
 
-    def __init__(self, demos: dict, encoder) -> None:
-        self.demos, self.encoder, self.device = demos, encoder, torch.device("cpu")
-        self.current = None
+    name = "demo"
 
-    def eval(self):
-        return self
+    def __init__(self, demos: dict, samples: int) -> None:
+        self.demos, self.samples = demos, samples
 
-    def sample(self, cond, x0, samples, steps, generator=None):
+    def plan(self, formula, x0, generator) -> Plans:
         row = int(np.nonzero(np.all(self.demos["x0"] == x0.numpy(), axis=1))[0][0])
-        controls = torch.from_numpy(self.demos["controls"][row]).float()[None].expand(samples, -1, -1)
-        return controls, torch.full((samples, 65, 2), 99.0)
+        controls = torch.from_numpy(self.demos["controls"][row]).float()[None].expand(self.samples, -1, -1)
+        return Plans(controls, torch.full((self.samples, 65, 2), 99.0))
 
 
 def test_evaluation_scores_rollouts_of_the_planned_controls(tiny_data) -> None:
@@ -117,8 +106,7 @@ def test_evaluation_scores_rollouts_of_the_planned_controls(tiny_data) -> None:
     items = eval_specs(specs, demos, "train", 100) + eval_specs(specs, demos, "val", 100)
     assert {it.split for it in items} == {"train", "val"} and len(items) == len(set(demos["spec_index"].tolist()))
     env = envs.make("linear")
-    rows = evaluate(DemoPlanner(demos, encoders.make("gcn", hidden=8, out_dim=8)), env, items,
-                    samples=3, steps=1, progress=False)
+    rows = evaluate(DemoMethod(demos, samples=3), env, items, progress=False)
     assert all(r["satisfied"] and not r["satisfied_predicted"] for r in rows)
     for r in rows:  # the best rollout is the demo itself: its stored robustness
         stored = demos["robustness"][np.nonzero(demos["spec_index"] == r["spec"])[0][0]]

@@ -35,6 +35,7 @@ def build_parser() -> argparse.ArgumentParser:
     data.register(subs)
     fit.register(subs)
     fit.register_plan(subs)
+    fit.register_compare(subs)
     for name, (summary, issue) in PLANNED.items():
         p = subs.add_parser(name, help=f"{summary} (not implemented yet: issue {issue})")
         p.add_argument("overrides", nargs="*", help="key=value settings")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import re
 
 
 def register(subs) -> None:
@@ -11,8 +12,9 @@ def register(subs) -> None:
     p.add_argument("overrides", nargs="*", help="key=value settings; a bare group name selects a group file")
     p.set_defaults(func=run_fit)
     e = subs.add_parser("eval", help="evaluate a trained run "
-                        "(ablate eval run=DIR split=val n_specs=256 samples=1024 ode_steps=10 ood=0)")
-    e.add_argument("overrides", nargs="*", help="run=DIR, then eval settings as key=value")
+                        "(ablate eval run=DIR split=val n_specs=256 samples=1024 ode_steps=10 ood=0) "
+                        "or a classical method (ablate eval method=grad env=linear split=val iterations=50)")
+    e.add_argument("overrides", nargs="*", help="run=DIR or method=NAME, then settings as key=value")
     e.set_defaults(func=run_eval)
 
 
@@ -31,16 +33,46 @@ def run_fit(args: argparse.Namespace) -> int:
 
 def run_eval(args: argparse.Namespace) -> int:
     from ablate.fit import evaluate_run
+    from ablate.methods.run import evaluate_method
 
-    runs = [o for o in args.overrides if o.startswith("run=")]
-    if len(runs) != 1:
-        raise ValueError("ablate eval needs exactly one run=<run folder>")
-    rest = [o for o in args.overrides if not o.startswith("run=")]
-    tag = "-" + "-".join(o.replace("=", "") for o in rest) if rest else "-eval"
-    summary = evaluate_run(runs[0].split("=", 1)[1], overrides=rest, tag=tag)
+    picks = [o for o in args.overrides if o.startswith(("run=", "method="))]
+    if len(picks) != 1:
+        raise ValueError("ablate eval needs exactly one of run=<run folder> or method=<name>")
+    rest = [o for o in args.overrides if o != picks[0]]
+    tag = result_tag(rest)
+    key, value = picks[0].split("=", 1)
+    if key == "run":
+        folder, summary = value, evaluate_run(value, overrides=rest, tag=tag)
+    else:
+        folder, summary = evaluate_method(value, rest, tag=tag)
     for split, m in summary.items():
         print(f"{split}: satisfaction {m['satisfaction']:.3f} over {m['n_specs']} specs, "
               f"{m['seconds_median']:.3f} s/spec median")
+    print(f"results: {folder}")
+    return 0
+
+
+def result_tag(overrides: list[str]) -> str:
+    """A file-name-safe tag for results of these settings (folders and paths left out):
+    ``["split=val", "ode_steps=100"]`` -> ``"-splitval-ode_steps100"``; none -> ``"-eval"``."""
+    parts = [re.sub(r"[^A-Za-z0-9._]+", "", o.replace("=", "")) for o in overrides
+             if not o.startswith(("run.", "data.path="))]
+    return "-" + "-".join(parts) if parts else "-eval"
+
+
+def register_compare(subs) -> None:
+    p = subs.add_parser("compare", help="several methods on the same specifications, one table "
+                        "(ablate compare sweeps/compare/baselines_linear.yaml)")
+    p.add_argument("file", help="comparison file (YAML): shared fit/eval settings and the methods")
+    p.set_defaults(func=run_compare)
+
+
+def run_compare(args: argparse.Namespace) -> int:
+    from ablate.compare import compare
+
+    table = compare(args.file)
+    print(table.read_text(), end="")
+    print(f"table: {table}")
     return 0
 
 

@@ -3,7 +3,7 @@
 seed: 0
 scale: cpu            # preset applied first: cpu (small, minutes on a laptop) or paper
 encoder: gcn          # group: gcn | gru | transformer | treelstm | goal
-backbone: flow        # group: flow | ddpm
+backbone: flow        # group: flow | ddpm | ctg | ltldog
 env: linear           # group: linear | dubins
 data:
   path: ""            # a dataset folder; empty: build/find the one these settings describe
@@ -32,6 +32,9 @@ eval:
   samples: 256        # trajectories sampled per specification; the best is kept
   ode_steps: 10       # sampling steps (flow: Euler steps; ddpm: strided steps)
   ood: 0              # OOD augmentation k (0: none)
+  refine_steps: 0     # gradient steps on smooth robustness from the best samples (0: none)
+  refine_keep: 64     # how many of the best samples are refined
+  refine_lr: 0.05
   splits: [train, val]
 logger:
   wandb: offline      # online | offline | disabled

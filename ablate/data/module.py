@@ -43,20 +43,22 @@ class Normalizer:
 class DemoDataset(Dataset):
     """Demonstrations of one split. Item: dict with ``states`` (T+1, n) and ``controls``
     (T, m), normalised; ``x0`` (n,) normalised like the states; ``cond`` the formula's
-    features; ``spec`` the specification index."""
+    features; ``spec`` the specification index; ``formula`` its STL text."""
 
-    def __init__(self, demos: dict[str, np.ndarray], features: dict[int, Any], norm: Normalizer):
+    def __init__(self, demos: dict[str, np.ndarray], features: dict[int, Any], norm: Normalizer,
+                 formulas: dict[int, str]):
         self.states = norm.encode("states", torch.from_numpy(demos["states"]))
         self.controls = norm.encode("controls", torch.from_numpy(demos["controls"]))
         self.spec = demos["spec_index"]
-        self.features = features
+        self.features, self.formulas = features, formulas
 
     def __len__(self) -> int:
         return len(self.spec)
 
     def __getitem__(self, i: int) -> dict:
         return {"states": self.states[i], "controls": self.controls[i], "x0": self.states[i, 0],
-                "cond": self.features[int(self.spec[i])], "spec": int(self.spec[i])}
+                "cond": self.features[int(self.spec[i])], "spec": int(self.spec[i]),
+                "formula": self.formulas[int(self.spec[i])]}
 
 
 def load_dataset(root: Path) -> tuple[dict, dict[str, np.ndarray], dict[str, np.ndarray]]:
@@ -96,16 +98,18 @@ class STLDataModule(L.LightningDataModule):
         for index, text in zip(specs["spec_index"].tolist(), specs["formula"]):
             if index not in cache:
                 cache[index] = self.featurize(parse(text))
+        formulas = {i: str(t) for i, t in zip(specs["spec_index"].tolist(), specs["formula"])}
         split_of = dict(zip(specs["spec_index"].tolist(), specs["split"].tolist()))
         in_val = np.array([split_of[i] == 1 for i in demos["spec_index"].tolist()], dtype=bool)
         for name, mask in (("train", ~in_val), ("val", in_val)):
             part = {k: v[mask] for k, v in demos.items()}
-            self.datasets[name] = DemoDataset(part, cache, self.normalizer)
+            self.datasets[name] = DemoDataset(part, cache, self.normalizer, formulas)
 
     def collate(self, items: list[dict]) -> dict:
         out = {k: torch.stack([it[k] for it in items]) for k in ("states", "controls", "x0")}
         out["cond"] = self.collate_cond([it["cond"] for it in items])
         out["spec"] = torch.tensor([it["spec"] for it in items])
+        out["formula"] = [it["formula"] for it in items]  # STL text, for losses that need it
         return out
 
     def _loader(self, split: str, shuffle: bool) -> DataLoader:

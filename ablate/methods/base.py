@@ -1,0 +1,54 @@
+"""The method interface and registry (see :mod:`ablate.methods`)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+import torch
+from torch import Tensor
+
+from ablate.stl import Formula
+
+METHODS: dict[str, type[Method]] = {}
+
+
+@dataclass
+class Plans:
+    """K candidate plans for one task, world units: controls (K, T, m), the method's own
+    predicted states (K, T+1, n) (for classical methods, the rollout of its controls)."""
+
+    controls: Tensor
+    predicted: Tensor
+
+
+class Method:
+    """Base class: subclasses set ``name`` and ``Config`` (a dataclass of settings) and
+    implement :meth:`plan`."""
+
+    name: ClassVar[str]
+    device: torch.device = torch.device("cpu")
+
+    @classmethod
+    def defaults(cls):
+        """The default settings (an instance of ``cls.Config``)."""
+        return cls.Config()
+
+    def plan(self, formula: Formula, x0: Tensor, generator: torch.Generator) -> Plans:
+        """Candidate plans for ``formula`` from ``x0`` (n,), random draws from ``generator``."""
+        raise NotImplementedError
+
+
+def register(cls: type[Method]) -> type[Method]:
+    """Class decorator: add a method under ``cls.name``."""
+    if cls.name in METHODS and METHODS[cls.name] is not cls:
+        raise ValueError(f"method name {cls.name!r} is already taken by {METHODS[cls.name]}")
+    METHODS[cls.name] = cls
+    return cls
+
+
+def make(name: str, env, **kwargs: Any) -> Method:
+    """The method registered as ``name`` for ``env``; an unknown name lists the choices."""
+    if name not in METHODS:
+        raise ValueError(f"unknown method {name!r}; choose one of {sorted(METHODS)}")
+    return METHODS[name](env, **kwargs)

@@ -1,0 +1,64 @@
+"""A trained run as a method: sample from the planner (guided, for the ``ctg`` and ``ltldog``
+backbones), then optionally refine.
+
+Refinement (``refine_steps > 0``; the paper's Limitations leave it as future work): the
+``refine_keep`` samples whose rollouts score best are optimised for ``refine_steps`` Adam steps
+on the solver's loss (smooth robustness through the dynamics, :func:`ablate.solver.optimize`),
+starting from their own controls. The refined plans are returned beside the unrefined ones,
+so refinement never lowers the best robustness."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+from torch import Tensor
+
+from ablate.methods.base import Method, Plans, register
+from ablate.solver import SolverConfig, optimize
+from ablate.stl import Formula, robustness
+
+
+@dataclass(frozen=True)
+class LearnedConfig:
+    samples: int = 256
+    ode_steps: int = 10
+    refine_steps: int = 0
+    refine_keep: int = 64
+    refine_lr: float = 0.05
+
+
+@register
+class Learned(Method):
+    name = "learned"
+    Config = LearnedConfig
+
+    def __init__(self, env, planner, config: LearnedConfig | None = None) -> None:
+        self.env, self.planner, self.config = env, planner, config or self.Config()
+        self.device = planner.device
+
+    def plan(self, formula: Formula, x0: Tensor, generator: torch.Generator) -> Plans:
+        c, encoder = self.config, self.planner.encoder
+        cond = encoder.to_device(encoder.collate([encoder.featurize(formula)]), self.device)
+        x0 = x0.to(self.device, torch.float32)
+        controls, predicted = self.planner.sample(cond, x0, c.samples, c.ode_steps, generator=generator,
+                                                  formula=formula, env=self.env)
+        if c.refine_steps > 0:
+            refined, states = refine(self.env, formula, x0, controls, c)
+            controls, predicted = torch.cat([controls, refined]), torch.cat([predicted, states])
+        return Plans(controls, predicted)
+
+
+def refine(env, formula: Formula, x0: Tensor, controls: Tensor, config: LearnedConfig) -> tuple[Tensor, Tensor]:
+    """The best ``refine_keep`` of ``controls`` (K, T, m) after ``refine_steps`` gradient steps:
+    refined controls (k, T, m) and their rollouts (k, T+1, n)."""
+    x0s = x0[None].expand(len(controls), -1)
+    with torch.no_grad():
+        rho = robustness(formula, env.positions(env.rollout(x0s, controls)))
+    keep = rho.topk(min(config.refine_keep, len(controls))).indices
+    limit = controls.new_tensor(env.control_limit)
+    z0 = torch.atanh((env.clip_controls(controls[keep]) / limit).clamp(-0.995, 0.995))
+    solver = SolverConfig(starts=1, inits=len(keep), iterations=config.refine_steps, lr=config.refine_lr)
+    refined = env.squash(optimize(env, [formula], x0s[keep][None], z0[None], solver))[0]
+    with torch.no_grad():
+        return refined, env.rollout(x0s[keep], refined)

@@ -1,0 +1,202 @@
+"""Planning methods: the registry, Grad / Grad-lite / CEM, refinement, CTG guidance, and
+every method through ``ablate eval`` with the same result fields."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import pytest
+import torch
+
+import envs
+from ablate.cli import main
+from ablate.config import compose
+from ablate.data.module import load_dataset
+from ablate.fit import build_planner
+from ablate.methods import METHODS, make
+from ablate.methods.cem import CEMConfig
+from ablate.methods.grad import GradConfig
+from ablate.methods.learned import Learned, LearnedConfig, refine
+from ablate.stl import parse, robustness
+
+ENV = envs.make("linear")
+X0 = torch.tensor([-3.0, -3.0])
+EASY = parse("F[0,63] circle(2, 2, 0.8)")
+HARD = parse("F[0,30] circle(2, -2, 0.6) & F[31,63] circle(-2, 2, 0.6) & G[0,63] !circle(0, 0, 1)")
+FAST = {"grad": GradConfig(inits=16, iterations=30), "grad_lite": GradConfig(inits=16, iterations=10),
+        "cem": CEMConfig(population=32, elites=6, iterations=20)}
+SMALL = ["encoder.hidden=16", "encoder.out_dim=16", "model.dim=8", "model.x0_dim=8"]
+
+
+def best(formula, controls) -> float:
+    states = ENV.rollout(X0[None].expand(len(controls), -1), controls)
+    return robustness(formula, ENV.positions(states)).max().item()
+
+
+def test_registry_names_every_method() -> None:
+    assert {"grad", "grad_lite", "cem", "learned"} <= set(METHODS)
+    with pytest.raises(ValueError, match="unknown method 'gard'; choose one of"):
+        make("gard", ENV)
+    assert make("grad_lite", ENV).config.iterations == 10 and make("grad", ENV).config.iterations == 50
+
+
+@pytest.mark.parametrize("name", sorted(FAST))
+def test_classical_plans_have_shapes_limits_and_are_seeded(name) -> None:
+    method = make(name, ENV, config=FAST[name])
+    a = method.plan(HARD, X0, torch.Generator().manual_seed(3))
+    b = method.plan(HARD, X0, torch.Generator().manual_seed(3))
+    K = a.controls.shape[0]
+    assert a.controls.shape == (K, ENV.horizon, 2) and a.predicted.shape == (K, ENV.horizon + 1, 2)
+    assert torch.equal(a.controls, b.controls)
+    assert a.controls.abs().max() <= 1.0
+    torch.testing.assert_close(a.predicted, ENV.rollout(X0[None].expand(K, -1), a.controls))
+
+
+def test_grad_never_worse_than_its_start_and_solves_an_easy_task() -> None:
+    config = FAST["grad"]
+    for formula in (EASY, HARD):
+        plans = make("grad", ENV, config=config).plan(formula, X0, torch.Generator().manual_seed(0))
+        z0 = config.init_scale * torch.randn((1, config.inits, ENV.horizon, 2), generator=torch.Generator().manual_seed(0))
+        start = best(formula, ENV.squash(z0[0]))
+        assert best(formula, plans.controls) >= start
+        if formula is EASY:
+            assert start < 0 < best(EASY, plans.controls)  # from far away to inside the goal
+
+
+def test_cem_improves_on_its_first_population() -> None:
+    first = make("cem", ENV, config=CEMConfig(population=32, elites=6, iterations=1))
+    many = make("cem", ENV, config=FAST["cem"])
+    for formula in (EASY, HARD):
+        start = best(formula, first.plan(formula, X0, torch.Generator().manual_seed(1)).controls)
+        end = best(formula, many.plan(formula, X0, torch.Generator().manual_seed(1)).controls)
+        assert end >= start  # same seed: the first population is shared, and its best is carried
+        if formula is EASY:
+            assert end > start and end > 0
+
+
+def test_cem_rejects_more_elites_than_population() -> None:
+    with pytest.raises(ValueError, match="elites <= population"):
+        make("cem", ENV, config=CEMConfig(population=4, elites=8))
+
+
+def test_refinement_never_lowers_the_best_and_raises_it_on_random_plans() -> None:
+    controls = 0.3 * torch.randn((32, ENV.horizon, 2), generator=torch.Generator().manual_seed(0))
+    config = LearnedConfig(refine_steps=40, refine_keep=8, refine_lr=0.05)
+    refined, states = refine(ENV, HARD, X0, controls, config)
+    assert refined.shape == (8, ENV.horizon, 2) and states.shape == (8, ENV.horizon + 1, 2)
+    assert refined.abs().max() <= 1.0
+    assert best(HARD, refined) > best(HARD, controls)  # 40 steps from random plans must help
+
+
+def tiny_planner(tiny_data, backbone: str, *extra: str):
+    cfg = compose([f"backbone={backbone}", *SMALL, *extra])
+    manifest, _, _ = load_dataset(tiny_data)
+    planner, env = build_planner(cfg, manifest["stats"])
+    return planner.eval(), env
+
+
+def test_learned_refinement_adds_refined_plans_and_zero_steps_changes_nothing(tiny_data) -> None:
+    planner, env = tiny_planner(tiny_data, "flow")
+    plain = Learned(env, planner, LearnedConfig(samples=16, ode_steps=2))
+    refined = Learned(env, planner, LearnedConfig(samples=16, ode_steps=2, refine_steps=5, refine_keep=4))
+    a = plain.plan(HARD, X0, torch.Generator().manual_seed(0))
+    b = refined.plan(HARD, X0, torch.Generator().manual_seed(0))
+    assert b.controls.shape[0] == 20 and torch.equal(b.controls[:16], a.controls)
+    assert best(HARD, b.controls) >= best(HARD, a.controls)
+
+
+def test_ctg_guidance_at_scale_zero_reproduces_unguided_samples(tiny_data) -> None:
+    planner, env = tiny_planner(tiny_data, "ctg", "encoder=goal", "backbone.guide_scale=0.0")
+    cond = planner.encoder.to_device(planner.encoder.collate([planner.encoder.featurize(HARD)]))
+    unguided = planner.sample(cond, X0, 8, 20, generator=torch.Generator().manual_seed(0))
+    off = planner.sample(cond, X0, 8, 20, generator=torch.Generator().manual_seed(0), formula=HARD, env=env)
+    assert torch.equal(unguided[0], off[0]) and torch.equal(unguided[1], off[1])
+    planner.backbone.guide_scale = 1.0
+    on = planner.sample(cond, X0, 8, 20, generator=torch.Generator().manual_seed(0), formula=HARD, env=env)
+    assert not torch.equal(on[0], unguided[0])
+
+    def cost(controls):  # the guidance cost, on the final rollouts
+        rho = robustness(HARD, env.positions(env.rollout(X0[None].expand(8, -1), controls)), tau=20.0)
+        return torch.relu(0.5 - rho).mean().item()
+
+    assert cost(on[0]) < cost(unguided[0])  # guidance lowers what it descends
+
+
+def test_every_method_goes_through_ablate_eval_with_the_same_fields(tiny_data, tmp_path, capsys) -> None:
+    common = [f"data.path={tiny_data}", "split=val", "n_specs=2"]
+    folders = {}
+    for name, settings in (("grad_lite", ["iterations=2", "inits=4"]), ("grad", ["iterations=3", "inits=4"]),
+                           ("cem", ["iterations=2", "population=8", "elites=2"])):
+        folders[name] = tmp_path / name
+        assert main(["eval", f"method={name}", f"run.dir={folders[name]}", *common, *settings]) == 0
+    for backbone, encoder in (("flow", "gcn"), ("ddpm", "gcn"), ("ctg", "goal"), ("ltldog", "goal")):
+        folders[backbone] = tmp_path / backbone
+        fit = ["fit", f"data.path={tiny_data}", f"run.dir={folders[backbone]}", f"backbone={backbone}",
+               f"encoder={encoder}", "trainer.max_epochs=1", "logger.wandb=disabled", "eval.n_specs=1",
+               "eval.samples=4", "eval.ode_steps=2", "trainer.batch_size=8", *SMALL]
+        assert main(fit) == 0
+        assert main(["eval", f"run={folders[backbone]}", *common[1:], "samples=4", "ode_steps=2"]) == 0
+    assert main(["eval", f"run={folders['flow']}", *common[1:], "samples=4", "ode_steps=2", "refine_steps=2",
+                 "refine_keep=2"]) == 0
+    capsys.readouterr()
+    fields, headers = set(), set()
+    for name, folder in folders.items():
+        result = json.loads(next(folder.glob("results-splitval-n_specs2*.json")).read_text())
+        fields.add(tuple(sorted(result["metrics"]["val"])))
+        with open(next(folder.glob("eval-splitval-n_specs2*.csv"))) as f:
+            headers.add(tuple(next(csv.reader(f))))
+        assert result["metrics"]["val"]["n_specs"] == 2, name
+    assert len(fields) == 1 and len(headers) == 1
+    assert (tmp_path / "flow" / "results-splitval-n_specs2-samples4-ode_steps2-refine_steps2-refine_keep2.json").exists()
+
+
+def test_eval_errors_name_the_problem(tiny_data, capsys) -> None:
+    assert main(["eval", "method=cem", f"data.path={tiny_data}", "iters=3"]) == 2
+    assert "unknown key 'iters'; did you mean 'elites'?" in capsys.readouterr().err
+    assert main(["eval", "method=gard", f"data.path={tiny_data}"]) == 2
+    assert "unknown method 'gard'; choose one of ['cem', 'grad', 'grad_lite']" in capsys.readouterr().err
+    assert main(["eval", "split=val"]) == 2
+    assert "exactly one of run=<run folder> or method=<name>" in capsys.readouterr().err
+
+
+def test_compare_runs_every_entry_once_and_resumes(tiny_data, tmp_path, monkeypatch, capsys) -> None:
+    monkeypatch.setenv("ABLATE_HOME", str(tmp_path / "home"))
+    fit = [f"data.path={tiny_data}", "trainer.max_epochs=1", "logger.wandb=disabled", "eval.n_specs=1",
+           "eval.samples=4", "eval.ode_steps=2", "trainer.batch_size=8", *SMALL]
+    spec = {"name": "tiny", "fit": fit, "eval": ["split=val", "n_specs=2", "samples=4"],
+            "methods": {"grad_lite": {"method": "grad_lite", "settings": ["iterations=2", "inits=4"]},
+                        "cem": {"method": "cem", "settings": ["iterations=2", "population=8", "elites=2"]},
+                        "flow": {"fit": [], "eval": ["ode_steps=2"]},
+                        "flow + refinement": {"fit": [], "eval": ["ode_steps=2", "refine_steps=2"]}}}
+    path = tmp_path / "tiny.yaml"
+    path.write_text(json.dumps(spec))  # JSON is YAML
+    assert main(["compare", str(path)]) == 0
+    out = capsys.readouterr().out
+    table = tmp_path / "home" / "compare" / "tiny" / "compare.md"
+    assert f"table: {table}" in out
+    with open(table.with_suffix(".csv")) as f:
+        rows = list(csv.DictReader(f))
+    assert [r["entry"] for r in rows] == list(spec["methods"]) and {r["split"] for r in rows} == {"val"}
+    assert all(r["n_specs"] == "2" and 0 <= float(r["satisfaction"]) <= 1 for r in rows)
+    runs = list((tmp_path / "home" / "runs").iterdir())
+    assert len(runs) == 1  # both flow entries share one trained run
+    stamps = {p: p.stat().st_mtime_ns for p in (tmp_path / "home").rglob("results*.json")}
+    assert len(stamps) == 5  # fit's own results.json + four entries
+    assert main(["compare", str(path)]) == 0  # finished: nothing is recomputed
+    assert stamps == {p: p.stat().st_mtime_ns for p in (tmp_path / "home").rglob("results*.json")}
+
+
+@pytest.mark.parametrize("text,message", [
+    ("methods: {}", "needs a 'methods' mapping"),
+    ("methods: {a: {method: grad, fit: []}}", "methods.a: give exactly one of"),
+    ("methods: {a: {method: grad, setings: []}}", "methods.a: unknown key(s) ['setings']"),
+    ("methods: {a: {method: grad}}\nevals: []", "unknown key 'evals'"),
+    ("methods: {a: {method: grad, eval: split=val}}", "methods.a.eval must be a list"),
+])
+def test_compare_file_errors_name_file_and_key(tmp_path, capsys, text, message) -> None:
+    path = tmp_path / "bad.yaml"
+    path.write_text(text)
+    assert main(["compare", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert str(path) in err and message in err
