@@ -1,1 +1,4 @@
-"""Figures and tables rebuilt from run results: arrive with issue #6."""
+"""Figures and tables rebuilt from run results (``ablate report``): :mod:`reports.gather` (the
+tidy table), :mod:`reports.views` (the figures' data), :mod:`reports.figures`,
+:mod:`reports.tables` (markdown), :mod:`reports.paper` (the paper's numbers) and
+:mod:`reports.build` (report.md)."""

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ablate.cli import PLANNED, main
+from ablate.cli import main
 
 EXAMPLE = "F[0,20] circle(1, 2, 0.5) & G[0,63] !box(0, 0, 1) & (!circle(3, 3, 1)) U[0,63] circle(-2, 1, 0.6)"
 
@@ -69,7 +69,8 @@ def test_sample_is_reproducible(capsys) -> None:
         "[single", "[multi", "[sequential", "[partial"]
 
 
-@pytest.mark.parametrize("command", sorted(PLANNED))
-def test_planned_commands_say_so(command, capsys) -> None:
-    assert main([command]) == 2
-    assert f"ablate {command}: not implemented yet" in capsys.readouterr().err
+def test_every_job_of_the_study_is_a_subcommand(capsys) -> None:
+    for command in ("stl", "data", "fit", "eval", "plan", "compare", "sweep", "report"):
+        with pytest.raises(SystemExit) as exit_info:
+            main([command, "--help"])
+        assert exit_info.value.code == 0 and f"ablate {command}" in capsys.readouterr().out

@@ -7,25 +7,11 @@ import logging
 import os
 import sys
 
-from ablate.cli import data, fit, stl
-
-# Jobs that later issues fill in; until then they say so and exit with status 2.
-PLANNED = {
-    "sweep": ("run a grid of experiments", "#6"),
-    "report": ("rebuild figures and tables from run results", "#6"),
-}
+from ablate.cli import data, fit, report, stl, sweep
 
 
 class CLIError(Exception):
     """A user-facing error: printed as one message, no traceback, exit status 2."""
-
-
-def _planned(name: str, issue: str):
-    def run(args: argparse.Namespace) -> int:
-        print(f"ablate {name}: not implemented yet (planned in issue {issue}).", file=sys.stderr)
-        return 2
-
-    return run
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -36,10 +22,8 @@ def build_parser() -> argparse.ArgumentParser:
     fit.register(subs)
     fit.register_plan(subs)
     fit.register_compare(subs)
-    for name, (summary, issue) in PLANNED.items():
-        p = subs.add_parser(name, help=f"{summary} (not implemented yet: issue {issue})")
-        p.add_argument("overrides", nargs="*", help="key=value settings")
-        p.set_defaults(func=_planned(name, issue))
+    report.register(subs)
+    sweep.register(subs)
     return parser
 
 

@@ -1,0 +1,35 @@
+"""``ablate report [RUNS_ROOT] [--out DIR]``: the tidy table, the paper's figures and report.md."""
+
+from __future__ import annotations
+
+import argparse
+
+
+def register(subs) -> None:
+    p = subs.add_parser("report", help="rebuild figures and tables from run results "
+                        "(ablate report ~/.cache/ablate/runs --out report/)")
+    p.add_argument("root", nargs="?", default=None,
+                   help="runs root, searched recursively for results*.json (default: $ABLATE_HOME/runs)")
+    p.add_argument("--out", default=None, help="output folder (default: <runs root>/../report)")
+    p.add_argument("--scenes-run", default=None,
+                   help="trained run folder for the example scenes (default: the first one found)")
+    p.add_argument("--no-scenes", action="store_true", help="skip the example scenes (they load a model and plan)")
+    p.set_defaults(func=run_report)
+
+
+def run_report(args: argparse.Namespace) -> int:
+    from reports.build import build
+
+    built = build(args.root, args.out, scenes_run=args.scenes_run, scenes=not args.no_scenes)
+    for path in built.table:
+        print(f"table: {path}")
+    for d in built.figures:
+        if d.paths is None:
+            print(f"skipped figure {d.name}: {d.reason}")
+        else:
+            for path in d.paths:
+                print(f"figure: {path}")
+    for problem in built.problems:
+        print(f"unreadable: {problem}")
+    print(f"report: {built.report}")
+    return 0

@@ -1,0 +1,80 @@
+"""Running one sweep cell: fit it (resuming from its last checkpoint) unless its training is
+finished, then each of its evaluations unless its results exist. A cell is done when every
+one of its result files exists; ``python -m ablate.sweep.cell CELL_JSON`` runs one cell in
+its own process (what the executors call)."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import sys
+from pathlib import Path
+
+from ablate.cli.fit import result_tag
+from ablate.data.shards import write_json
+from ablate.methods.base import METHODS
+from ablate.methods.run import RUN_KEYS, RUN_PREFIXES
+from ablate.sweep.spec import Cell
+
+CELL_FILE = "cell.json"
+
+
+def result_files(cell: Cell, folder: Path) -> list[Path]:
+    """The files a finished cell has: its fit's ``results.json`` (trained cells) and one
+    ``results<tag>.json`` per evaluation."""
+    files = [folder / "results.json"] if cell.method == "learned" else []
+    return files + [folder / f"results{result_tag(e)}.json" for e in cell.evals]
+
+
+def is_done(cell: Cell, folder: Path) -> bool:
+    return all(p.exists() for p in result_files(cell, folder))
+
+
+def classical_overrides(cell: Cell) -> list[str]:
+    """A classical cell's overrides as ``ablate eval method=...`` takes them: env, seed and
+    data keys, and the method's own settings; fit-only keys (scale, encoder, ...) dropped."""
+    fields = {f.name for f in dataclasses.fields(METHODS[cell.method].defaults())}
+    out = []
+    for item in cell.overrides:
+        key = item.split("=", 1)[0]
+        if key in RUN_KEYS or key.startswith(RUN_PREFIXES) or key in fields:
+            out.append(item)
+    return out
+
+
+def run_cell(cell: Cell, folder: Path, sweep: str = "") -> Path:
+    """Run what is left of ``cell`` in ``folder``; returns the folder."""
+    from ablate.fit import evaluate_run, fit
+    from ablate.methods.run import evaluate_method
+
+    folder.mkdir(parents=True, exist_ok=True)
+    write_json(folder / CELL_FILE, {"sweep": sweep, "cell": cell.id, **cell.to_json()})
+    if cell.method == "learned":
+        if not (folder / "results.json").exists():
+            fit([*cell.overrides, f"run.dir={folder}", "run.resume=true"])
+        for evals in cell.evals:
+            tag = result_tag(evals)
+            if not (folder / f"results{tag}.json").exists():
+                evaluate_run(folder, overrides=evals, tag=tag)
+    else:
+        for evals in cell.evals:
+            tag = result_tag(evals)
+            if not (folder / f"results{tag}.json").exists():
+                evaluate_method(cell.method, [*classical_overrides(cell), *evals, f"run.dir={folder}"], tag=tag)
+    return folder
+
+
+def main(argv: list[str]) -> int:
+    """``python -m ablate.sweep.cell CELL_JSON``: run the cell described in a ``cell.json``."""
+    import logging
+
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
+    path = Path(argv[0])
+    record = json.loads(path.read_text())
+    cell = Cell(**{k: record[k] for k in ("id", "label", "overrides", "evals", "method", "values")})
+    run_cell(cell, path.parent, record.get("sweep", ""))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))

@@ -1,0 +1,106 @@
+"""Where cells run: ``local`` (N worker processes on this machine, one GPU each when there
+are GPUs) or ``submitit`` (a SLURM array job through the submitit package; ``cluster=local``
+runs the same path on this machine, which is how it is tested). Each cell runs in a process
+of its own (``python -m ablate.sweep.cell``), so one failure never stops the others."""
+
+from __future__ import annotations
+
+import os
+import queue
+import subprocess
+import sys
+import time
+from concurrent.futures import ThreadPoolExecutor, as_completed
+from dataclasses import dataclass
+from pathlib import Path
+
+from tqdm import tqdm
+
+from ablate.sweep.cell import CELL_FILE
+
+LOG_FILE = "log.txt"
+
+
+@dataclass
+class Outcome:
+    folder: Path
+    ok: bool
+    log: Path
+    seconds: float
+
+
+def _gpu_count() -> int:
+    try:
+        import torch
+
+        return torch.cuda.device_count()
+    except Exception:  # noqa: BLE001  (no usable torch/CUDA: CPU only)
+        return 0
+
+
+def _run_one(folder: Path, gpus: queue.Queue | None) -> Outcome:
+    env = dict(os.environ)
+    gpu = gpus.get() if gpus is not None else None
+    if gpu is not None:
+        env["CUDA_VISIBLE_DEVICES"] = str(gpu)
+    log = folder / LOG_FILE
+    start = time.perf_counter()
+    try:
+        with open(log, "a") as f:
+            f.write(f"\n=== {time.strftime('%Y-%m-%d %H:%M:%S')} ablate.sweep.cell {folder.name}\n")
+            f.flush()
+            code = subprocess.run([sys.executable, "-m", "ablate.sweep.cell", str(folder / CELL_FILE)],
+                                  stdout=f, stderr=subprocess.STDOUT, env=env, check=False).returncode
+    finally:
+        if gpu is not None:
+            gpus.put(gpu)
+    return Outcome(folder, code == 0, log, time.perf_counter() - start)
+
+
+def run_local(folders: list[Path], workers: int = 1, progress: bool = True) -> list[Outcome]:
+    """Run each cell folder's ``cell.json`` with ``workers`` processes at a time."""
+    gpus = None
+    if (count := _gpu_count()) > 0:
+        gpus = queue.Queue()
+        for i in range(count):
+            gpus.put(i)
+        workers = min(workers, count)
+    out = []
+    with ThreadPoolExecutor(max_workers=max(1, workers)) as pool:
+        futures = [pool.submit(_run_one, folder, gpus) for folder in folders]
+        for future in tqdm(as_completed(futures), total=len(futures), desc="cells", unit="cell", disable=not progress):
+            out.append(future.result())
+    return out
+
+
+def _submitit_cell(cell_json: str) -> str:
+    """The function each array task runs (in its own process on the cluster node)."""
+    from ablate.sweep.cell import main
+
+    main([cell_json])
+    return cell_json
+
+
+def run_submitit(folders: list[Path], root: Path, options: dict, progress: bool = True) -> list[Outcome]:
+    """Submit every cell as one task of a submitit array job and wait for them.
+
+    ``options``: ``cluster`` (None: SLURM if available, else local; "local"; "debug") and
+    ``parameters`` (passed to ``update_parameters``, e.g. ``slurm_partition``,
+    ``gpus_per_node``, ``timeout_min``)."""
+    try:
+        import submitit
+    except ImportError:
+        raise ValueError("the submitit executor needs the submitit package: pip install -e '.[slurm]'") from None
+    executor = submitit.AutoExecutor(folder=root / ".submitit" / "%j", cluster=options.get("cluster"))
+    executor.update_parameters(**(options.get("parameters") or {"timeout_min": 24 * 60}))
+    start = time.perf_counter()
+    jobs = executor.map_array(_submitit_cell, [str(f / CELL_FILE) for f in folders])
+    out = []
+    for folder, job in tqdm(list(zip(folders, jobs)), desc="cells", unit="cell", disable=not progress):
+        try:
+            job.result()
+            ok = True
+        except Exception:  # noqa: BLE001  (the job's own log says what failed)
+            ok = False
+        out.append(Outcome(folder, ok, Path(job.paths.stderr), time.perf_counter() - start))
+    return out

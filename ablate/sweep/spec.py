@@ -1,0 +1,223 @@
+"""Sweep files (YAML, safe-loaded) and their expansion into cells.
+
+::
+
+    name: ood                          # the sweep's folder under the runs root
+    fixed: [env=linear, scale=cpu]     # overrides of every cell
+    grid:                              # key -> values: the cells are the product
+      encoder: [gcn, gru, transformer, treelstm]
+      method:                          # or label -> overrides: a named axis
+        telograf: [backbone=flow]
+        grad: [method=grad]            # a classical method: nothing to train
+    zip: [[env, data.n_specs]]         # optional: these keys' lists go together, not crossed
+    exclude: [{encoder: gru, env: dubins}]   # optional: drop cells matching every pair of one
+    seeds: [0, 1]                      # optional, default [0]
+    eval:                              # evaluations of each cell, reusing its trained model
+      fixed: [split=val, n_specs=64]
+      grid: {ood: [0, 1, 3, 5, 8]}
+
+A cell's id is its readable label plus a hash of its resolved overrides (sorted), so it is
+stable across runs, machines and reorderings of the file; its folder is
+``<runs root>/<name>/<id>``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import yaml
+
+from ablate.config import ConfigError
+from ablate.methods.base import METHODS
+
+LEARNED_ONLY_EVAL_KEYS = ("samples", "ode_steps", "refine_steps", "refine_keep", "refine_lr")
+TOP_KEYS = {"name", "fixed", "grid", "zip", "exclude", "seeds", "eval", "executor"}
+EVAL_KEYS = {"fixed", "grid"}
+
+
+@dataclass
+class Cell:
+    """One training run (or one classical method) and its evaluations."""
+
+    id: str
+    label: str
+    overrides: list[str]  # fit overrides, seed included (classical: env/data/method settings)
+    evals: list[list[str]]  # one list of eval overrides per evaluation
+    method: str = "learned"  # or a classical method's name
+    values: dict = field(default_factory=dict)  # the grid's choices: key -> value or label
+
+    def to_json(self) -> dict:
+        return {"id": self.id, "label": self.label, "overrides": self.overrides, "evals": self.evals,
+                "method": self.method, "values": self.values}
+
+
+@dataclass
+class Sweep:
+    name: str
+    cells: list[Cell]
+    executor: dict
+    path: Path
+
+
+def _err(path: Path, where: str, message: str) -> ConfigError:
+    return ConfigError(f"{path}: {where}: {message}" if where else f"{path}: {message}")
+
+
+def _overrides(path: Path, where: str, value) -> list[str]:
+    if not isinstance(value, list) or not all(isinstance(v, str) and "=" in v for v in value):
+        raise _err(path, where, f"expected a list of key=value strings, got {value!r}")
+    return list(value)
+
+
+def _axis(path: Path, key: str, values) -> list[tuple[str, list[str]]]:
+    """A grid axis as (label, overrides) choices."""
+    if isinstance(values, dict):
+        return [(str(label), _overrides(path, f"grid.{key}.{label}", body)) for label, body in values.items()]
+    if not isinstance(values, list) or not values:
+        raise _err(path, f"grid.{key}", f"expected a non-empty list of values or a mapping label -> overrides, got {values!r}")
+    for v in values:
+        if isinstance(v, (dict, list)):
+            raise _err(path, f"grid.{key}", f"values must be scalars, got {v!r}")
+    return [(_text(v), [f"{key}={_text(v)}"]) for v in values]
+
+
+def _text(value) -> str:
+    if isinstance(value, bool):
+        return str(value).lower()
+    return str(value)
+
+
+def _combinations(path: Path, grid: dict, groups: list[list[str]]) -> list[dict[str, tuple[str, list[str]]]]:
+    """Every choice of one value per axis; zipped keys move together."""
+    axes = {key: _axis(path, key, values) for key, values in grid.items()}
+    zipped = set()
+    blocks = []  # each block: list of {key: choice}
+    for group in groups:
+        if not isinstance(group, list) or len(group) < 2:
+            raise _err(path, "zip", f"each entry must list two or more grid keys, got {group!r}")
+        for key in group:
+            if key not in axes:
+                raise _err(path, "zip", f"{key!r} is not a grid key; grid keys: {sorted(axes)}")
+            if key in zipped:
+                raise _err(path, "zip", f"{key!r} appears in two zip groups")
+            zipped.add(key)
+        lengths = {key: len(axes[key]) for key in group}
+        if len(set(lengths.values())) != 1:
+            raise _err(path, "zip", f"zipped keys need lists of equal length, got {lengths}")
+        blocks.append([dict(zip(group, choice)) for choice in zip(*(axes[k] for k in group))])
+    for key, choices in axes.items():
+        if key not in zipped:
+            blocks.append([{key: c} for c in choices])
+    out = []
+    for parts in itertools.product(*blocks):
+        merged = {}
+        for part in parts:
+            merged.update(part)
+        out.append({key: merged[key] for key in grid})  # file order
+    return out
+
+
+def _excluded(choice: dict, rules: list[dict]) -> bool:
+    return any(all(key in choice and choice[key][0] == _text(v) for key, v in rule.items()) for rule in rules)
+
+
+def _eval_grid(path: Path, section) -> list[list[str]]:
+    if section is None:
+        return [[]]
+    if not isinstance(section, dict) or set(section) - EVAL_KEYS:
+        raise _err(path, "eval", f"expected a mapping with keys {sorted(EVAL_KEYS)}, got {section!r}")
+    fixed = _overrides(path, "eval.fixed", section.get("fixed", []))
+    grid = section.get("grid") or {}
+    if not isinstance(grid, dict):
+        raise _err(path, "eval.grid", f"expected a mapping key -> values, got {grid!r}")
+    combos = _combinations(path, grid, []) if grid else [{}]
+    return [fixed + [o for _, (_, over) in c.items() for o in over] for c in combos]
+
+
+def slug(text: str) -> str:
+    return re.sub(r"[^A-Za-z0-9._]+", "-", text).strip("-") or "cell"
+
+
+def cell_id(label: str, overrides: list[str], evals: list[list[str]]) -> str:
+    """``<label>-<8 hex>``: the hash of the sorted overrides and evaluations."""
+    key = json.dumps({"overrides": sorted(overrides), "evals": sorted(sorted(e) for e in evals)})
+    return f"{slug(label)}-{hashlib.sha1(key.encode()).hexdigest()[:8]}"
+
+
+def _method_of(path: Path, where: str, overrides: list[str]) -> str:
+    names = [o.split("=", 1)[1] for o in overrides if o.startswith("method=")]
+    if not names:
+        return "learned"
+    name = names[-1]
+    if name not in METHODS or name == "learned":
+        raise _err(path, where, f"unknown method {name!r}; choose one of {sorted(set(METHODS) - {'learned'})}")
+    return name
+
+
+def classical_evals(evals: list[list[str]]) -> list[list[str]]:
+    """Evaluations of a classical method: sampling and refinement keys mean nothing to it, so
+    they are dropped and the evaluations that become equal are run once."""
+    out = []
+    for e in evals:
+        kept = [o for o in e if o.split("=", 1)[0] not in LEARNED_ONLY_EVAL_KEYS]
+        if kept not in out:
+            out.append(kept)
+    return out
+
+
+def load(path: str | Path, extra: list[str] = ()) -> Sweep:
+    """Read and check a sweep file; ``extra`` overrides go after its ``fixed`` ones (e.g.
+    ``scale=paper``). Errors name the file and the key."""
+    path = Path(path)
+    if not path.exists():
+        raise FileNotFoundError(f"{path}: no such sweep file")
+    try:
+        spec = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{path}: not valid YAML: {exc}") from None
+    if not isinstance(spec, dict):
+        raise _err(path, "", "expected a mapping with at least 'name' and 'grid'")
+    unknown = set(spec) - TOP_KEYS
+    if unknown:
+        raise _err(path, "", f"unknown key(s) {sorted(unknown)}; keys: {sorted(TOP_KEYS)}")
+    name = spec.get("name") or path.stem
+    fixed = _overrides(path, "fixed", spec.get("fixed", [])) + list(extra)
+    grid = spec.get("grid") or {}
+    if not isinstance(grid, dict):
+        raise _err(path, "grid", f"expected a mapping key -> values, got {grid!r}")
+    seeds = spec.get("seeds", [0])
+    if not isinstance(seeds, list) or not seeds or not all(isinstance(s, int) for s in seeds):
+        raise _err(path, "seeds", f"expected a non-empty list of integers, got {seeds!r}")
+    rules = spec.get("exclude") or []
+    if not isinstance(rules, list) or not all(isinstance(r, dict) and r for r in rules):
+        raise _err(path, "exclude", f"expected a list of non-empty mappings key -> value, got {rules!r}")
+    for rule in rules:
+        for key in rule:
+            if key not in grid:
+                raise _err(path, "exclude", f"{key!r} is not a grid key; grid keys: {sorted(grid)}")
+    evals = _eval_grid(path, spec.get("eval"))
+    executor = spec.get("executor") or {}
+    if not isinstance(executor, dict):
+        raise _err(path, "executor", f"expected a mapping, got {executor!r}")
+    cells = []
+    for choice in _combinations(path, grid, spec.get("zip") or []):
+        if _excluded(choice, rules):
+            continue
+        grid_overrides = [o for _, (_, over) in choice.items() for o in over]
+        labels = [label for label, _ in choice.values()]
+        for seed in seeds:
+            overrides = [*fixed, *grid_overrides, f"seed={seed}"]
+            where = "grid " + ", ".join(f"{k}={v[0]}" for k, v in choice.items())
+            method = _method_of(path, where, overrides)
+            label = "-".join([*labels, f"s{seed}"])
+            mine = evals if method == "learned" else classical_evals(evals)
+            cells.append(Cell(cell_id(label, overrides, mine), label, overrides, mine, method,
+                              {k: v[0] for k, v in choice.items()}))
+    if not cells:
+        raise _err(path, "", "the grid has no cells (everything excluded?)")
+    return Sweep(name, cells, executor, path)

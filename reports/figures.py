@@ -1,0 +1,223 @@
+"""The paper's figures, rebuilt from the tidy table (rows of :data:`reports.gather.COLUMNS`).
+
+One function per figure; each takes the rows and an output folder, writes ``<name>.pdf`` and
+``<name>.png`` there and returns a :class:`Drawn`: the paths and the records drawn (see
+:mod:`reports.views`), or ``paths=None`` and the reason when its data is absent. Matplotlib's
+object API (``Figure``) is used, so no GUI backend or global pyplot state is involved.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from reports import views
+from reports.io import save_figure
+from reports.paper import ODE_STEPS
+
+ROMAN = {"single": "I single", "multi": "II multi", "sequential": "III sequential", "partial": "IV partial"}
+
+
+@dataclass
+class Drawn:
+    name: str
+    paths: list[Path] | None  # [pdf, png], None when skipped
+    reason: str = ""  # why it was skipped
+    records: list = field(default_factory=list)  # the data drawn
+
+
+def _skip(name: str, reason: str) -> Drawn:
+    return Drawn(name, None, reason)
+
+
+def _by_env(records: list[dict]) -> dict[str, list[dict]]:
+    out: dict[str, list[dict]] = {}
+    for r in records:
+        out.setdefault(r["env"], []).append(r)
+    return out
+
+
+def _env_panels(records: list[dict]) -> tuple[Figure, list]:
+    """A figure with one panel per env: (figure, [(axes, (env, records)), ...])."""
+    envs = _by_env(records)
+    fig = Figure(figsize=(5.0 * len(envs), 3.6))
+    axes = fig.subplots(1, len(envs), squeeze=False)[0]
+    return fig, list(zip(axes, envs.items()))
+
+
+def main_comparison(rows: list[dict], out: Path) -> Drawn:
+    """Per env: val satisfaction and median seconds per spec (log scale), one bar per label;
+    the paper's numbers as black ticks."""
+    records = [r for r in views.main(rows) if r["val"] is not None]
+    if not records:
+        return _skip("main_comparison", "no OOD-free val results")
+    envs = _by_env(records)
+    width = max(6.0, 0.45 * max(len(v) for v in envs.values()) + 2)
+    fig = Figure(figsize=(2 * width, 3.2 * len(envs)))
+    axes = fig.subplots(len(envs), 2, squeeze=False)
+    for (env, recs), (ax_sat, ax_sec) in zip(envs.items(), axes):
+        x = np.arange(len(recs))
+        labels = [r["label"] for r in recs]
+        ax_sat.bar(x, [r["val"] for r in recs], color="tab:blue")
+        paper = [(i, r["paper"][0]) for i, r in enumerate(recs) if r["paper"]]
+        if paper:
+            ax_sat.scatter(*zip(*paper), marker="_", s=300, color="black", label="paper (GPU)", zorder=3)
+            ax_sat.legend(fontsize=7, loc="upper right")
+        ax_sat.set_ylim(0, 1.05)
+        ax_sat.set_ylabel("val satisfaction")
+        seconds = [r["seconds_median"] or np.nan for r in recs]
+        ax_sec.bar(x, seconds, color="tab:orange")
+        paper = [(i, r["paper"][1]) for i, r in enumerate(recs) if r["paper"]]
+        if paper:
+            ax_sec.scatter(*zip(*paper), marker="_", s=300, color="black", label="paper (GPU)", zorder=3)
+        ax_sec.set_yscale("log")
+        ax_sec.set_ylabel("median s / spec")
+        for ax in (ax_sat, ax_sec):
+            ax.set_title(env, fontsize=9)
+            ax.set_xticks(x, labels, rotation=40, ha="right", fontsize=7)
+    fig.tight_layout()
+    return Drawn("main_comparison", save_figure(fig, out, "main_comparison"), records=records)
+
+
+def encoders(rows: list[dict], out: Path) -> Drawn:
+    """Train vs val satisfaction per encoder, one panel per (env, backbone)."""
+    records = views.encoders(rows)
+    if not records:
+        return _skip("encoders", "no trained runs without OOD or refinement")
+    panels: dict[tuple, list[dict]] = {}
+    for r in records:
+        panels.setdefault((r["env"], r["backbone"], r["ode_steps"]), []).append(r)
+    fig = Figure(figsize=(max(4.0, 0.9 * max(len(v) for v in panels.values()) + 1.5) * min(len(panels), 3),
+                          3.0 * -(-len(panels) // 3)))
+    axes = fig.subplots(-(-len(panels) // 3), min(len(panels), 3), squeeze=False).ravel()
+    for ax, ((env, backbone, steps), recs) in zip(axes, panels.items()):
+        x = np.arange(len(recs))
+        for offset, split, color in ((-0.2, "train", "tab:gray"), (0.2, "val", "tab:blue")):
+            ax.bar(x + offset, [r[split] if r[split] is not None else np.nan for r in recs], 0.4,
+                   label=split, color=color)
+        ax.set_xticks(x, [r["series"] for r in recs], rotation=30, ha="right", fontsize=7)
+        ax.set_ylim(0, 1.05)
+        ax.set_title(f"{env}: {backbone} ({steps} steps)", fontsize=9)
+        ax.set_ylabel("satisfaction")
+        ax.legend(fontsize=7)
+    for ax in axes[len(panels):]:
+        ax.set_visible(False)
+    fig.tight_layout()
+    return Drawn("encoders", save_figure(fig, out, "encoders"), records=records)
+
+
+def templates(rows: list[dict], out: Path) -> Drawn:
+    """Per env, a radar of val satisfaction per template (I-IV), one polygon per label."""
+    records = views.templates(rows)
+    if not records:
+        return _skip("templates", "no OOD-free val results with per-template rates")
+    envs = _by_env(records)
+    most = max(len(v) for v in envs.values())
+    fig = Figure(figsize=(4.6 * len(envs), 4.2 + 0.14 * most))
+    angles = np.linspace(0, 2 * np.pi, len(views.TEMPLATES), endpoint=False)
+    for i, (env, recs) in enumerate(envs.items()):
+        ax = fig.add_subplot(1, len(envs), i + 1, projection="polar")
+        for r in recs:
+            values = np.array([r[t] if r[t] is not None else np.nan for t in views.TEMPLATES])
+            ax.plot(np.append(angles, angles[0]), np.append(values, values[0]), lw=1.2, label=r["label"])
+        ax.set_xticks(angles, [ROMAN[t] for t in views.TEMPLATES], fontsize=7)
+        ax.set_ylim(0, 1)
+        ax.set_rlabel_position(112)
+        ax.tick_params(axis="y", labelsize=6)
+        ax.set_title(env, fontsize=9, pad=14)
+        ax.legend(fontsize=6, loc="upper center", bbox_to_anchor=(0.5, -0.08))
+    fig.tight_layout()
+    return Drawn("templates", save_figure(fig, out, "templates"), records=records)
+
+
+def ode_steps(rows: list[dict], out: Path) -> Drawn:
+    """Satisfaction against ODE steps (log x), val solid and train dashed, one colour per series;
+    the paper's Dubins TeLoGraF points as crosses."""
+    records = views.ode_steps(rows)
+    if not records:
+        return _skip("ode_steps", "no trained run evaluated at two or more ODE step counts")
+    fig, panels = _env_panels(records)
+    for ax, (env, recs) in panels:
+        series: dict[str, list[dict]] = {}
+        for r in recs:
+            series.setdefault(r["series"], []).append(r)
+        for k, (name, points) in enumerate(series.items()):
+            color = f"C{k % 10}"
+            steps = [p["ode_steps"] for p in points]
+            for split, style in (("val", "-"), ("train", "--")):
+                ys = [p[split] if p[split] is not None else np.nan for p in points]
+                if not np.all(np.isnan(ys)):
+                    ax.plot(steps, ys, style, marker="o", ms=3, color=color, label=f"{name} {split}")
+        if env == ODE_STEPS["env"]:
+            pts = sorted(ODE_STEPS["points"].items())
+            ax.scatter([s for s, _ in pts], [v for _, (_, v) in pts], marker="x", color="black",
+                       label=f"paper {ODE_STEPS['method']} val", zorder=3)
+            ax.scatter([s for s, _ in pts], [t for _, (t, _) in pts], marker="+", color="black",
+                       label=f"paper {ODE_STEPS['method']} train", zorder=3)
+        ax.set_xscale("log")
+        ax.set_ylim(0, 1.05)
+        ax.set_xlabel("ODE steps")
+        ax.set_ylabel("satisfaction")
+        ax.set_title(env, fontsize=9)
+        ax.legend(fontsize=6)
+    fig.tight_layout()
+    return Drawn("ode_steps", save_figure(fig, out, "ode_steps"), records=records)
+
+
+def ood(rows: list[dict], out: Path) -> Drawn:
+    """Val satisfaction against mean nodes per specification, one line per label (encoder),
+    points annotated with the OOD k."""
+    records = views.ood(rows)
+    if not records:
+        return _skip("ood", "no label evaluated at two or more OOD k values (with eval csv)")
+    fig, panels = _env_panels(records)
+    for ax, (env, recs) in panels:
+        lines: dict[str, list[dict]] = {}
+        for r in recs:
+            lines.setdefault(r["label"], []).append(r)
+        for name, points in lines.items():
+            points = sorted(points, key=lambda p: p["nodes_mean"])
+            ax.plot([p["nodes_mean"] for p in points], [p["val"] for p in points], marker="o", ms=3, label=name)
+            for p in points:
+                ax.annotate(f"k={p['ood']}", (p["nodes_mean"], p["val"]), fontsize=6,
+                            xytext=(2, 3), textcoords="offset points")
+        ax.set_ylim(0, 1.05)
+        ax.set_xlabel("mean nodes per specification")
+        ax.set_ylabel("val satisfaction")
+        ax.set_title(env, fontsize=9)
+        ax.legend(fontsize=6)
+    fig.tight_layout()
+    return Drawn("ood", save_figure(fig, out, "ood"), records=records)
+
+
+def scenes(rows: list[dict], out: Path, run: Path | None = None, n: int = 4, show: int = 4,
+           samples: int | None = None, ode_steps: int | None = None) -> Drawn:
+    """Up to ``n`` val specifications of one trained run (``run``, else the table's first with a
+    checkpoint), each drawn with its ``show`` best rollouts; records: spec, template, formula,
+    best robustness, satisfied, run."""
+    from reports.scenes import pick_run, plan_scenes
+
+    run = Path(run) if run else pick_run(rows)
+    if run is None:
+        return _skip("scenes", "no trained run with checkpoints/last.ckpt among the results")
+    try:
+        env, planned = plan_scenes(run, n=n, show=show, samples=samples, ode_steps=ode_steps)
+    except Exception as exc:  # noqa: BLE001  (a run that cannot be loaded or planned is skipped, said why)
+        return _skip("scenes", f"could not plan with {run}: {type(exc).__name__}: {exc}")
+    fig = Figure(figsize=(3.2 * len(planned), 3.4))
+    axes = fig.subplots(1, len(planned), squeeze=False)[0]
+    for ax, s in zip(axes, planned):
+        verdict = "satisfied" if s.best_rho > 0 else "violated"
+        env.draw(ax, s.formula, s.states, x0=s.x0, title=f"{s.template} #{s.spec}: rho {s.best_rho:.2f} ({verdict})")
+    fig.suptitle(run.name, fontsize=8)
+    fig.tight_layout()
+    records = [{"spec": s.spec, "template": s.template, "formula": str(s.formula), "best_rho": s.best_rho,
+                "satisfied": s.best_rho > 0, "run": str(run)} for s in planned]
+    return Drawn("scenes", save_figure(fig, out, "scenes"), records=records)
+
+
+FIGURES = {"main_comparison": main_comparison, "encoders": encoders, "templates": templates,
+           "ode_steps": ode_steps, "ood": ood}  # the data figures; scenes also plans

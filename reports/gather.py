@@ -1,0 +1,221 @@
+"""Every result under a runs root, as one tidy table.
+
+A run is a folder holding ``results*.json`` (``ablate fit`` writes ``results.json``, each
+``ablate eval`` a ``results-<tag>.json``, with ``eval.csv`` / ``eval-<tag>.csv`` beside it),
+its ``config.yaml`` and, for sweep cells, ``cell.json``. The table has one row per
+(results file, split, metric), columns :data:`COLUMNS`; metrics: ``satisfaction``,
+``satisfaction_predicted_states``, ``seconds_median``, ``seconds_mean``, ``template_<name>``
+(per-template satisfaction) and ``nodes_mean`` (mean formula size of the split's specs, from
+the eval csv).
+
+Methods: classical runs are named by ``method.name`` (grad, grad_lite, cem); trained runs by
+their backbone (flow, ddpm, ctg, ltldog), with ``encoder`` set. Labels: ``cell.json``'s
+``label`` (less a trailing ``-s<seed>``), else ``<encoder>+<backbone>`` or the classical
+method's name; trained runs add `` (N steps)``, and `` + refine (K)`` when refined K steps.
+Runs whose training or method settings differ (beyond seed and paths) but would share a label
+in an env get `` [<sweep or folder>]`` appended, so only repeats of the same setup (seeds,
+repeated evaluations) share a label.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import re
+import statistics
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import yaml
+
+from reports.io import write_csv, write_parquet
+
+COLUMNS = ["sweep", "cell", "label", "run_dir", "results_file", "method", "encoder", "backbone", "env",
+           "seed", "scale", "split", "n_specs", "samples", "ode_steps", "ood", "refine_steps", "metric", "value"]
+INTS = ("seed", "n_specs", "samples", "ode_steps", "ood", "refine_steps")
+BASE_METRICS = ("satisfaction", "satisfaction_predicted_states", "seconds_median", "seconds_mean")
+SKIP_DIRS = {"wandb", "checkpoints", "logs"}
+RESULTS = re.compile(r"results(-.+)?\.json")
+# config keys that do not change what a run is (left out of its setup signature)
+_NOT_SETUP = {"seed": None, "run": None, "logger": None, "eval": None,
+              "data": ("path", "seed", "workers"),
+              "trainer": ("accelerator", "devices", "num_workers", "log_every_n_steps")}
+
+
+@dataclass
+class Gathered:
+    rows: list[dict]  # the tidy table, COLUMNS each
+    files: list[Path]  # results files read
+    problems: list[str] = field(default_factory=list)  # files that could not be read, one line each
+
+
+def find_results(root: Path) -> list[Path]:
+    """``results*.json`` under ``root`` (sorted; wandb, checkpoint, log and hidden folders skipped)."""
+    found = []
+    for folder, dirs, files in os.walk(root):
+        dirs[:] = sorted(d for d in dirs if d not in SKIP_DIRS and not d.startswith("."))
+        found += [Path(folder) / f for f in sorted(files) if RESULTS.fullmatch(f)]
+    return found
+
+
+def eval_csv(results: Path) -> Path:
+    """The per-spec table beside a results file: ``results-x.json`` -> ``eval-x.csv``."""
+    return results.with_name("eval" + results.name[len("results"):-len(".json")] + ".csv")
+
+
+def _read_yaml(path: Path) -> dict:
+    if not path.exists():
+        return {}
+    with open(path) as f:
+        data = yaml.safe_load(f)
+    return data if isinstance(data, dict) else {}
+
+
+def _signature(config: dict, method: dict | None, env: str) -> str:
+    """What makes a run's setup (training or method settings), as a comparable string."""
+    if method is not None:
+        return json.dumps({"method": method, "env": env}, sort_keys=True, default=str)
+    kept = {}
+    for key, value in config.items():
+        if key in _NOT_SETUP and (_NOT_SETUP[key] is None or not isinstance(value, dict)):
+            continue
+        if key in _NOT_SETUP:
+            value = {k: v for k, v in value.items() if k not in _NOT_SETUP[key]}
+        kept[key] = value
+    return json.dumps(kept, sort_keys=True, default=str)
+
+
+def _nodes_mean(path: Path) -> dict[str, float]:
+    """split -> mean of the eval csv's ``nodes`` column ({} without a csv)."""
+    if not path.exists():
+        return {}
+    nodes: dict[str, list[float]] = {}
+    with open(path, newline="") as f:
+        for row in csv.DictReader(f):
+            nodes.setdefault(row["split"], []).append(float(row["nodes"]))
+    return {split: statistics.fmean(v) for split, v in nodes.items()}
+
+
+def read_record(results: Path) -> dict:
+    """One results file with its run's description, metrics and base label (not yet told apart)."""
+    folder = results.parent
+    data = json.loads(results.read_text())
+    settings, metrics = data.get("eval", {}), data["metrics"]
+    config = _read_yaml(folder / "config.yaml")
+    cell = json.loads((folder / "cell.json").read_text()) if (folder / "cell.json").exists() else {}
+    method = settings.get("method") or config.get("method")
+    env = (config.get("env") or {}).get("name", "")
+    classical = isinstance(method, dict)
+    record = {
+        "sweep": cell.get("sweep", ""), "cell": cell.get("cell", cell.get("id", "")),
+        "run_dir": str(folder.resolve()), "results_file": results.name,
+        "method": method.get("name", "") if classical else (config.get("backbone") or {}).get("name", ""),
+        "encoder": "" if classical else (config.get("encoder") or {}).get("name", ""),
+        "backbone": "" if classical else (config.get("backbone") or {}).get("name", ""),
+        "env": env, "seed": config.get("seed"), "scale": config.get("scale", ""),
+        "samples": None if classical else settings.get("samples"),
+        "ode_steps": None if classical else settings.get("ode_steps"),
+        "ood": settings.get("ood", 0),
+        "refine_steps": None if classical else settings.get("refine_steps", 0),
+        "signature": _signature(config, method if classical else None, env),
+        "cell_label": cell.get("label", ""), "metrics": metrics, "nodes": _nodes_mean(eval_csv(results)),
+    }
+    record["label"] = base_label(record)
+    return record
+
+
+def base_label(record: dict) -> str:
+    """The label before telling apart different setups (see the module docstring)."""
+    label = record["cell_label"]
+    seed = record["seed"]
+    if label and seed is not None and label.endswith(f"-s{seed}"):
+        label = label[: -len(f"-s{seed}")]
+    if not label:
+        if not record["encoder"]:
+            label = record["method"] or Path(record["run_dir"]).name
+        else:
+            label = f"{record['encoder']}+{record['backbone']}"
+    if record["encoder"] or record["backbone"]:
+        if record["ode_steps"] is not None:
+            label += f" ({record['ode_steps']} steps)"
+        if record["refine_steps"]:
+            label += f" + refine ({record['refine_steps']})"
+    return label
+
+
+def disambiguate(records: list[dict]) -> None:
+    """Append `` [<sweep or folder>]`` to labels that different setups share within an env."""
+    groups: dict[tuple, list[dict]] = {}
+    for r in records:
+        groups.setdefault((r["env"], r["label"]), []).append(r)
+    for group in groups.values():
+        if len({r["signature"] for r in group}) < 2:
+            continue
+        sweeps: dict[str, set] = {}
+        for r in group:
+            sweeps.setdefault(r["signature"], set()).add(r["sweep"])
+        by_sweep = all(len(s) == 1 and "" not in s for s in sweeps.values()) and \
+            len({next(iter(s)) for s in sweeps.values()}) == len(sweeps)
+        for r in group:
+            r["label"] += f" [{r['sweep'] if by_sweep else Path(r['run_dir']).name}]"
+
+
+def metric_rows(record: dict) -> list[dict]:
+    """The tidy rows of one results file: one per split and metric."""
+    rows = []
+    for split, m in sorted(record["metrics"].items()):
+        values = {k: m[k] for k in BASE_METRICS if k in m}
+        values.update({f"template_{t}": v for t, v in m.get("per_template", {}).items()})
+        if split in record["nodes"]:
+            values["nodes_mean"] = record["nodes"][split]
+        for metric, value in values.items():
+            rows.append({**{k: record.get(k) for k in COLUMNS}, "split": split, "n_specs": m.get("n_specs"),
+                         "metric": metric, "value": float(value)})
+    return rows
+
+
+def gather(root: Path) -> Gathered:
+    """The tidy table of every results file under ``root``; unreadable files are listed in
+    ``problems``, not raised. Raises FileNotFoundError for a missing root or one without results."""
+    root = Path(root)
+    if not root.is_dir():
+        raise FileNotFoundError(f"{root}: no such runs folder")
+    files = find_results(root)
+    if not files:
+        raise FileNotFoundError(f"{root}: no results*.json under it; run `ablate fit`, `ablate eval` "
+                                "or `ablate sweep` first")
+    records, problems = [], []
+    for path in files:
+        try:
+            records.append(read_record(path))
+        except (OSError, ValueError, KeyError, TypeError, AttributeError, yaml.YAMLError) as exc:
+            problems.append(f"{path}: cannot read ({type(exc).__name__}: {exc})")
+    disambiguate(records)
+    rows = []
+    for r in records:
+        try:
+            rows += metric_rows(r)
+        except (ValueError, TypeError, AttributeError) as exc:
+            problems.append(f"{Path(r['run_dir']) / r['results_file']}: cannot read ({type(exc).__name__}: {exc})")
+    return Gathered(rows, files, problems)
+
+
+def write_table(rows: list[dict], folder: Path) -> list[Path]:
+    """``table.csv`` (always) and ``table.parquet`` (when pyarrow is installed) in ``folder``."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    paths = [write_csv(folder / "table.csv", COLUMNS, rows)]
+    parquet = write_parquet(folder / "table.parquet", COLUMNS, rows)
+    return paths + ([parquet] if parquet else [])
+
+
+def read_table(path: Path) -> list[dict]:
+    """A ``table.csv`` back as rows: integers and values typed, empty fields ``None``."""
+    with open(path, newline="") as f:
+        rows = list(csv.DictReader(f))
+    for row in rows:
+        for key in INTS:
+            row[key] = int(row[key]) if row[key] != "" else None
+        row["value"] = float(row["value"])
+    return rows

@@ -1,0 +1,150 @@
+"""The figures' data: views of the tidy table (rows of :data:`reports.gather.COLUMNS`).
+
+Each view returns records (dicts) in plotting order; repeats of a cell (seeds, repeated
+evaluations) are averaged. The headline views (main comparison, templates) use OOD-free
+results at 10 and 100 ODE steps (all steps of a run evaluated at neither).
+"""
+
+from __future__ import annotations
+
+import re
+import statistics
+
+from reports.paper import ODE_STEPS, paper_cell, paper_method
+
+ENV_ORDER = ["linear", "dubins", "pointmaze", "antmaze", "panda"]
+METHOD_ORDER = ["grad_lite", "grad", "cem", "ctg", "ltldog", "ddpm", "flow"]
+ENCODER_ORDER = ["goal", "gcn", "gru", "transformer", "treelstm"]
+TEMPLATES = ["single", "multi", "sequential", "partial"]
+HEADLINE_STEPS = (10, 100)
+
+
+def _index(order: list[str], name) -> int:
+    return order.index(name) if name in order else len(order)
+
+
+def env_key(env: str) -> tuple:
+    return _index(ENV_ORDER, env), str(env)
+
+
+def row_key(row: dict) -> tuple:
+    """Sort order of labels: classical methods, then backbones, encoders, steps, refinement."""
+    return (_index(METHOD_ORDER, row.get("method")), _index(ENCODER_ORDER, row.get("encoder")),
+            row.get("ode_steps") or 0, row.get("refine_steps") or 0, row.get("label", ""))
+
+
+def strip_steps(label: str) -> str:
+    """``"gcn+flow (10 steps) + refine (8)"`` -> ``"gcn+flow + refine (8)"``."""
+    return re.sub(r" \(\d+ steps\)", "", label)
+
+
+def learned(row: dict) -> bool:
+    return bool(row.get("encoder"))
+
+
+def headline(rows: list[dict]) -> list[dict]:
+    """OOD-free rows; trained runs only at 10 or 100 ODE steps unless they have neither."""
+    rows = [r for r in rows if not r.get("ood")]
+    standard = {r["run_dir"] for r in rows if r.get("ode_steps") in HEADLINE_STEPS}
+    return [r for r in rows if not learned(r) or r.get("ode_steps") in HEADLINE_STEPS
+            or r["run_dir"] not in standard]
+
+
+def _groups(rows: list[dict], key) -> dict[tuple, list[dict]]:
+    out: dict[tuple, list[dict]] = {}
+    for r in rows:
+        out.setdefault(key(r), []).append(r)
+    return out
+
+
+def _mean(rows: list[dict], metric: str, split: str | None = None) -> float | None:
+    values = [r["value"] for r in rows if r["metric"] == metric and (split is None or r["split"] == split)]
+    return statistics.fmean(values) if values else None
+
+
+def main(rows: list[dict]) -> list[dict]:
+    """One record per (env, label): val/train satisfaction, val median seconds per spec, the
+    number of val results files averaged, and the paper's (satisfaction, seconds) if it has the cell."""
+    out = []
+    for (env, label), group in _groups(headline(rows), lambda r: (r["env"], r["label"])).items():
+        first = min(group, key=row_key)
+        paper = paper_method(first)
+        out.append({
+            "env": env, "label": label, "method": first["method"], "encoder": first["encoder"],
+            "ode_steps": first["ode_steps"], "refine_steps": first["refine_steps"], "paper_method": paper,
+            "paper": paper_cell(env, paper), "val": _mean(group, "satisfaction", "val"),
+            "train": _mean(group, "satisfaction", "train"),
+            "val_predicted": _mean(group, "satisfaction_predicted_states", "val"),
+            "seconds_median": _mean(group, "seconds_median", "val"),
+            "n_val": len({(r["run_dir"], r["results_file"]) for r in group if r["split"] == "val"}),
+            "_key": (env_key(env), row_key(first)),
+        })
+    return sorted(out, key=lambda r: r.pop("_key"))
+
+
+def encoders(rows: list[dict]) -> list[dict]:
+    """Train and val satisfaction per encoder (series: label less its steps), trained runs
+    without OOD or refinement, grouped by (env, backbone); each group at the ODE steps most
+    of its encoders were evaluated with."""
+    rows = [r for r in rows if learned(r) and not r.get("ood") and not r.get("refine_steps")
+            and r["metric"] == "satisfaction"]
+    out = []
+    for (env, backbone), group in _groups(rows, lambda r: (r["env"], r["backbone"])).items():
+        by_steps = _groups(group, lambda r: (r["ode_steps"],))
+        (steps,), chosen = max(by_steps.items(), key=lambda kv: (
+            len({r["encoder"] for r in kv[1]}), kv[0][0] == 10, kv[0][0] or 0))
+        for (series,), part in _groups(chosen, lambda r: (strip_steps(r["label"]),)).items():
+            first = min(part, key=row_key)
+            out.append({"env": env, "backbone": backbone, "ode_steps": steps, "series": series,
+                        "encoder": first["encoder"], "train": _mean(part, "satisfaction", "train"),
+                        "val": _mean(part, "satisfaction", "val"),
+                        "_key": (env_key(env), _index(METHOD_ORDER, backbone), row_key(first))})
+    return sorted(out, key=lambda r: r.pop("_key"))
+
+
+def templates(rows: list[dict]) -> list[dict]:
+    """Val satisfaction per template (``single`` .. ``partial``, None if absent) per (env, label)."""
+    rows = [r for r in headline(rows) if r["split"] == "val" and r["metric"].startswith("template_")]
+    out = []
+    for (env, label), group in _groups(rows, lambda r: (r["env"], r["label"])).items():
+        out.append({"env": env, "label": label, **{t: _mean(group, f"template_{t}") for t in TEMPLATES},
+                    "_key": (env_key(env), row_key(min(group, key=row_key)))})
+    return sorted(out, key=lambda r: r.pop("_key"))
+
+
+def ode_steps(rows: list[dict]) -> list[dict]:
+    """Train/val satisfaction per ODE step count, one series (label less its steps) per env,
+    trained runs without OOD, series with at least two step counts; ``paper`` holds the paper's
+    (train, val) where it reports that point (Dubins, TeLoGraF)."""
+    rows = [r for r in rows if learned(r) and not r.get("ood") and r["metric"] == "satisfaction"]
+    out = []
+    for (env, series), group in _groups(rows, lambda r: (r["env"], strip_steps(r["label"]))).items():
+        by_steps = _groups(group, lambda r: (r["ode_steps"],))
+        if len(by_steps) < 2:
+            continue
+        for (steps,), part in by_steps.items():
+            first = min(part, key=row_key)
+            paper = None
+            if env == ODE_STEPS["env"] and paper_method({**first, "ode_steps": 100}) == ODE_STEPS["method"]:
+                paper = ODE_STEPS["points"].get(steps)
+            out.append({"env": env, "series": series, "ode_steps": steps, "train": _mean(part, "satisfaction", "train"),
+                        "val": _mean(part, "satisfaction", "val"), "paper": paper,
+                        "_key": (env_key(env), row_key(first)[:2], series, steps)})
+    return sorted(out, key=lambda r: r.pop("_key"))
+
+
+def ood(rows: list[dict]) -> list[dict]:
+    """Val satisfaction against mean nodes per spec, one series per (env, label) with at least
+    two OOD k values that have both numbers."""
+    rows = [r for r in rows if r["split"] == "val" and r["metric"] in ("satisfaction", "nodes_mean")]
+    out = []
+    for (env, label), group in _groups(rows, lambda r: (r["env"], r["label"])).items():
+        points = []
+        for (k,), part in _groups(group, lambda r: (r.get("ood") or 0,)).items():
+            val, nodes = _mean(part, "satisfaction"), _mean(part, "nodes_mean")
+            if val is not None and nodes is not None:
+                points.append({"env": env, "label": label, "encoder": part[0]["encoder"], "ood": k,
+                               "nodes_mean": nodes, "val": val, "_key": (env_key(env), row_key(part[0]), k)})
+        if len(points) >= 2:
+            out += points
+    return sorted(out, key=lambda r: r.pop("_key"))

@@ -1,0 +1,253 @@
+"""``ablate report``: the tidy table of a synthetic runs root, every figure, report.md with the
+paper's numbers and the cells not run yet, a classical-only root, the CLI, and example scenes
+planned by a real tiny trained run."""
+
+from __future__ import annotations
+
+import contextlib
+import csv
+import io
+import json
+import statistics
+
+import matplotlib
+import pytest
+import yaml
+
+from ablate.cli import main
+from reports import figures
+from reports.gather import COLUMNS, gather, read_table
+
+matplotlib.use("Agg")
+
+NODES = [10, 12, 14, 16]  # nodes of the 4 specs of every synthetic split, before OOD copies
+FIGURES = ["main_comparison", "encoders", "templates", "ode_steps", "ood", "scenes"]
+SMALL = ["encoder.hidden=16", "encoder.out_dim=16", "model.dim=8", "model.x0_dim=8"]
+
+
+def split_metrics(sat: float, seconds: float) -> dict:
+    return {"n_specs": len(NODES), "satisfaction": sat, "satisfaction_predicted_states": sat / 2,
+            "per_template": {"single": 1.0, "multi": sat, "sequential": sat / 2, "partial": sat / 4},
+            "seconds_median": seconds, "seconds_mean": 1.5 * seconds}
+
+
+def write_results(folder, tag: str, settings: dict, splits: dict[str, tuple[float, float]]) -> None:
+    """``results<tag>.json`` and ``eval<tag>.csv`` as ``ablate eval`` writes them."""
+    folder.mkdir(parents=True, exist_ok=True)
+    ood = settings.get("ood", 0)
+    body = {"eval": {**settings, "splits": list(splits)},
+            "metrics": {s: split_metrics(*v) for s, v in splits.items()}}
+    (folder / f"results{tag}.json").write_text(json.dumps(body))
+    with open(folder / f"eval{tag}.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["spec", "split", "template", "nodes", "ood", "best_rho", "satisfied", "best_rho_predicted",
+                    "satisfied_predicted", "seconds"])
+        for split, (sat, seconds) in splits.items():
+            for i, n in enumerate(NODES):
+                ok = i < round(sat * len(NODES))
+                w.writerow([i, split, "single", n + 5 * ood, ood, 0.1 if ok else -0.1, ok, 0.0, False, seconds])
+
+
+def learned_run(root, name, env, encoder, backbone, seed=0, evals=()) -> None:
+    """A trained run: config.yaml and one results file per (tag, ode_steps, ood, splits)."""
+    folder = root / "runs" / name
+    folder.mkdir(parents=True)
+    config = {"seed": seed, "scale": "cpu", "encoder": {"name": encoder, "hidden": 16},
+              "backbone": {"name": backbone, "train_steps": 100}, "env": {"name": env},
+              "data": {"path": f"/nowhere/{env}", "n_specs": 2000, "seed": 0}, "model": {"dim": 16},
+              "eval": {"n_specs": 4, "samples": 16, "ode_steps": 10, "ood": 0}, "run": {"dir": str(folder)}}
+    (folder / "config.yaml").write_text(yaml.safe_dump(config))
+    for tag, steps, ood, splits in evals:
+        write_results(folder, tag, {"n_specs": 4, "samples": 16, "ode_steps": steps, "ood": ood,
+                                    "refine_steps": 0}, splits)
+
+
+def classical_run(root, name, env, method, sat, seconds, cell=None) -> None:
+    folder = root / "compare" / name
+    folder.mkdir(parents=True)
+    settings = {"name": method, "inits": 64, "iterations": 50}
+    config = {"method": settings, "env": {"name": env}, "data": {"path": f"/nowhere/{env}"}, "seed": 0,
+              "eval": {"n_specs": 4, "splits": ["val"]}}
+    (folder / "config.yaml").write_text(yaml.safe_dump(config))
+    if cell:
+        (folder / "cell.json").write_text(json.dumps(cell))
+    write_results(folder, "-splitval", {"n_specs": 4, "samples": 16, "ode_steps": 10, "ood": 0, "refine_steps": 0,
+                                        "method": settings}, {"val": (sat, seconds)})
+
+
+def classical_root(root):
+    classical_run(root, "grad", "linear", "grad", 0.9, 0.2)
+    classical_run(root, "grad_lite", "linear", "grad_lite", 0.4, 0.05)
+    classical_run(root, "cem", "linear", "cem", 0.5, 0.1)
+    classical_run(root, "dubins-grad", "dubins", "grad", 0.6, 0.3,
+                  cell={"sweep": "main", "cell": "dubins-grad-s0-1a2b3c4d", "label": "dubins-grad-s0",
+                        "overrides": ["env=dubins", "method=grad", "seed=0"]})
+    return root
+
+
+@pytest.fixture(scope="module")
+def synthetic(tmp_path_factory):
+    """Several methods, two envs, three encoders, ODE steps 1..100, OOD k 0/1/3; one corrupt file."""
+    root = classical_root(tmp_path_factory.mktemp("home"))
+    steps = [("", 10, 0, {"train": (0.8, 0.5), "val": (0.6, 0.5)})]
+    steps += [(f"-ode_steps{n}", n, 0, {"train": (0.5 + n / 250, 0.05 * n), "val": (0.3 + n / 500, 0.05 * n)})
+              for n in (1, 2, 5, 25, 50, 100)]
+    oods = [(f"-splitval-ood{k}", 10, k, {"val": (0.6 - 0.1 * k, 0.6)}) for k in (1, 3)]
+    learned_run(root, "gcn-flow-linear-cpu-s0", "linear", "gcn", "flow", 0, steps + oods)
+    learned_run(root, "gcn-flow-linear-cpu-s1", "linear", "gcn", "flow", 1,
+                [("", 10, 0, {"train": (0.7, 0.5), "val": (0.5, 0.5)})])
+    learned_run(root, "gru-flow-linear-cpu-s0", "linear", "gru", "flow", 0,
+                [("", 10, 0, {"train": (0.9, 0.4), "val": (0.3, 0.4)}),
+                 *[(f"-splitval-ood{k}", 10, k, {"val": (0.3 - 0.1 * k, 0.4)}) for k in (1, 3)]])
+    learned_run(root, "gcn-ddpm-linear-cpu-s0", "linear", "gcn", "ddpm", 0,
+                [("", 10, 0, {"train": (0.7, 0.9), "val": (0.55, 0.9)})])
+    learned_run(root, "goal-ctg-linear-cpu-s0", "linear", "goal", "ctg", 0,
+                [("", 10, 0, {"train": (0.4, 1.2), "val": (0.35, 1.2)})])
+    learned_run(root, "gcn-flow-dubins-cpu-s0", "dubins", "gcn", "flow", 0,
+                [(f"-ode_steps{n}", n, 0, {"train": (0.9, 0.1 * n), "val": (0.4, 0.1 * n)}) for n in (2, 100)])
+    (root / "runs" / "broken").mkdir()
+    (root / "runs" / "broken" / "results.json").write_text("{not json")
+    return root
+
+
+@pytest.fixture(scope="module")
+def reported(synthetic, tmp_path_factory):
+    """``ablate report ROOT --out OUT --no-scenes`` on the synthetic root: (out, stdout, return code)."""
+    out, stdout = tmp_path_factory.mktemp("report"), io.StringIO()
+    with contextlib.redirect_stdout(stdout):
+        code = main(["report", str(synthetic), "--out", str(out), "--no-scenes"])
+    return out, stdout.getvalue(), code
+
+
+def find(rows, **where) -> list[dict]:
+    return [r for r in rows if all(r[k] == v for k, v in where.items())]
+
+
+def test_tidy_table_rows_columns_and_hand_checked_values(synthetic) -> None:
+    g = gather(synthetic)
+    assert len(g.files) == 1 + 4 + 9 + 1 + 3 + 1 + 1 + 2  # broken + classical + learned files
+    assert len(g.problems) == 1 and "broken" in g.problems[0]
+    assert all(list(r) == COLUMNS for r in g.rows)
+    # 9 metrics per (file, split): 4 base, 4 templates, nodes_mean
+    n_splits = 4 + (7 * 2 + 2) + 2 + (2 + 2) + 2 + 2 + 2 * 2  # classical, gcn s0, s1, gru, ddpm, ctg, dubins
+    assert len(g.rows) == 9 * n_splits
+    (grad,) = find(g.rows, env="linear", method="grad", split="val", metric="satisfaction")
+    assert grad["value"] == 0.9 and grad["label"] == "grad" and grad["encoder"] == "" and grad["seed"] == 0
+    assert grad["samples"] is None and grad["ode_steps"] is None and grad["ood"] == 0 and grad["n_specs"] == 4
+    assert grad["results_file"] == "results-splitval.json" and grad["run_dir"].endswith("compare/grad")
+    (nodes,) = find(g.rows, results_file="results-splitval-ood3.json", encoder="gcn", metric="nodes_mean")
+    assert nodes["value"] == statistics.fmean(NODES) + 15 and nodes["ood"] == 3 and nodes["method"] == "flow"
+    assert nodes["label"] == "gcn+flow (10 steps)" and nodes["backbone"] == "flow" and nodes["scale"] == "cpu"
+    (partial,) = find(g.rows, env="linear", encoder="gru", split="train", ood=0, metric="template_partial")
+    assert partial["value"] == pytest.approx(0.9 / 4)
+    (swept,) = find(g.rows, env="dubins", method="grad", metric="seconds_median")
+    assert (swept["sweep"], swept["cell"], swept["label"], swept["value"]) == \
+        ("main", "dubins-grad-s0-1a2b3c4d", "dubins-grad", 0.3)
+    assert {r["seed"] for r in find(g.rows, label="gcn+flow (10 steps)", env="linear")} == {0, 1}
+
+
+def test_table_csv_reads_back_as_the_gathered_rows(synthetic, reported) -> None:
+    out, _, _ = reported
+    with open(out / "table.csv") as f:
+        assert next(csv.reader(f)) == COLUMNS
+    assert read_table(out / "table.csv") == gather(synthetic).rows
+
+
+def test_every_figure_is_written_as_pdf_and_png(reported, synthetic, tmp_path) -> None:
+    out, _, _ = reported
+    for name in FIGURES[:-1]:
+        pdf, png = out / "figures" / f"{name}.pdf", out / "figures" / f"{name}.png"
+        assert pdf.read_bytes()[:4] == b"%PDF" and png.read_bytes()[:4] == b"\x89PNG", name
+    rows = gather(synthetic).rows
+    drawn = figures.ood(rows, tmp_path)
+    assert [p.name for p in drawn.paths] == ["ood.pdf", "ood.png"]
+    assert {(r["label"], r["ood"]) for r in drawn.records} == {(f"{e}+flow (10 steps)", k) for e in ("gcn", "gru")
+                                                             for k in (0, 1, 3)}
+    (gcn,) = [r for r in figures.encoders(rows, tmp_path).records if (r["env"], r["series"]) == ("linear", "gcn+flow")]
+    assert gcn["val"] == pytest.approx(0.55) and gcn["ode_steps"] == 10  # seeds 0 and 1 averaged
+
+
+def test_report_puts_paper_numbers_beside_ours_and_names_missing_cells(reported) -> None:
+    out, _, _ = reported
+    text = (out / "report.md").read_text()
+    main_table = text.split("## Main comparison")[1].split("### Against the paper")[0].splitlines()
+    (grad,) = [line for line in main_table if line.startswith("| linear | grad |")]
+    assert "| Grad |" in grad and "0.900" in grad and "0.95 / 4.9 s" in grad
+    (telograf,) = [line for line in main_table if line.startswith("| linear | gcn+flow (100 steps) |")]
+    assert "TeLoGraF" in telograf and "0.49 / 1.4 s" in telograf
+    assert "**0.90 / 0.2 s** (paper 0.95 / 4.9 s)" in text  # the paper-layout matrix
+    missing = text.split("## Not yet run")[1]
+    assert "- Panda: CTG (paper 0.45 / 5 s)" in missing and "- Dubins: LTLDoG" in missing
+    assert "Linear: Grad " not in missing and "Linear: TeLoGraF" not in missing
+    assert "| dubins | gcn+flow | 100 | 0.900 | 0.400 | 0.97 / 0.45 |" in text  # paper's ODE-step numbers
+    assert "- scenes: not drawn (--no-scenes)" in missing and "broken" in missing
+    for name in FIGURES[:-1]:
+        assert f"](figures/{name}.png)" in text
+
+
+def test_cli_end_to_end_prints_what_it_wrote(reported) -> None:
+    out, stdout, code = reported
+    assert code == 0
+    assert f"table: {out / 'table.csv'}" in stdout and f"report: {out / 'report.md'}" in stdout
+    for name in FIGURES[:-1]:
+        assert f"figure: {out / 'figures' / name}.png" in stdout and f"figure: {out / 'figures' / name}.pdf" in stdout
+    assert "skipped figure scenes: not drawn (--no-scenes)" in stdout and "unreadable: " in stdout
+
+
+def test_classical_only_root_builds_with_figures_skipped(tmp_path, monkeypatch, capsys) -> None:
+    home = tmp_path / "home"
+    classical_root(home / "runs")
+    monkeypatch.setenv("ABLATE_HOME", str(home))
+    assert main(["report"]) == 0  # default root $ABLATE_HOME/runs, default out <root>/../report
+    stdout = capsys.readouterr().out
+    report = home / "report" / "report.md"
+    assert f"report: {report}" in stdout
+    for name in ("encoders", "ode_steps", "ood", "scenes"):
+        assert f"skipped figure {name}: " in stdout
+    assert "skipped figure scenes: no trained run" in stdout
+    assert (home / "report" / "figures" / "main_comparison.png").exists()
+    text = report.read_text()
+    assert "*Not drawn: no trained run evaluated at two or more ODE step counts.*" in text
+    assert "- Linear: TeLoGraF (paper 0.49 / 1.4 s)" in text
+
+
+@pytest.mark.parametrize("make", ["missing", "empty"])
+def test_missing_or_empty_root_is_one_clear_error(tmp_path, capsys, make) -> None:
+    root = tmp_path / "runs"
+    if make == "empty":
+        (root / "some-run").mkdir(parents=True)
+    assert main(["report", str(root)]) == 2
+    err = capsys.readouterr().err
+    assert str(root) in err and ("no such runs folder" if make == "missing" else "no results*.json") in err
+
+
+@pytest.fixture
+def one_thread():
+    """Tiny models train and sample several times faster on one thread of a busy machine."""
+    import torch
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
+
+
+def test_scenes_from_a_real_tiny_run_and_a_broken_one(tmp_path, one_thread) -> None:
+    from ablate.data.generate import DataConfig, run
+    from ablate.solver import SolverConfig
+
+    data = run(DataConfig(env="linear", n_specs=10, shard_size=10, workers=1, out=str(tmp_path / "data"),
+                          solver=SolverConfig(starts=2, inits=2, iterations=40)), progress=False)
+    root, folder = tmp_path / "runs", tmp_path / "runs" / "tiny"
+    assert main(["fit", f"data.path={data}", f"run.dir={folder}", "trainer.max_epochs=1", "logger.wandb=disabled",
+                 "eval.n_specs=1", "eval.samples=4", "eval.ode_steps=2", "eval.splits=[val]",
+                 "trainer.batch_size=32", *SMALL]) == 0
+    rows = gather(root).rows
+    drawn = figures.scenes(rows, tmp_path / "out", n=2, show=2, samples=8, ode_steps=2)  # picks the tiny run
+    assert drawn.paths is not None, drawn.reason
+    assert all(p.stat().st_size > 0 for p in drawn.paths) and [p.suffix for p in drawn.paths] == [".pdf", ".png"]
+    assert 1 <= len(drawn.records) <= 2 and all(r["run"] == str(folder.resolve()) for r in drawn.records)
+    (folder / "checkpoints" / "last.ckpt").unlink()
+    assert figures.scenes(rows, tmp_path / "out").reason.startswith("no trained run with checkpoints")
+    broken = figures.scenes(rows, tmp_path / "out", run=folder)
+    assert broken.paths is None and "could not plan" in broken.reason and "last.ckpt" in broken.reason

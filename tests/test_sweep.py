@@ -1,0 +1,191 @@
+"""Sweeps: the file format and its errors, stable cell ids, skipping finished cells, resuming
+a killed cell, failures that do not stop the rest, the submitit path, and the shipped files."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from ablate.cli import main
+from ablate.sweep.cell import CELL_FILE, is_done
+from ablate.sweep.run import run_sweep
+from ablate.sweep.spec import cell_id, load
+
+SWEEPS = Path(__file__).parents[1] / "sweeps"
+TINY = ["data.n_specs=10", "data.workers=1", "model.dim=8", "model.x0_dim=8", "encoder.hidden=16",
+        "encoder.out_dim=16", "trainer.max_epochs=1", "trainer.batch_size=8", "eval.n_specs=1",
+        "eval.samples=4", "eval.ode_steps=2", "logger.wandb=disabled"]
+
+
+def write(tmp_path: Path, spec: dict, name: str = "s.yaml") -> Path:
+    path = tmp_path / name
+    path.write_text(json.dumps(spec))  # JSON is YAML
+    return path
+
+
+def test_grid_zip_exclude_seeds_and_variants_expand_as_written(tmp_path) -> None:
+    path = write(tmp_path, {
+        "name": "x", "fixed": ["env=linear"],
+        "grid": {"encoder": ["gcn", "gru", "treelstm"], "model.dim": [8, 16, 32],
+                 "method": {"flow": ["backbone=flow"], "grad": ["method=grad"]}},
+        "zip": [["encoder", "model.dim"]], "exclude": [{"encoder": "gru", "method": "grad"}],
+        "seeds": [0, 1], "eval": {"fixed": ["split=val"], "grid": {"ode_steps": [10, 100]}}})
+    cells = load(path).cells
+    combos = [(c.values["encoder"], c.values["model.dim"], c.values["method"]) for c in cells[::2]]
+    assert combos == [("gcn", "8", "flow"), ("gcn", "8", "grad"), ("gru", "16", "flow"),
+                      ("treelstm", "32", "flow"), ("treelstm", "32", "grad")]
+    assert [c.overrides[-1] for c in cells[:2]] == ["seed=0", "seed=1"]
+    first = cells[0]
+    assert first.overrides == ["env=linear", "encoder=gcn", "model.dim=8", "backbone=flow", "seed=0"]
+    assert first.evals == [["split=val", "ode_steps=10"], ["split=val", "ode_steps=100"]]
+    assert first.method == "learned" and first.label == "gcn-8-flow-s0"
+    grad = cells[2]
+    assert grad.method == "grad" and grad.evals == [["split=val"]]  # ode_steps means nothing to it
+
+
+def test_cell_ids_are_stable_and_depend_only_on_the_resolved_settings(tmp_path) -> None:
+    spec = {"name": "x", "grid": {"encoder": ["gcn", "gru"], "backbone": ["flow"]}, "seeds": [0]}
+    a = [c.id for c in load(write(tmp_path, spec, "a.yaml")).cells]
+    reordered = {"seeds": [0], "grid": {"backbone": ["flow"], "encoder": ["gcn", "gru"]}, "name": "x"}
+    b = sorted(c.id.rsplit("-", 1)[1] for c in load(write(tmp_path, reordered, "b.yaml")).cells)
+    assert sorted(i.rsplit("-", 1)[1] for i in a) == b
+    assert a == [c.id for c in load(write(tmp_path, spec, "c.yaml")).cells]
+    assert len(set(a)) == 2
+    # a known value: the id is sha1 of the sorted overrides, so it never changes between versions
+    assert cell_id("gcn-s0", ["encoder=gcn", "seed=0"], [[]]) == cell_id("gcn-s0", ["seed=0", "encoder=gcn"], [[]])
+    assert cell_id("gcn-s0", ["encoder=gcn", "seed=0"], [[]]) == "gcn-s0-554a7be6"
+
+
+@pytest.mark.parametrize("spec,message", [
+    ({"name": "x", "grid": {"encoder": []}}, "grid.encoder: expected a non-empty list"),
+    ({"name": "x", "grid": {"encoder": ["gcn"]}, "zip": [["encoder", "seed"]]}, "zip: 'seed' is not a grid key"),
+    ({"name": "x", "grid": {"a": [1, 2], "b": [1]}, "zip": [["a", "b"]]}, "zip: zipped keys need lists of equal length"),
+    ({"name": "x", "grid": {"a": [1]}, "exclude": [{"c": 1}]}, "exclude: 'c' is not a grid key"),
+    ({"name": "x", "grid": {"a": [1]}, "seeds": "0"}, "seeds: expected a non-empty list of integers"),
+    ({"name": "x", "gird": {"a": [1]}}, "unknown key(s) ['gird']"),
+    ({"name": "x", "fixed": "env=linear"}, "fixed: expected a list of key=value strings"),
+    ({"name": "x", "grid": {"m": {"a": ["method=grd"]}}}, "grid m=a: unknown method 'grd'"),
+    ({"name": "x", "grid": {"a": [1]}, "exclude": [{"a": 1}]}, "the grid has no cells"),
+    ({"name": "x", "eval": {"grid": {"ood": [0]}, "fixd": []}}, "eval: expected a mapping with keys"),
+])
+def test_bad_sweep_files_get_errors_naming_file_and_key(tmp_path, capsys, spec, message) -> None:
+    path = write(tmp_path, spec)
+    assert main(["sweep", str(path), "--dry-run"]) == 2
+    err = capsys.readouterr().err
+    assert str(path) in err and message in err, err
+
+
+def test_every_shipped_sweep_file_expands(capsys) -> None:
+    names = {p.stem for p in SWEEPS.glob("*.yaml")}
+    assert {"main", "encoders", "ode_steps", "templates", "ood", "smoke"} <= names
+    for path in SWEEPS.glob("*.yaml"):
+        sweep = load(path)
+        assert sweep.cells and len({c.id for c in sweep.cells}) == len(sweep.cells), path
+        assert "scale=paper" in load(path, ["scale=paper"]).cells[0].overrides
+    assert len(load(SWEEPS / "ode_steps.yaml").cells) == 1  # eval-only grid: trained once
+    assert len(load(SWEEPS / "ode_steps.yaml").cells[0].evals) == 8
+    assert len(load(SWEEPS / "ood.yaml").cells) == 4 and len(load(SWEEPS / "ood.yaml").cells[0].evals) == 5
+
+
+def test_a_sweep_runs_skips_finished_cells_and_reports_failures(tiny_data, tmp_path, capsys, monkeypatch) -> None:
+    monkeypatch.setenv("ABLATE_HOME", str(tmp_path / "home"))
+    spec = {"name": "t", "fixed": ["env=linear", f"data.path={tiny_data}", *TINY[2:]],
+            "grid": {"method": {"flow": ["encoder=gcn", "backbone=flow"], "cem": ["method=cem", "iterations=2"],
+                                "broken": ["encoder=gcn", "backbone=flow", "encoder.layers=0"]}},
+            "eval": {"fixed": ["split=val", "n_specs=1", "samples=4"], "grid": {"ode_steps": [1, 2]}}}
+    from ablate.data.generate import DataConfig, run
+    from ablate.solver import SolverConfig
+    run(DataConfig(env="linear", n_specs=10, shard_size=5, workers=1, out=str(tmp_path / "data"),
+                   solver=SolverConfig(starts=2, inits=2, iterations=40)), progress=False)
+    path = write(tmp_path, spec)
+    root = tmp_path / "runs"
+    summary, failed = run_sweep(path, root, workers=2, progress=False)
+    assert failed == 1 and "FAILED" in summary and "1 of 3 cells failed" in summary
+    sweep = load(path)
+    done = {c.label: is_done(c, root / "t" / c.id) for c in sweep.cells}
+    assert done == {"flow-s0": True, "cem-s0": True, "broken-s0": False}
+    broken = next(c for c in sweep.cells if c.label == "broken-s0")
+    log = root / "t" / broken.id / "log.txt"
+    assert f"log: {log}" in summary and log.read_text()
+    flow = next(c for c in sweep.cells if c.label == "flow-s0")
+    assert sorted(p.name for p in (root / "t" / flow.id).glob("results*.json")) == [
+        "results-splitval-n_specs1-samples4-ode_steps1.json", "results-splitval-n_specs1-samples4-ode_steps2.json",
+        "results.json"]
+    stamps = {p: p.stat().st_mtime_ns for p in root.rglob("results*.json")}
+    assert main(["sweep", str(path), "--root", str(root)]) == 1  # the broken cell fails again ...
+    out = capsys.readouterr().out
+    assert out.count("skipped (done)") == 2  # ... and the finished ones are not touched
+    assert stamps == {p: p.stat().st_mtime_ns for p in root.rglob("results*.json")}
+    assert main(["sweep", str(path), "--root", str(root), "--dry-run"]) == 0
+    assert capsys.readouterr().out.count(" done ") == 2
+
+
+def test_a_cell_killed_mid_training_resumes_from_its_checkpoint(tiny_data, tmp_path) -> None:
+    fixed = ["env=linear", f"data.path={tiny_data}", *TINY[2:6], "trainer.max_epochs=20",
+             "trainer.batch_size=8", "eval.n_specs=1", "eval.samples=2", "eval.ode_steps=1", "logger.wandb=disabled"]
+    path = write(tmp_path, {"name": "k", "fixed": fixed, "grid": {"encoder": ["gcn"]}})
+    root = tmp_path / "runs"
+    (cell,) = load(path).cells
+    folder = root / "k" / cell.id
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).parents[1])}
+    proc = subprocess.Popen([sys.executable, "-m", "ablate", "sweep", str(path), "--root", str(root)],
+                            env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    ckpt = folder / "checkpoints" / "last.ckpt"
+    deadline = time.time() + 120
+    while not ckpt.exists() and time.time() < deadline:
+        time.sleep(0.05)
+    assert ckpt.exists(), "no checkpoint within 2 minutes"
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    assert not is_done(cell, folder)
+    import torch
+    epoch_killed = torch.load(ckpt, map_location="cpu", weights_only=True)["epoch"]
+    assert epoch_killed < 19
+    _, failed = run_sweep(path, root, progress=False)  # Lightning restores it, trains on
+    assert failed == 0 and is_done(cell, folder)
+    log = (folder / "log.txt").read_text()
+    assert "Restoring states from the checkpoint" in log or "Restored all states" in log
+    assert torch.load(ckpt, map_location="cpu", weights_only=True)["epoch"] >= epoch_killed
+
+
+def test_the_submitit_executor_runs_cells(tiny_data, tmp_path) -> None:
+    pytest.importorskip("submitit")
+    path = write(tmp_path, {"name": "sub", "grid": {"method": {"cem": ["method=cem", "iterations=2", "population=8",
+                                                                       "elites=2"]}},
+                            "fixed": ["env=linear", f"data.path={tiny_data}"],
+                            "eval": {"fixed": ["split=val", "n_specs=1"]}})
+    root = tmp_path / "runs"
+    summary, failed = run_sweep(path, root, executor="submitit", cluster="local", progress=False)
+    assert failed == 0, summary
+    (cell,) = load(path).cells
+    assert is_done(cell, root / "sub" / cell.id)
+    assert json.loads((root / "sub" / cell.id / CELL_FILE).read_text())["sweep"] == "sub"
+    assert any((root / "sub" / ".submitit").rglob("*_log.out"))
+
+
+
+def test_the_smoke_sweep_and_the_report_run_end_to_end(tmp_path, monkeypatch, capsys) -> None:
+    monkeypatch.setenv("ABLATE_HOME", str(tmp_path))
+    assert main(["sweep", str(SWEEPS / "smoke.yaml"), "--workers", "2"]) == 0
+    assert "all 3 cells done" in capsys.readouterr().out
+    assert main(["report", str(tmp_path / "runs"), "--out", str(tmp_path / "report")]) == 0
+    capsys.readouterr()
+    report = (tmp_path / "report" / "report.md").read_text()
+    for label in ("gcn+flow", "gru+flow", "grad_lite"):
+        assert label in report, label
+    for figure in ("main_comparison", "encoders", "templates", "ode_steps", "scenes"):
+        for suffix in (".png", ".pdf"):
+            path = tmp_path / "report" / "figures" / (figure + suffix)
+            assert path.exists() and path.stat().st_size > 1000, path
+    with open(tmp_path / "report" / "table.csv") as f:
+        rows = list(csv.DictReader(f))
+    steps = {r["ode_steps"] for r in rows if r["sweep"] == "smoke" and r["method"] == "flow"}
+    assert {"2", "10"} <= steps
