@@ -202,3 +202,54 @@ def test_the_config_composes_and_builds() -> None:
     passed = {"channels", "horizon", "cond_dim", "dim"}
     assert set(keys) == set(params) - passed
     assert all(keys[k] == params[k].default for k in keys), keys
+
+
+STEPS = 400
+
+
+def test_the_score_predictor_ranks_held_out_noised_demonstrations(tiny_data) -> None:
+    """Trained (its auxiliary loss alone, 400 Adam steps, 4 noised copies per demonstration per
+    step) on the first demonstration of each train specification of a tiny dataset; on noised
+    copies of the held-out second demonstrations its score correlates with their exact clipped
+    robustness: Pearson >= 0.6 (stated threshold; 0.71 - 0.76 over three seeds when written). Unseen formulas are harder: with this dataset's
+    8 training formulas the correlation on the val split's formulas was 0.22, so it is not
+    asserted."""
+    from ablate.data.module import STLDataModule
+
+    module = STLDataModule(tiny_data, batch_size=64, featurize=lambda f: None, collate=lambda items: items)
+    module.setup()
+    planner = tiny_planner(score_hidden=32, noise_max=1.0)
+    planner.normalizer = module.normalizer
+    model = planner.backbone
+    data = module.datasets["train"]
+    first, second = {}, {}
+    for i, spec in enumerate(data.spec.tolist()):
+        (second if spec in first else first).setdefault(spec, i)
+    held = [spec for spec in first if spec in second]
+    assert len(held) >= 5
+
+    def rows_of(index: dict) -> tuple[torch.Tensor, list[str]]:
+        items = [data[index[spec]] for spec in held]
+        rows = torch.stack([torch.cat([it["controls"], it["states"][1:]], -1) for it in items])
+        return rows, [it["formula"] for it in items]
+
+    train, train_texts = rows_of(first)
+    optimizer = torch.optim.Adam(model.scorer.parameters(), lr=3e-3)
+    for _ in range(STEPS):
+        loss = model.auxiliary_loss(train.repeat(4, 1, 1), train_texts * 4, planner)
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+    rows, texts = rows_of(second)
+    g = seeded(2)
+    copies = 16
+    sigma = torch.rand(copies * len(rows), 1, 1, generator=g)
+    noised = rows.repeat(copies, 1, 1) + sigma * torch.randn((copies * len(rows), *rows.shape[1:]), generator=g)
+    formulas = [parse(t) for t in texts] * copies
+    with torch.no_grad():
+        pred = model.score(formulas, noised)
+    want = model.labels(noised, formulas, planner)
+    assert want.std() > 0.1  # the labels vary
+    corr = torch.corrcoef(torch.stack([pred, want]))[0, 1].item()
+    print(f"held-out noised demonstrations: Pearson {corr:.3f}")
+    assert corr >= 0.6, f"Pearson correlation {corr:.3f} < 0.6"

@@ -1,0 +1,71 @@
+"""Runtime per specification of every planning method, on the same specifications, measured
+in one process one method after another (the eval protocol's clock: featurising to the last
+exact score), so that the ratios to Grad are comparable.
+
+    python bench/bench_methods.py --specs 16 --repeats 3 [--run NAME=RUN_DIR:KEY=V,KEY=V ...]
+
+``--run`` adds a trained run with eval settings, e.g.
+``--run "flow10+refine=~/.cache/ablate/runs/gcn-flow-linear-cpu-s0:ode_steps=10,refine_steps=30"``.
+Prints, per method, the median over repeats of the median seconds per specification, the
+satisfaction rate on these specifications, and the ratio to Grad's runtime.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+from pathlib import Path
+
+import torch
+
+
+def methods(args, env):
+    from ablate.fit import compose_eval, learned_config, load_run
+    from ablate.methods import make
+    from ablate.methods.learned import Learned
+
+    out = {name: make(name, env) for name in ("grad_lite", "grad", "cem")}
+    for spec in args.run:
+        name, _, rest = spec.partition("=")
+        folder, _, settings = rest.partition(":")
+        cfg, planner, _ = load_run(Path(folder).expanduser())
+        cfg = compose_eval(cfg, [s for s in settings.split(",") if s])
+        out[name] = Learned(env, planner.eval(), learned_config(cfg.eval))
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--specs", type=int, default=16)
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--split", default="val")
+    parser.add_argument("--run", action="append", default=[], help="NAME=RUN_DIR[:key=value,...]")
+    args = parser.parse_args()
+
+    import envs
+    from ablate.data.generate import DataConfig, run
+    from ablate.data.module import load_dataset
+    from ablate.evaluate import eval_specs, evaluate
+
+    env = envs.make("linear")
+    _, specs, demos = load_dataset(run(DataConfig(), progress=False))
+    items = eval_specs(specs, demos, args.split, args.specs)
+    results = {}
+    for name, method in methods(args, env).items():
+        evaluate(method, env, items[:1], progress=False)  # warm-up
+        medians, rates = [], []
+        for _ in range(args.repeats):
+            rows = evaluate(method, env, items, progress=False)
+            medians.append(statistics.median(r["seconds"] for r in rows))
+            rates.append(sum(r["satisfied"] for r in rows) / len(rows))
+        results[name] = (statistics.median(medians), statistics.median(rates))
+        print(f"{name}: {results[name][0]:.4f} s/spec median, satisfaction {results[name][1]:.3f}", flush=True)
+    grad = results["grad"][0]
+    print(f"\n{args.specs} {args.split} specifications, {args.repeats} repeats, torch threads {torch.get_num_threads()}")
+    print("| method | median s/spec | x Grad's runtime | satisfaction |\n|---|---|---|---|")
+    for name, (seconds, rate) in results.items():
+        print(f"| {name} | {seconds:.4f} | {seconds / grad:.2f} | {rate:.3f} |")
+
+
+if __name__ == "__main__":
+    main()
