@@ -107,9 +107,22 @@ def fit(overrides: list[str]) -> Path:
         deterministic=False, enable_model_summary=False)
     last = folder / "checkpoints" / "last.ckpt"
     resume = cfg.run.resume and last.exists()
-    trainer.fit(planner, module, ckpt_path=str(last) if resume else None)
+    try:
+        trainer.fit(planner, module, ckpt_path=str(last) if resume else None)
+    finally:
+        _finish_wandb(trainer)
     evaluate_run(folder, planner=planner.to(_device(cfg)), env=env, cfg=cfg)
     return folder
+
+
+def _finish_wandb(trainer) -> None:
+    """End this run's wandb run: otherwise the next fit in the same process (``ablate
+    compare``, tests) would log into it."""
+    from lightning.pytorch.loggers import WandbLogger
+
+    for logger in trainer.loggers:
+        if isinstance(logger, WandbLogger) and logger._experiment is not None:
+            logger.experiment.finish()
 
 
 def _device(cfg: DictConfig) -> torch.device:

@@ -159,3 +159,14 @@ def test_data_module_uses_the_encoders_featurisation(tiny_data) -> None:
     dm = STLDataModule(tiny_data, batch_size=4, featurize=type(enc).featurize, collate=type(enc).collate)
     batch = next(iter(dm.train_dataloader()))
     assert enc(batch["cond"]).shape == (len(batch["x0"]), 8)
+
+
+def test_two_fits_in_one_process_log_to_their_own_wandb_runs(tiny_data, tmp_path, monkeypatch, capsys) -> None:
+    monkeypatch.setenv("WANDB_SILENT", "true")
+    folders = [tmp_path / "a", tmp_path / "b"]
+    for folder in folders:
+        args = ["fit", f"data.path={tiny_data}", f"run.dir={folder}", "trainer.max_epochs=1", "logger.wandb=offline",
+                "eval.n_specs=1", "eval.samples=2", "eval.ode_steps=1", "trainer.batch_size=8", *SMALL]
+        assert main(args) == 0
+    runs = [sorted(p.name for p in (folder / "wandb").glob("offline-run-*")) for folder in folders]
+    assert all(len(r) == 1 for r in runs) and runs[0] != runs[1]
