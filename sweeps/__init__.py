@@ -1,1 +1,1 @@
-"""Sweep grid files (YAML), shipped with the package: arrive with issue #6."""
+"""Sweep grid files (YAML), shipped with the package: `ablate sweep sweeps/<name>.yaml`; comparison files in `compare/`."""
