@@ -18,17 +18,15 @@ when it exists, so an interrupted comparison resumes where it stopped. The table
 
 from __future__ import annotations
 
-import csv
 import logging
-import os
 from pathlib import Path
 
 import yaml
 
-from ablate.cli.fit import result_tag
 from ablate.config import ConfigError, compose
 from ablate.data import generate
-from ablate.data.shards import read_json
+from ablate.data.shards import read_json, write_csv, write_text
+from ablate.evaluate import result_tag
 
 log = logging.getLogger(__name__)
 TOP_KEYS = {"name", "fit", "eval", "methods"}
@@ -114,17 +112,8 @@ def compare(path: Path) -> Path:
 
 def write_table(out: Path, rows: list[dict]) -> Path:
     """``compare.csv`` (every column) and ``compare.md`` (the table), written atomically."""
-    for name, text in (("compare.csv", None), ("compare.md", markdown(rows))):
-        tmp = out / f".{name}.tmp-{os.getpid()}"
-        with open(tmp, "w", newline="") as f:
-            if text is None:
-                writer = csv.DictWriter(f, fieldnames=COLUMNS)
-                writer.writeheader()
-                writer.writerows(rows)
-            else:
-                f.write(text)
-        os.replace(tmp, out / name)
-    return out / "compare.md"
+    write_csv(out / "compare.csv", COLUMNS, rows)
+    return write_text(out / "compare.md", markdown(rows))
 
 
 def markdown(rows: list[dict]) -> str:

@@ -9,8 +9,7 @@ featurising the formula to the last score (the GPU is synchronised before readin
 
 from __future__ import annotations
 
-import csv
-import os
+import re
 import statistics
 import time
 from dataclasses import dataclass
@@ -20,7 +19,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from ablate.data.shards import write_json
+from ablate.data.shards import write_csv, write_json
 from ablate.stl import parse, robustness
 from ablate.stl.augment import augment
 from ablate.stl.templates import TEMPLATES
@@ -111,16 +110,19 @@ def summarize(rows: list[dict]) -> dict:
     return out
 
 
+def result_tag(overrides: list[str]) -> str:
+    """A file-name-safe tag for results of these eval settings (folders and paths left out):
+    ``["split=val", "ode_steps=100"]`` -> ``"-splitval-ode_steps100"``; none -> ``"-eval"``."""
+    parts = [re.sub(r"[^A-Za-z0-9._]+", "", o.replace("=", "")) for o in overrides
+             if not o.startswith(("run.", "data.path="))]
+    return "-" + "-".join(parts) if parts else "-eval"
+
+
 def write_results(folder: Path, rows: list[dict], summary: dict, settings: dict, tag: str = "") -> Path:
-    """``results{tag}.json`` (summary and settings) and ``eval{tag}.csv`` (one row per spec)."""
+    """``results{tag}.json`` (summary and settings) and ``eval{tag}.csv`` (one row per spec),
+    both written atomically."""
     folder = Path(folder)
-    table = folder / f"eval{tag}.csv"
-    tmp = table.with_name(f".{table.name}.tmp-{os.getpid()}")
-    with open(tmp, "w", newline="") as f:  # atomic, like every other result file
-        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
-    os.replace(tmp, table)
+    write_csv(folder / f"eval{tag}.csv", list(rows[0]), rows)
     path = folder / f"results{tag}.json"
     write_json(path, {"eval": settings, "metrics": summary})
     return path

@@ -2,33 +2,13 @@
 
 from __future__ import annotations
 
-import csv
 import os
 from pathlib import Path
 
+from ablate.data.shards import temp_beside as _tmp
+from ablate.data.shards import write_csv, write_text
 
-def _tmp(path: Path) -> Path:
-    return path.with_name(f".{path.name}.tmp-{os.getpid()}")
-
-
-def write_text(path: Path, text: str) -> Path:
-    path = Path(path)
-    tmp = _tmp(path)
-    tmp.write_text(text)
-    os.replace(tmp, path)
-    return path
-
-
-def write_csv(path: Path, columns: list[str], rows: list[dict]) -> Path:
-    """``rows`` under ``columns``; ``None`` is written as an empty field."""
-    path = Path(path)
-    tmp = _tmp(path)
-    with open(tmp, "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=columns, extrasaction="ignore")
-        writer.writeheader()
-        writer.writerows({k: ("" if r.get(k) is None else r[k]) for k in columns} for r in rows)
-    os.replace(tmp, path)
-    return path
+__all__ = ["save_figure", "write_csv", "write_parquet", "write_text"]
 
 
 def write_parquet(path: Path, columns: list[str], rows: list[dict]) -> Path | None:

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import re
 
 
 def register(subs) -> None:
@@ -32,6 +31,7 @@ def run_fit(args: argparse.Namespace) -> int:
 
 
 def run_eval(args: argparse.Namespace) -> int:
+    from ablate.evaluate import result_tag
     from ablate.fit import evaluate_run
     from ablate.methods.run import evaluate_method
 
@@ -50,14 +50,6 @@ def run_eval(args: argparse.Namespace) -> int:
               f"{m['seconds_median']:.3f} s/spec median")
     print(f"results: {folder}")
     return 0
-
-
-def result_tag(overrides: list[str]) -> str:
-    """A file-name-safe tag for results of these settings (folders and paths left out):
-    ``["split=val", "ode_steps=100"]`` -> ``"-splitval-ode_steps100"``; none -> ``"-eval"``."""
-    parts = [re.sub(r"[^A-Za-z0-9._]+", "", o.replace("=", "")) for o in overrides
-             if not o.startswith(("run.", "data.path="))]
-    return "-" + "-".join(parts) if parts else "-eval"
 
 
 def register_compare(subs) -> None:

@@ -15,6 +15,7 @@ ever read. Shard layout (schema version ``SCHEMA_VERSION``)::
 
 from __future__ import annotations
 
+import csv
 import json
 import os
 from dataclasses import dataclass
@@ -36,15 +37,37 @@ def shard_path(root: Path, index: int) -> Path:
     return Path(root) / f"shard-{index:05d}.h5"
 
 
-def _tmp(path: Path) -> Path:
+def temp_beside(path: Path) -> Path:
+    """Where an atomic write of ``path`` goes first (same folder, then ``os.replace``)."""
     return path.with_name(f".{path.name}.tmp-{os.getpid()}")
 
 
 def write_json(path: Path, data: dict) -> None:
     """Write JSON atomically (temporary file, then rename)."""
-    tmp = _tmp(Path(path))
+    tmp = temp_beside(Path(path))
     tmp.write_text(json.dumps(data, indent=2, sort_keys=True) + "\n")
     os.replace(tmp, path)
+
+
+def write_text(path: Path, text: str) -> Path:
+    """Write text atomically."""
+    path = Path(path)
+    tmp = temp_beside(path)
+    tmp.write_text(text)
+    os.replace(tmp, path)
+    return path
+
+
+def write_csv(path: Path, columns: list[str], rows: list[dict]) -> Path:
+    """Write ``rows`` under ``columns`` as CSV, atomically; ``None`` becomes an empty field."""
+    path = Path(path)
+    tmp = temp_beside(path)
+    with open(tmp, "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=columns, extrasaction="ignore")
+        writer.writeheader()
+        writer.writerows({k: ("" if r.get(k) is None else r[k]) for k in columns} for r in rows)
+    os.replace(tmp, path)
+    return path
 
 
 def read_json(path: Path) -> dict:
@@ -65,7 +88,7 @@ class Shard:
 
 def write_shard(path: Path, shard: Shard) -> None:
     """Write a shard atomically; identical content gives identical bytes (no timestamps)."""
-    tmp = _tmp(Path(path))
+    tmp = temp_beside(Path(path))
     with h5py.File(tmp, "w", track_order=True) as f:
         for key, value in shard.attrs.items():
             f.attrs[key] = value

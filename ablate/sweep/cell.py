@@ -10,8 +10,7 @@ import json
 import sys
 from pathlib import Path
 
-from ablate.cli.fit import result_tag
-from ablate.data.shards import write_json
+from ablate.evaluate import result_tag
 from ablate.methods.base import METHODS
 from ablate.methods.run import RUN_KEYS, RUN_PREFIXES
 from ablate.sweep.spec import Cell
@@ -42,13 +41,12 @@ def classical_overrides(cell: Cell) -> list[str]:
     return out
 
 
-def run_cell(cell: Cell, folder: Path, sweep: str = "") -> Path:
-    """Run what is left of ``cell`` in ``folder``; returns the folder."""
+def run_cell(cell: Cell, folder: Path) -> Path:
+    """Run what is left of ``cell`` in ``folder`` (which holds its ``cell.json``, written by
+    :func:`ablate.sweep.run.run_sweep`); returns the folder."""
     from ablate.fit import evaluate_run, fit
     from ablate.methods.run import evaluate_method
 
-    folder.mkdir(parents=True, exist_ok=True)
-    write_json(folder / CELL_FILE, {"sweep": sweep, "cell": cell.id, **cell.to_json()})
     if cell.method == "learned":
         if not (folder / "results.json").exists():
             fit([*cell.overrides, f"run.dir={folder}", "run.resume=true"])
@@ -72,7 +70,7 @@ def main(argv: list[str]) -> int:
     path = Path(argv[0])
     record = json.loads(path.read_text())
     cell = Cell(**{k: record[k] for k in ("id", "label", "overrides", "evals", "method", "values")})
-    run_cell(cell, path.parent, record.get("sweep", ""))
+    run_cell(cell, path.parent)
     return 0
 
 

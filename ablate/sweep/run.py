@@ -57,9 +57,8 @@ def prepare_data(cells: list[Cell]) -> None:
 
     seen = set()
     for c in cells:
-        keys = [o for o in c.overrides if o.split("=", 1)[0] in RUN_KEYS or o.startswith("data.")]
-        if c.method == "learned":
-            keys = [o for o in c.overrides if not o.startswith("method=")]
+        keys = c.overrides if c.method == "learned" else [
+            o for o in c.overrides if o.split("=", 1)[0] in RUN_KEYS or o.startswith("data.")]
         try:
             cfg = compose(keys)
         except ValueError:
@@ -78,7 +77,7 @@ def run_sweep(path: str | Path, root: str | Path | None = None, executor: str | 
     root = Path(root) if root else generate.ablate_home() / "runs"
     options = dict(sweep.executor)
     name = executor or options.pop("name", "local")
-    options.pop("name", None)
+    options.pop("name", None)  # when --executor chose
     if cluster is not None:
         options["cluster"] = cluster
     folders = {c.id: cell_folder(root, sweep, c) for c in sweep.cells}
