@@ -5,6 +5,11 @@ env's dynamics, score every rollout with exact robustness, keep the best. A spec
 satisfied if its best rollout has robustness > 0. The reference scored the model's predicted
 states instead; that score is reported beside ours. Runtime per specification runs from
 featurising the formula to the last score (the GPU is synchronised before reading the clock).
+
+Simulated envs (mazes: ``env.simulated``) have no batched torch dynamics: the plan with the
+best predicted-states robustness is selected (as the paper does) and executed in the
+simulator (``env.execute``); ``satisfied`` is then the executed plan's, and the time to
+execute it is not counted as planning time.
 """
 
 from __future__ import annotations
@@ -76,16 +81,23 @@ def evaluate(method, env, items: list[EvalSpec], ood: int = 0, seed: int = 0,
         x0 = torch.as_tensor(item.x0, dtype=torch.float32, device=device)
         plans = method.plan(formula, x0, generator)
         with torch.no_grad():
-            rollout = env.rollout(x0[None].expand(len(plans.controls), -1), plans.controls)
-            rho = robustness(formula, env.positions(rollout))
             rho_pred = robustness(formula, env.positions(plans.predicted))
-            best, best_pred = rho.max().item(), rho_pred.max().item()
+            best_pred = rho_pred.max().item()
+            if env.simulated:  # select by the plan (as the paper), then execute it below
+                chosen = int(rho_pred.argmax())
+            else:
+                rollout = env.rollout(x0[None].expand(len(plans.controls), -1), plans.controls)
+                best = robustness(formula, env.positions(rollout)).max().item()
         _sync(device)
+        seconds = time.perf_counter() - start
+        if env.simulated:  # not timed: the simulator, not the planner
+            executed = env.execute(x0, plans.predicted[chosen], plans.controls[chosen])
+            best = robustness(formula, env.positions(executed[None])).item()
         rows.append({
             "spec": item.index, "split": item.split, "template": TEMPLATES[item.template],
             "nodes": formula.num_nodes, "ood": ood, "best_rho": best, "satisfied": best > 0,
             "best_rho_predicted": best_pred, "satisfied_predicted": best_pred > 0,
-            "seconds": time.perf_counter() - start,
+            "seconds": seconds,
         })
     return rows
 

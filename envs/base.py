@@ -48,6 +48,9 @@ class Env:
     name: ClassVar[str]
     state_dim: ClassVar[int]
     control_dim: ClassVar[int]
+    # True: the dynamics live in a simulator (mazes), so ``rollout`` is not a torch model;
+    # plans are scored on their predicted states and run through ``execute``.
+    simulated: ClassVar[bool] = False
     dt: float = 0.5
     horizon: int = 64
     control_limit: tuple[float, ...] = (1.0, 1.0)
@@ -81,6 +84,22 @@ class Env:
         """What the predicates read: (..., T + 1, n) -> (..., T + 1, 2)."""
         return states[..., :2]
 
+    def penalty(self, states: Tensor, controls: Tensor) -> Tensor:
+        """Solver loss beyond the STL term (joint limits, clearances): states (B, T + 1, n),
+        controls (B, T, m) -> (B,), differentiable. None by default."""
+        return states.new_zeros(states.shape[0])
+
+    def feasible(self, states: Tensor, controls: Tensor) -> Tensor:
+        """Whether a trajectory may be kept as a demonstration besides satisfying its
+        specification: (B, T + 1, n), (B, T, m) -> (B,) bool. All by default."""
+        return torch.ones(states.shape[0], dtype=torch.bool, device=states.device)
+
+    def execute(self, x0: Tensor, states: Tensor, controls: Tensor) -> Tensor:
+        """Run one plan: x0 (n,), planned states (T + 1, n) and controls (T, m) -> executed
+        states (T + 1, n). Default: the rollout of the controls; simulated envs track the
+        planned positions with their own controller."""
+        return self.rollout(x0[None], controls[None])[0]
+
     # -- tasks
     def start_state(self, position: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """A full initial state (n,) at a start position (2,)."""
@@ -89,6 +108,14 @@ class Env:
     def sample_task(self, template: str, rng: np.random.Generator) -> Task:
         s = sample_template(template, self.scene, rng)
         return Task(s.formula, template, self.start_state(s.start, rng))
+
+    def demonstrate(self, tasks: list[Task], rngs: list[np.random.Generator], config):
+        """Demonstrations for a batch of tasks -> (tasks, :class:`ablate.solver.Solution`).
+        Default: the gradient solver. Envs whose formulas are finished after the
+        demonstration (mazes calibrate time windows) return the finished tasks."""
+        from ablate.solver import solve
+
+        return tasks, solve(self, tasks, rngs, config)
 
     # -- drawing
     def draw(self, ax, formula: Formula, trajectories=None, x0=None, title: str | None = None):

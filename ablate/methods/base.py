@@ -28,6 +28,7 @@ class Method:
 
     name: ClassVar[str]
     device: torch.device = torch.device("cpu")
+    needs_dynamics: ClassVar[bool] = False  # True: optimises through env.rollout (torch)
 
     @classmethod
     def defaults(cls):
@@ -51,4 +52,7 @@ def make(name: str, env, **kwargs: Any) -> Method:
     """The method registered as ``name`` for ``env``; an unknown name lists the choices."""
     if name not in METHODS:
         raise ValueError(f"unknown method {name!r}; choose one of {sorted(METHODS)}")
+    if METHODS[name].needs_dynamics and env.simulated:
+        raise ValueError(f"method {name!r} optimises through differentiable dynamics, which the "
+                         f"simulated env {env.name!r} does not have; use a trained run")
     return METHODS[name](env, **kwargs)

@@ -29,6 +29,7 @@ class CEMConfig:
 @register
 class CEM(Method):
     name = "cem"
+    needs_dynamics = True
     Config = CEMConfig
 
     def __init__(self, env, config: CEMConfig | None = None) -> None:

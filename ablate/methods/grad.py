@@ -31,6 +31,7 @@ class GradConfig:
 @register
 class Grad(Method):
     name = "grad"
+    needs_dynamics = True
     Config = GradConfig
 
     def __init__(self, env, config: GradConfig | None = None) -> None:

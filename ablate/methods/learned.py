@@ -36,6 +36,9 @@ class Learned(Method):
     def __init__(self, env, planner, config: LearnedConfig | None = None) -> None:
         self.env, self.planner, self.config = env, planner, config or self.Config()
         self.device = planner.device
+        if self.config.refine_steps > 0 and env.simulated:
+            raise ValueError(f"refinement optimises through differentiable dynamics, which the "
+                             f"simulated env {env.name!r} does not have; set eval.refine_steps=0")
 
     def plan(self, formula: Formula, x0: Tensor, generator: torch.Generator) -> Plans:
         c, encoder = self.config, self.planner.encoder
