@@ -3,7 +3,7 @@
 For each task: several start states (the task's own first) x several control
 initialisations, optimised together by Adam on the paper's loss (appendix A.1)::
 
-    relu(margin - rho_smooth) + control_cost * mean(u^2) + env.penalty(states, u)
+    relu(margin - rho_smooth) + control_cost * mean(u^2) + env.penalty(formulas, states, u)
 
 Controls are ``limit * tanh(z)``, so every rollout is within the control limits by
 construction (the paper's ``relu(u^2 - 1)`` penalty is then always 0 and left out). Many tasks
@@ -93,8 +93,9 @@ def optimize(env: Env, formulas: list, x0_all: Tensor, z0: Tensor, config: Solve
         states = env.rollout(x0_all[active].flatten(0, 1), u.flatten(0, 1))
         pos = env.positions(states).view(len(active), P, T + 1, -1)
         rho = batch_robustness(active_formulas, pos, tau=config.tau)  # (S_active, P)
+        rows = [f for f in active_formulas for _ in range(P)]  # each rollout's formula
         loss = (torch.relu(config.margin - rho).sum() + config.control_cost * u.square().mean((2, 3)).sum()
-                + env.penalty(states, u.flatten(0, 1)).sum())
+                + env.penalty(rows, states, u.flatten(0, 1)).sum())
         optimizer.zero_grad(set_to_none=True)
         loss.backward()
         optimizer.step()

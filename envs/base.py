@@ -84,8 +84,9 @@ class Env:
         """What the predicates read: (..., T + 1, n) -> (..., T + 1, 2)."""
         return states[..., :2]
 
-    def penalty(self, states: Tensor, controls: Tensor) -> Tensor:
-        """Solver loss beyond the STL term (joint limits, clearances): states (B, T + 1, n),
+    def penalty(self, formulas: list[Formula], states: Tensor, controls: Tensor) -> Tensor:
+        """Solver loss beyond the STL term (joint limits, clearances, a robot's body kept off
+        its obstacles): ``formulas[i]`` is row i's specification, states (B, T + 1, n),
         controls (B, T, m) -> (B,), differentiable. None by default."""
         return states.new_zeros(states.shape[0])
 

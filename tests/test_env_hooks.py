@@ -30,7 +30,7 @@ class StayLeft(LinearEnv):
 
     name: ClassVar[str] = "linear-stay-left"
 
-    def penalty(self, states, controls):
+    def penalty(self, formulas, states, controls):
         return 100.0 * torch.relu(states[..., 0]).mean(-1)
 
 

@@ -1,5 +1,7 @@
-"""Environments: registry, dynamics against closed forms and a step-by-step loop, limits,
-gradients, task sampling and drawing."""
+"""Environments: the registry; for the planar torch envs (Linear, Dubins) dynamics against
+closed forms and a step-by-step loop, limits, gradients, task sampling and drawing. The maze
+and Panda envs have their own files (test_maze.py, test_pointmaze.py, test_antmaze.py,
+test_panda.py)."""
 
 from __future__ import annotations
 
@@ -14,15 +16,17 @@ from ablate.stl import Atom, parse
 from ablate.stl.templates import TEMPLATES
 from envs.base import atom_polarity
 
-ENV_NAMES = sorted(envs.ENVS)
+ENV_NAMES = ["dubins", "linear"]  # the planar envs with torch dynamics
 
 
 def test_registry_lists_every_env_and_rejects_unknown_names() -> None:
-    assert ENV_NAMES == ["dubins", "linear"]
+    assert sorted(envs.ENVS) == ["dubins", "linear", "panda"]
+    for name in envs.ENVS:
+        assert envs.make(name).name == name  # builds without its simulator being started
     for name in ENV_NAMES:
         env = envs.make(name)
-        assert env.name == name and env.horizon == 64 and env.dt == 0.5
-    with pytest.raises(ValueError, match=r"unknown env 'mujoco'.*\['dubins', 'linear'\]"):
+        assert env.horizon == 64 and env.dt == 0.5 and not env.simulated
+    with pytest.raises(ValueError, match=r"unknown env 'mujoco'.*\['dubins', 'linear', 'panda'"):
         envs.make("mujoco")
 
 

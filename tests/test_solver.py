@@ -31,7 +31,7 @@ def test_solves_easy_single_goal_linear_tasks() -> None:
     assert solved >= 0.9, f"solved {solved:.2f} of easy single-goal tasks"
 
 
-@pytest.mark.parametrize("name", sorted(envs.ENVS))
+@pytest.mark.parametrize("name", sorted(n for n, cls in envs.ENVS.items() if not cls.simulated))
 def test_solution_is_the_exact_score_of_a_feasible_rollout(name) -> None:
     env = envs.make(name)
     tasks, _ = tasks_for(env, "multi", range(4))

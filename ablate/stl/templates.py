@@ -221,15 +221,27 @@ def _partial(goals, obstacles, scene, rng) -> Formula:
 _BUILDERS = {"single": _single, "multi": _multi, "sequential": _sequential, "partial": _partial}
 
 
+def check_template(template: str) -> None:
+    if template not in _BUILDERS:
+        raise ValueError(f"unknown template {template!r}; choose one of {list(TEMPLATES)}")
+
+
+def build_formula(template: str, goals: list[Atom], obstacles: list[Atom], scene: SceneConfig,
+                  rng: np.random.Generator) -> Formula:
+    """The specification of ``template`` over objects placed by the caller (envs with their
+    own placement, e.g. Panda's table); timing and structure are drawn from ``rng``."""
+    check_template(template)
+    return _BUILDERS[template](goals, obstacles, scene, rng)
+
+
 def sample_template(
     template: str, scene: SceneConfig, rng: np.random.Generator
 ) -> TemplateSample:
     """Draw one specification of ``template`` with its objects and a clear start position."""
-    if template not in _BUILDERS:
-        raise ValueError(f"unknown template {template!r}; choose one of {list(TEMPLATES)}")
+    check_template(template)
     n_goals = 1 if template == "single" else int(rng.choice(scene.goal_counts))
     n_obstacles = int(rng.choice(scene.obstacle_counts, p=scene.obstacle_probs))
     goals, obstacles = place_objects(n_goals, n_obstacles, scene, rng)
-    formula = _BUILDERS[template](goals, obstacles, scene, rng)
+    formula = build_formula(template, goals, obstacles, scene, rng)
     start = sample_start(goals + obstacles, scene, rng)
     return TemplateSample(formula, template, tuple(goals), tuple(obstacles), start)

@@ -1,0 +1,136 @@
+"""Panda benchmark: forward kinematics, demonstrations, and the classical planners.
+
+    python bench/bench_panda.py [--repeats 5] [--specs 32] [--plan-specs 4]
+
+1. FK throughput (configurations per second, float32, forward and forward+backward) of
+   ``envs.panda.frame_positions`` against pytorch-kinematics' ``forward_kinematics_tensor``
+   (the baseline, measured in the same run on the same configurations);
+2. demonstrations: ``--specs`` specifications (a quarter per template) solved as one shard by
+   the data generator (``generate_shard``: early stop at 2 demos, feasibility filter), with
+   the solver's defaults (8 starts x 8 inits, early stop at robustness 0.25), with 4 x 4, and
+   with 4 x 4 stopping at 0.1; solved specifications per second and the solve rate per
+   template;
+3. Grad-lite / Grad / CEM at the paper's Panda iterations (50 / 150 / 200), seconds per
+   specification (the eval protocol's clock) and satisfaction on ``--plan-specs``
+   specifications.
+
+One torch thread throughout. Not a test: figures depend on the machine.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+from dataclasses import replace
+
+import numpy as np
+import torch
+
+import envs
+from ablate.data.generate import DataConfig, generate_shard
+from ablate.evaluate import EvalSpec, evaluate
+from ablate.methods import make
+from ablate.solver import SolverConfig
+from ablate.stl.templates import TEMPLATES
+from envs.panda import Q_LOWER, Q_UPPER, frame_positions, pk_frame_positions
+
+
+def median_seconds(fn, repeats: int) -> float:
+    """Median wall time of ``fn`` over ``repeats`` calls, after one warm-up call."""
+    fn()
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - start)
+    return statistics.median(times)
+
+
+def fk_speed(fk, q: torch.Tensor, repeats: int) -> tuple[float, float]:
+    """Configurations per second of ``fk`` on q (N, 7): forward, and forward+backward."""
+    fwd = median_seconds(lambda: fk(q), repeats)
+    leaf = q.clone().requires_grad_()
+
+    def step():
+        leaf.grad = None
+        fk(leaf)[..., -1, :].sum().backward()
+
+    return len(q) / fwd, len(q) / median_seconds(step, repeats)
+
+
+def fk_rows(repeats: int) -> list[tuple[str, float, str]]:
+    n = 64 * 65
+    lower, upper = torch.tensor(Q_LOWER), torch.tensor(Q_UPPER)
+    q = lower + (upper - lower) * torch.rand(n, 7, generator=torch.Generator().manual_seed(0))
+    rows = []
+    for name, fk in (("ours", frame_positions), ("pytorch-kinematics", pk_frame_positions)):
+        fwd, both = fk_speed(fk, q, repeats)
+        rows += [(f"FK {name}, forward, {n} configs", fwd, "cfg/s"),
+                 (f"FK {name}, forward+backward, {n} configs", both, "cfg/s")]
+    return rows
+
+
+def demo_rows(specs: int) -> tuple[list[tuple[str, float, str]], list[str]]:
+    rows, lines = [], []
+    for starts, inits, stop_rho in ((8, 8, 0.25), (4, 4, 0.25), (4, 4, 0.1)):
+        config = DataConfig(env="panda", n_specs=specs, shard_size=specs, workers=1,
+                            solver=SolverConfig(starts=starts, inits=inits, stop_rho=stop_rho))
+        start = time.perf_counter()
+        shard = generate_shard(config, 0)
+        seconds = time.perf_counter() - start
+        solved = shard.specs["n_demos"] > 0
+        tag = f"{starts} x {inits} inits, stop_rho {stop_rho}"
+        rows += [(f"demos, {specs} specs, {tag}: time", seconds, "s"),
+                 (f"demos, {specs} specs, {tag}: solved specs", solved.sum() / seconds, "spec/s"),
+                 (f"demos, {specs} specs, {tag}: demos", len(shard.demos["spec_index"]) / seconds, "demo/s")]
+        rates = ", ".join(f"{t} {solved[shard.specs['template'] == k].mean():.2f}" for k, t in enumerate(TEMPLATES))
+        lines.append(f"solve rate ({tag}): all {solved.mean():.2f}; {rates}")
+    return rows, lines
+
+
+def plan_rows(n: int) -> list[tuple[str, float, str]]:
+    env = envs.make("panda")
+    items = []
+    for i in range(n):
+        rng = np.random.default_rng([7, i])
+        task = env.sample_task(TEMPLATES[i % len(TEMPLATES)], rng)
+        items.append(EvalSpec(i, str(task.formula), i % len(TEMPLATES), "val", task.x0.astype(np.float32)))
+    rows = []
+    for name, iterations in (("grad_lite", 50), ("grad", 150), ("cem", 200)):
+        method = make(name, env)
+        method.config = replace(method.config, iterations=iterations)
+        result = evaluate(method, env, items, progress=False)
+        seconds = statistics.median(r["seconds"] for r in result)
+        satisfied = np.mean([r["satisfied"] for r in result])
+        rows += [(f"{name} ({iterations} it), {n} specs: median time", seconds, "s/spec"),
+                 (f"{name} ({iterations} it), {n} specs: satisfied", satisfied, "share")]
+    return rows
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--specs", type=int, default=32)
+    parser.add_argument("--plan-specs", type=int, default=4)
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    torch.manual_seed(0)
+    rows = fk_rows(args.repeats)
+    ours, theirs = rows[0][1], rows[2][1]
+    ours_bw, theirs_bw = rows[1][1], rows[3][1]
+    demos, lines = demo_rows(args.specs)
+    rows += demos + plan_rows(args.plan_specs)
+    print(f"torch {torch.__version__}, {torch.get_num_threads()} thread; FK: medians of {args.repeats} repeats")
+    print(f"| {'measurement':<58} | {'value':>12} | unit   |")
+    print(f"|{'-' * 60}|{'-' * 14}|--------|")
+    for name, value, unit in rows:
+        fmt = ",.0f" if unit == "cfg/s" else ",.3f"
+        print(f"| {name:<58} | {value:>12{fmt}} | {unit:<6} |")
+    print(f"FK ours / pytorch-kinematics: forward {ours / theirs:.1f}x, forward+backward {ours_bw / theirs_bw:.1f}x")
+    for line in lines:
+        print(line)
+
+
+if __name__ == "__main__":
+    main()
