@@ -1,0 +1,110 @@
+"""AntMaze low-level controller benchmark: success rate and seconds per 512-step demonstration.
+
+    python bench/bench_ant.py [--policy-tasks 100] [--mppi-tasks 6] [--steps 512] [--max-cells 8]
+
+Tasks: random distinct free start/goal cells of the large maze whose 4-neighbour A* path
+(``envs.maze.MazeGrid.astar``, or the local ``astar_cells`` without it) is at most
+``--max-cells`` moves; the ant starts upright at the start cell centre and follows the path's
+cell centres (switch within 0.45 m); success = final torso position within 0.45 m of the
+goal centre after exactly ``--steps`` env steps. The same task list (seeded) is used for both
+controllers (MPPI gets its first ``--mppi-tasks``). Prints success, flip rate, median seconds per
+demonstration and demos per second on this core, and success by path length.
+Run single-threaded (OMP_NUM_THREADS=1) for per-core figures.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+import numpy as np
+
+from envs.ant_control import (
+    astar_cells,
+    follow_waypoints,
+    free_cells,
+    make_ant_sim,
+    make_controller,
+)
+
+
+def astar_fn(maze_map):
+    """A* over ``maze_map``: ``envs.maze.MazeGrid.astar`` when that module exists, else the local one."""
+    try:
+        from envs.maze import MazeGrid
+    except ImportError:
+        return lambda a, b: astar_cells(maze_map, a, b)
+    grid = MazeGrid(layout=tuple(tuple(row) for row in maze_map))
+    return grid.astar
+
+
+def sample_tasks(sim, n: int, max_cells: int, rng) -> list[tuple[np.ndarray, np.ndarray]]:
+    """``n`` (start xy (2,), waypoints (K, 2)) tasks: distinct free cells <= max_cells moves apart."""
+    maze_map = sim.maze.maze_map
+    astar, cells, tasks = astar_fn(maze_map), free_cells(maze_map), []
+    while len(tasks) < n:
+        a, b = (cells[i] for i in rng.choice(len(cells), 2, replace=False))
+        path = astar(a, b)
+        if path is not None and len(path) - 1 <= max_cells:
+            centres = np.array([sim.maze.cell_rowcol_to_xy(np.array(c)) for c in path])
+            tasks.append((centres[0], centres[1:]))
+    return tasks
+
+
+def run(name: str, sim, tasks, steps: int, weights=None) -> list[dict]:
+    if name == "policy" and weights is not None:
+        from envs.ant_control.policy import MLPPolicy
+
+        controller = MLPPolicy.load(weights)
+    else:
+        controller = make_controller(name)
+    rows = []
+    for start, wps in tasks:
+        sim.reset_to(start)
+        t = time.perf_counter()
+        out = follow_waypoints(sim, controller, wps, steps)
+        rows.append({"seconds": time.perf_counter() - t, "reached": out["reached"],
+                     "flipped": out["flipped"], "cells": len(wps)})
+    return rows
+
+
+def report(name: str, rows: list[dict]) -> None:
+    n = len(rows)
+    sec = statistics.median(r["seconds"] for r in rows)
+    ok = sum(r["reached"] for r in rows)
+    flips = sum(r["flipped"] for r in rows)
+    print(f"{name:>6}: success {ok}/{n} = {ok / n:.0%}, flipped {flips}/{n}, "
+          f"median {sec:.2f} s/demo = {1 / sec:.2f} demos/s/core")
+    by_len: dict[int, list[bool]] = {}
+    for r in rows:
+        by_len.setdefault(r["cells"], []).append(r["reached"])
+    print("        by path length (cells): " + ", ".join(
+        f"{k}: {sum(v)}/{len(v)}" for k, v in sorted(by_len.items())))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--policy-tasks", type=int, default=100)
+    ap.add_argument("--mppi-tasks", type=int, default=6)
+    ap.add_argument("--steps", type=int, default=512)
+    ap.add_argument("--max-cells", type=int, default=8)
+    ap.add_argument("--seed", type=int, default=123)
+    ap.add_argument("--weights", default=None, help="policy weights (.npz); default: the shipped ones")
+    args = ap.parse_args()
+    sim = make_ant_sim(seed=args.seed)
+    try:
+        rng = np.random.default_rng(args.seed)
+        n = max(args.policy_tasks, args.mppi_tasks)
+        tasks = sample_tasks(sim, n, args.max_cells, rng)
+        print(f"{args.steps}-step A* tasks in AntMaze_Large-v5, paths of 1-{args.max_cells} cells")
+        if args.policy_tasks:
+            report("policy", run("policy", sim, tasks[: args.policy_tasks], args.steps, args.weights))
+        if args.mppi_tasks:
+            report("mppi", run("mppi", sim, tasks[: args.mppi_tasks], args.steps))
+    finally:
+        sim.close()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,203 @@
+"""AntMaze low-level controller: simulator wrapper, waypoint following, MPPI, shipped policy."""
+
+from __future__ import annotations
+
+import itertools
+import os
+import tempfile
+
+import numpy as np
+import pytest
+
+pytest.importorskip("gymnasium_robotics", reason='needs the maze extra: pip install -e ".[maze]"')
+pytest.importorskip("mujoco")
+
+from envs.ant_control import (
+    astar_cells,
+    follow_waypoints,
+    free_cells,
+    make_ant_sim,
+    make_controller,
+)
+from envs.ant_control.mppi import MPPIConfig, MPPIController
+from envs.ant_control.policy import WEIGHTS, features
+
+
+@pytest.fixture(scope="module")
+def sim():
+    s = make_ant_sim()
+    yield s
+    s.close()
+
+
+def cell(sim, row, col):
+    return sim.maze.cell_rowcol_to_xy(np.array([row, col]))
+
+
+class CountingZero:
+    """Controller that outputs zeros and counts calls."""
+
+    def __init__(self):
+        self.calls = 0
+
+    def reset(self):
+        self.calls = 0
+
+    def act(self, sim, goal_xy):
+        self.calls += 1
+        return np.zeros(8)
+
+
+def test_world_frame_is_maze_frame(sim):
+    assert sim.maze.maze_size_scaling == 4
+    np.testing.assert_allclose(cell(sim, 1, 1), [-18.0, 12.0])
+    assert len(sim.maze.maze_map) == 9 and len(sim.maze.maze_map[0]) == 12
+
+
+def test_reset_places_ant_upright_at_rest(sim):
+    xy = cell(sim, 7, 10) + np.array([0.3, -0.2])
+    obs = sim.reset_to(xy)
+    assert obs.shape == (27,)
+    np.testing.assert_allclose(sim.xy(), xy)
+    assert obs[0] == pytest.approx(0.75)  # torso height
+    np.testing.assert_allclose(obs[1:5], [1, 0, 0, 0])  # upright quaternion
+    np.testing.assert_allclose(obs[13:], 0.0)  # at rest
+    assert not sim.flipped()
+    np.testing.assert_allclose(sim.reset_to(xy, yaw=np.pi / 2)[1:5],
+                               [np.cos(np.pi / 4), 0, 0, np.sin(np.pi / 4)], atol=1e-12)
+
+
+def test_follow_waypoints_runs_exactly_steps(sim):
+    sim.reset_to(cell(sim, 1, 1))
+    ctrl = CountingZero()
+    wps = np.array([cell(sim, 1, 2), cell(sim, 1, 3)])
+    out = follow_waypoints(sim, ctrl, wps, steps=7)
+    assert ctrl.calls == 7
+    assert out["xy"].shape == (8, 2) and out["obs"].shape == (8, 27) and out["actions"].shape == (7, 8)
+    np.testing.assert_allclose(out["xy"][0], cell(sim, 1, 1))
+    np.testing.assert_allclose(out["xy"][-1], sim.xy())
+    assert out["reached"] is False and out["flipped"] is False
+
+
+def test_step_matches_gymnasium_env_step(sim):
+    """AntSim.step advances the physics exactly as the wrapped env's own step."""
+    rng = np.random.default_rng(0)
+    actions = rng.uniform(-1, 1, (5, 8))
+    sim.reset_to(cell(sim, 3, 3))
+    ours = [sim.step(a) for a in actions]
+    sim.reset_to(cell(sim, 3, 3))
+    ant = sim.env.unwrapped.ant_env
+    theirs = [ant.step(a)[0][2:] for a in actions]
+    np.testing.assert_allclose(ours, theirs, atol=1e-9)
+
+
+def test_mppi_reaches_nearby_goal_in_corridor(sim):
+    start, goal = cell(sim, 1, 1), cell(sim, 1, 1) + np.array([2.0, 0.0])
+    sim.reset_to(start)
+    ctrl = MPPIController(MPPIConfig(samples=12), seed=1)
+    out = follow_waypoints(sim, ctrl, goal[None], steps=80)
+    assert out["reached"], np.linalg.norm(out["xy"][-1] - goal)
+    assert not out["flipped"]
+    assert np.all(np.abs(out["actions"]) <= 1.0)
+
+
+def test_shipped_policy_loads_and_acts_in_range(sim):
+    assert WEIGHTS.exists() and WEIGHTS.stat().st_size < 1_000_000
+    policy = make_controller("policy")
+    sim.reset_to(cell(sim, 5, 6))
+    out = follow_waypoints(sim, policy, cell(sim, 5, 7)[None], steps=30)
+    assert out["actions"].shape == (30, 8)
+    assert np.all(np.abs(out["actions"]) <= 1.0)
+    assert np.abs(out["actions"]).max() > 0.05  # it does move the legs
+
+
+def test_features_are_invariant_to_heading(sim):
+    """Same ant pose and goal turned by 90 degrees about z -> same policy input."""
+    xy = cell(sim, 5, 6)
+    obs0 = sim.reset_to(xy, yaw=0.0)
+    f0 = features(obs0, xy, xy + np.array([2.0, 0.5]))
+    obs1 = sim.reset_to(xy, yaw=np.pi / 2)
+    f1 = features(obs1, xy, xy + np.array([-0.5, 2.0]))
+    np.testing.assert_allclose(f0, f1, atol=1e-9)
+    assert f0.shape == (30,) and f0[-1] == pytest.approx(np.hypot(2.0, 0.5))
+
+
+@pytest.mark.parametrize("kind", ["MIRROR", "TURN"])
+def test_symmetry_maps_trajectories_to_trajectories(kind):
+    """The augmentation's leg relabellings are exact symmetries of the simulated ant."""
+    import mujoco
+
+    from envs.ant_control import train_policy as tp
+
+    sym = getattr(tp, kind)
+    s = make_ant_sim(tp.OPEN_MAP)
+    try:
+        rng = np.random.default_rng(3)
+        s.reset_to(np.zeros(2), yaw=0.7)
+        for _ in range(10):
+            s.step(rng.uniform(-1, 1, 8))
+        s.data.qpos[:2] = 0.0
+        mujoco.mj_forward(s.model, s.data)
+        obs0, actions = s.obs(), rng.uniform(-1, 1, (10, 8))
+        for a in actions:
+            obs = s.step(a)
+        o0, _, _ = tp.transform(obs0, np.zeros(2), np.zeros(8), sym)
+        s.reset_to(np.zeros(2))
+        s.data.qpos[2:], s.data.qvel[:] = o0[:13], o0[13:]
+        mujoco.mj_forward(s.model, s.data)
+        for a in actions:
+            mirrored = s.step(tp.transform(obs0, np.zeros(2), a, sym)[2])
+        expected = tp.transform(obs, np.zeros(2), np.zeros(8), sym)[0]
+        np.testing.assert_allclose(mirrored, expected, atol=1e-8)
+    finally:
+        s.close()
+
+
+def test_augment_gives_eight_consistent_copies():
+    from envs.ant_control.train_policy import augment
+
+    rng = np.random.default_rng(0)
+    obs = rng.normal(size=(4, 27))
+    obs[:, 1:5] /= np.linalg.norm(obs[:, 1:5], axis=1, keepdims=True)
+    x = features(obs, rng.normal(size=(4, 2)), rng.normal(size=(4, 2)))
+    y = rng.uniform(-1, 1, (4, 8))
+    xa, ya = augment(x, y)
+    assert xa.shape == (32, 30) and ya.shape == (32, 8)
+    np.testing.assert_allclose(xa[:4], x, atol=1e-12)  # the identity copy comes first
+    np.testing.assert_allclose(np.linalg.norm(xa[:, 27:29], axis=1), np.tile(x[:, 29], 8), atol=1e-12)
+
+
+def test_astar_on_large_maze(sim):
+    maze_map = sim.maze.maze_map
+    path = astar_cells(maze_map, (1, 1), (7, 10))
+    assert path[0] == (1, 1) and path[-1] == (7, 10)
+    assert all(maze_map[r][c] == 0 for r, c in path)
+    assert all(abs(a[0] - b[0]) + abs(a[1] - b[1]) == 1 for a, b in itertools.pairwise(path))
+    assert (1, 1) in free_cells(maze_map) and (0, 0) not in free_cells(maze_map)
+    with pytest.raises(ValueError):
+        astar_cells([[0, 1, 0]], (0, 0), (0, 2))
+
+
+def test_temp_files_are_removed():
+    before = set(os.listdir(tempfile.gettempdir()))
+    s = make_ant_sim(maze_map=[[1, 1, 1, 1], [1, 0, 0, 1], [1, 1, 1, 1]])
+    path = s.env.unwrapped.tmp_xml_file_path
+    s.close()
+    assert not os.path.exists(path)
+    leftovers = {n for n in set(os.listdir(tempfile.gettempdir())) - before if "ant" in n or n.endswith(".xml")}
+    assert not leftovers
+
+
+def test_lookahead_lifts_only_intermediate_waypoints():
+    from envs.ant_control import _target
+
+    xy, wp = np.array([1.0, 1.0]), np.array([1.5, 1.0])
+    np.testing.assert_allclose(_target(xy, wp, True, 2.0), [3.0, 1.0])  # shown 2 m away
+    np.testing.assert_allclose(_target(xy, wp, False, 2.0), wp)  # the last one as it is
+    np.testing.assert_allclose(_target(xy, np.array([4.0, 1.0]), True, 2.0), [4.0, 1.0])  # far
+    assert make_controller("policy").lookahead > 0 and getattr(make_controller("mppi"), "lookahead", 0) == 0
+
+
+def test_unknown_controller_name():
+    with pytest.raises(ValueError, match="policy"):
+        make_controller("sac")
