@@ -20,13 +20,13 @@ ENV_NAMES = ["dubins", "linear"]  # the planar envs with torch dynamics
 
 
 def test_registry_lists_every_env_and_rejects_unknown_names() -> None:
-    assert sorted(envs.ENVS) == ["dubins", "linear", "panda"]
+    assert sorted(envs.ENVS) == ["antmaze", "dubins", "linear", "panda", "pointmaze"]
     for name in envs.ENVS:
         assert envs.make(name).name == name  # builds without its simulator being started
     for name in ENV_NAMES:
         env = envs.make(name)
         assert env.horizon == 64 and env.dt == 0.5 and not env.simulated
-    with pytest.raises(ValueError, match=r"unknown env 'mujoco'.*\['dubins', 'linear', 'panda'"):
+    with pytest.raises(ValueError, match=r"unknown env 'mujoco'.*\['antmaze', 'dubins', 'linear'"):
         envs.make("mujoco")
 
 

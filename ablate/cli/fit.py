@@ -80,6 +80,6 @@ def run_plan(args: argparse.Namespace) -> int:
     from ablate.config import apply_overrides
     from ablate.plan import PlanConfig, plan
 
-    out, best = plan(args.formula, apply_overrides(PlanConfig(), args.overrides))
-    print(f"best robustness {best:.4f} ({'satisfied' if best > 0 else 'violated'}); wrote {out}")
+    out, best, what = plan(args.formula, apply_overrides(PlanConfig(), args.overrides))
+    print(f"{what} {best:.4f} ({'satisfied' if best > 0 else 'violated'}); wrote {out}")
     return 0

@@ -4,7 +4,7 @@ seed: 0
 scale: cpu            # preset applied first: cpu (small, minutes on a laptop) or paper
 encoder: gcn          # group: gcn | gru | transformer | treelstm | goal
 backbone: flow        # group: flow | ddpm | ctg | ltldog
-env: linear           # group: linear | dubins
+env: linear           # group: linear | dubins | pointmaze | antmaze | panda (mazes: pip install -e ".[maze]"; panda: ".[panda]")
 data:
   path: ""            # a dataset folder; empty: build/find the one these settings describe
   n_specs: 2000
