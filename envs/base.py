@@ -51,6 +51,8 @@ class Env:
     # True: the dynamics live in a simulator (mazes), so ``rollout`` is not a torch model;
     # plans are scored on their predicted states and run through ``execute``.
     simulated: ClassVar[bool] = False
+    # Per-method default settings for this env, e.g. {"grad": {"iterations": 150}}.
+    method_defaults: ClassVar[dict[str, dict]] = {}
     dt: float = 0.5
     horizon: int = 64
     control_limit: tuple[float, ...] = (1.0, 1.0)

@@ -18,11 +18,10 @@ penetration of obstacle spheres by points along the links); a demonstration is k
 :meth:`PandaEnv.feasible` (limits, table clearance). Objects go within ``REACH`` of the base
 (the table's far corners are out of the arm's reach) and clear of the start pose.
 
-Settings to use (the generic defaults are Linear's; nothing here overrides them silently):
-``ablate data env=panda solver.starts=4 solver.inits=4 solver.stop_rho=0.1`` (about 3x
-faster than 8 x 8 at the same solve rate here), and the paper's Panda iterations for the
-classical methods: ``ablate eval method=grad_lite env=panda iterations=50``, ``method=grad
-iterations=150``, ``method=cem iterations=200``.
+The classical methods default to the paper's Panda iterations here (``method_defaults``:
+Grad-lite 50, Grad 150, CEM 200). For data, ``ablate data env=panda solver.starts=4
+solver.inits=4 solver.stop_rho=0.1`` is about 3x faster than the generic 8 x 8 at a similar
+solve rate here.
 
 pybullet and pytorch-kinematics (the ``[panda]`` extra) are imported only when needed, so
 ``import envs`` works without them.
@@ -197,6 +196,9 @@ class PandaEnv(Env):
     name: ClassVar[str] = "panda"
     state_dim: ClassVar[int] = 7
     control_dim: ClassVar[int] = 7
+    # The paper's Panda iterations (REFERENCE.md): Grad-lite 50, Grad 150, CEM 200.
+    method_defaults: ClassVar[dict[str, dict]] = {
+        "grad_lite": {"iterations": 50}, "grad": {"iterations": 150}, "cem": {"iterations": 200}}
     dt: float = 0.05
     horizon: int = 64
     control_limit: tuple[float, ...] = (1.0,) * 7  # rad/s

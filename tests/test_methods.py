@@ -39,6 +39,9 @@ def test_registry_names_every_method() -> None:
     with pytest.raises(ValueError, match="unknown method 'gard'; choose one of"):
         make("gard", ENV)
     assert make("grad_lite", ENV).config.iterations == 10 and make("grad", ENV).config.iterations == 50
+    panda = envs.make("panda")  # per-env defaults: the paper's longer Panda runs
+    assert [make(n, panda).config.iterations for n in ("grad_lite", "grad", "cem")] == [50, 150, 200]
+    assert make("cem", ENV).config.iterations == 100 and make("cem", panda).config.population == 64
 
 
 @pytest.mark.parametrize("name", sorted(FAST))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
@@ -31,9 +32,16 @@ class Method:
     needs_dynamics: ClassVar[bool] = False  # True: optimises through env.rollout (torch)
 
     @classmethod
-    def defaults(cls):
-        """The default settings (an instance of ``cls.Config``)."""
+    def base_defaults(cls):
+        """The settings for any env (an instance of ``cls.Config``)."""
         return cls.Config()
+
+    @classmethod
+    def defaults(cls, env=None):
+        """The default settings for ``env``: :meth:`base_defaults` with the env's own
+        (``env.method_defaults[cls.name]``, e.g. Panda's longer Grad runs) applied."""
+        own = env.method_defaults.get(cls.name, {}) if env is not None else {}
+        return dataclasses.replace(cls.base_defaults(), **own)
 
     def plan(self, formula: Formula, x0: Tensor, generator: torch.Generator) -> Plans:
         """Candidate plans for ``formula`` from ``x0`` (n,), random draws from ``generator``."""

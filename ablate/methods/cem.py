@@ -33,7 +33,7 @@ class CEM(Method):
     Config = CEMConfig
 
     def __init__(self, env, config: CEMConfig | None = None) -> None:
-        self.env, self.config = env, config or self.Config()
+        self.env, self.config = env, config or self.defaults(env)
         if not 0 < self.config.elites <= self.config.population:
             raise ValueError(f"cem: need 0 < elites <= population, got {self.config}")
 

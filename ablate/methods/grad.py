@@ -35,7 +35,7 @@ class Grad(Method):
     Config = GradConfig
 
     def __init__(self, env, config: GradConfig | None = None) -> None:
-        self.env, self.config = env, config or self.defaults()
+        self.env, self.config = env, config or self.defaults(env)
 
     def plan(self, formula: Formula, x0: Tensor, generator: torch.Generator) -> Plans:
         c, env = self.config, self.env
@@ -54,5 +54,5 @@ class GradLite(Grad):
     name = "grad_lite"
 
     @classmethod
-    def defaults(cls) -> GradConfig:
+    def base_defaults(cls) -> GradConfig:
         return replace(GradConfig(), iterations=10)

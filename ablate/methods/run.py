@@ -50,8 +50,8 @@ def evaluate_method(name: str, overrides: list[str], tag: str = "") -> tuple[Pat
     cls = METHODS[name]
     run, evals, rest = split_overrides(overrides)
     cfg = compose_eval(compose(run), evals)
-    settings = apply_overrides(cls.defaults(), rest)
     env = envs.make(cfg.env.name)
+    settings = apply_overrides(cls.defaults(env), rest)
     method = cls(env, settings)
     folder = Path(cfg.run.dir) if cfg.run.dir else generate.ablate_home() / "runs" / f"{name}-{cfg.env.name}-s{cfg.seed}"
     folder.mkdir(parents=True, exist_ok=True)
