@@ -52,11 +52,11 @@ def sample_tasks(sim, n: int, max_cells: int, rng) -> list[tuple[np.ndarray, np.
     return tasks
 
 
-def run(name: str, sim, tasks, steps: int, weights=None) -> list[dict]:
-    if name == "policy" and weights is not None:
-        from envs.ant_control.policy import MLPPolicy
+def run(name: str, sim, tasks, steps: int, weights=None, gain=None, lookahead=None) -> list[dict]:
+    if name == "policy" and (weights is not None or gain is not None or lookahead is not None):
+        from envs.ant_control.policy import WEIGHTS, MLPPolicy
 
-        controller = MLPPolicy.load(weights)
+        controller = MLPPolicy.load(weights or WEIGHTS, gain=gain, lookahead=lookahead)
     else:
         controller = make_controller(name)
     rows = []
@@ -91,6 +91,10 @@ def main() -> None:
     ap.add_argument("--max-cells", type=int, default=8)
     ap.add_argument("--seed", type=int, default=123)
     ap.add_argument("--weights", default=None, help="policy weights (.npz); default: the shipped ones")
+    ap.add_argument("--gain", type=float, default=None,
+                    help="override the policy's output gain (default: the weights file's)")
+    ap.add_argument("--lookahead", type=float, default=None,
+                    help="override the policy's waypoint lookahead in metres (default: the file's)")
     args = ap.parse_args()
     sim = make_ant_sim(seed=args.seed)
     try:
@@ -99,7 +103,8 @@ def main() -> None:
         tasks = sample_tasks(sim, n, args.max_cells, rng)
         print(f"{args.steps}-step A* tasks in AntMaze_Large-v5, paths of 1-{args.max_cells} cells")
         if args.policy_tasks:
-            report("policy", run("policy", sim, tasks[: args.policy_tasks], args.steps, args.weights))
+            report("policy", run("policy", sim, tasks[: args.policy_tasks], args.steps, args.weights,
+                                     args.gain, args.lookahead))
         if args.mppi_tasks:
             report("mppi", run("mppi", sim, tasks[: args.mppi_tasks], args.steps))
     finally:

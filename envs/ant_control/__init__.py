@@ -9,9 +9,9 @@ default 9 x 12 large maze (``env.unwrapped.maze.cell_rowcol_to_xy``; maze_size_s
     out = follow_waypoints(sim, make_controller("policy"), waypoints, steps=512)
 
 Controllers (bench/bench_ant.py, 512-step A* tasks of 1-8 cells in the large maze, one core):
-``"policy"``, a 30-256-256-8 MLP distilled from MPPI by DAgger (numpy only): 53% success (100%
-on 1-cell, ~85% on 2-5-cell, ~15% on 6-8-cell paths: too slow for long ones), 8% flips,
-0.2 s a demonstration; ``"mppi"``, the reference sampling controller: 90-100% success, no
+``"policy"``, a 30-256-256-8 MLP distilled from MPPI by DAgger (numpy only; output gain 1.2,
+2.5 m lookahead): 84% success (100% on 1-4-cell, 86% on 5-6-cell, 80% on 7-cell, 47% on 8-cell
+paths), 4% flips, 0.2 s a demonstration; ``"mppi"``, the reference sampling controller: 90-100% success, no
 flips, about 23 s a demonstration. Prefer MPPI where success matters more than time.
 """
 

@@ -5,9 +5,10 @@ Input features (30,), rotation-invariant about the vertical axis (``features``):
     the heading frame (3), torso angular velocity (3, body frame as in qvel), 8 joint
     velocities, goal vector in the heading frame clipped to ``GOAL_CLIP`` metres (2), and the
     clipped goal distance (1).
-Network: normalise -> Linear(30, H) -> ReLU -> Linear(H, H) -> ReLU -> Linear(H, 8) -> tanh.
+Network: normalise -> Linear(30, H) -> ReLU -> Linear(H, H) -> ReLU -> Linear(H, 8) -> gain * -> tanh.
 Weights ship as ``policy.npz`` next to this file (plain arrays; loaded with allow_pickle=False),
-with the goal ``lift`` chosen when it was trained (see ``MLPPolicy``).
+with the goal ``lift``, output ``gain`` and waypoint ``lookahead`` chosen for it (see ``MLPPolicy``;
+entries a file lacks take the defaults 0, 1 and 2 m).
 """
 
 from __future__ import annotations
@@ -59,18 +60,28 @@ class MLPPolicy:
     ``lookahead`` (metres) is read by ``follow_waypoints``: intermediate waypoints nearer than
     this are shown at this distance (the policy slows down next to a goal; the final waypoint
     is not lifted, so the ant still stops on it). 2 m: 51% vs 33% success on 100 512-step
-    maze tasks of bench/bench_ant.py (2 m had been picked on the training eval tasks).
+    maze tasks of bench/bench_ant.py (2 m had been picked on the training eval tasks). The
+    shipped weights store their own (2.5 m, with gain 1.2: picked on bench_ant.py --seed 7
+    tasks, 86/100 against 83/100 at 2 m and 77/100 at 3 m).
     """
 
-    lookahead = 2.0
+    lookahead = 2.0  # default; a weights file's ``lookahead`` entry overrides it (see ``load``)
 
-    def __init__(self, params: dict[str, np.ndarray], lift: float = 0.0):
+    def __init__(self, params: dict[str, np.ndarray], lift: float = 0.0, gain: float = 1.0,
+                 lookahead: float | None = None):
         """``params``: mean, std (30,), w0 (30, H), b0 (H,), w1 (H, H), b1, w2 (H, 8), b2 (8,).
 
         ``lift`` (metres): a goal nearer than this is presented at this distance, in the same
         direction (0 = off), so the ant keeps walking instead of idling next to a waypoint.
+        ``gain``: the last layer's pre-tanh output is multiplied by it. MSE regression onto the
+        noisy MPPI labels averages them into weak, slow gaits (about 0.4-0.9 m/s against MPPI's
+        3 m/s on open floor); a gain above 1 sharpens the actions back towards MPPI's.
+        ``lookahead``: instance override of the class default (metres).
         """
         self.lift = float(lift)
+        self.gain = float(gain)
+        if lookahead is not None:
+            self.lookahead = float(lookahead)
         missing = [k for k in ("mean", "std", *LAYERS) if k not in params]
         if missing:
             raise ValueError(f"policy weights lack {missing}")
@@ -81,8 +92,10 @@ class MLPPolicy:
             raise ValueError(f"policy weights expect {self.layers[0].shape[0]} inputs, not {N_FEATURES}")
 
     @classmethod
-    def load(cls, path: str | Path = WEIGHTS, lift: float | None = None) -> MLPPolicy:
-        """Load an ``.npz`` of the arrays above; ``lift`` defaults to the file's ``lift`` entry (or 0)."""
+    def load(cls, path: str | Path = WEIGHTS, lift: float | None = None, gain: float | None = None,
+             lookahead: float | None = None) -> MLPPolicy:
+        """Load an ``.npz`` of the arrays above; ``lift``, ``gain`` and ``lookahead`` default to
+        the file's entries of those names (or 0, 1 and the class default 2 m)."""
         path = Path(path)
         if not path.exists():
             raise FileNotFoundError(f"no policy weights at {path}: run python -m envs.ant_control.train_policy")
@@ -90,7 +103,11 @@ class MLPPolicy:
             params = {k: f[k] for k in f.files}
         if lift is None:
             lift = float(params.get("lift", 0.0))
-        return cls(params, lift=lift)
+        if gain is None:
+            gain = float(params.get("gain", 1.0))
+        if lookahead is None and "lookahead" in params:
+            lookahead = float(params["lookahead"])
+        return cls(params, lift=lift, gain=gain, lookahead=lookahead)
 
     def forward(self, feats: np.ndarray) -> np.ndarray:
         """(..., 30) features -> (..., 8) actions in [-1, 1]."""
@@ -98,7 +115,7 @@ class MLPPolicy:
         h = (feats - self.mean) / self.std
         h = np.maximum(h @ w0 + b0, 0.0)
         h = np.maximum(h @ w1 + b1, 0.0)
-        return np.tanh(h @ w2 + b2)
+        return np.tanh(self.gain * (h @ w2 + b2))
 
     def reset(self) -> None:
         """Stateless."""

@@ -16,11 +16,39 @@ The dataset is kept in ``--work`` (default runs/ant_policy). Uses one CPU thread
 
     --resume runs/ant_policy/dataset.npz --start-round 2   continue DAgger from saved data
     --refit runs/ant_policy/dataset.npz                    only refit on saved data
+    --retune envs/ant_control/policy.npz --gains 1 1.2     only pick the output gain of weights
+             [--policy-lookahead 2.5]                      (and store a waypoint lookahead)
+
+Output gain (``--gains``, ``policy.MLPPolicy``): MSE regression onto noisy MPPI labels averages
+them into a weak gait (0.4-0.9 m/s on open floor against MPPI's 3 m/s), too slow for 6-8-cell
+paths in 512 steps; multiplying the last layer's pre-tanh output by ~1.2 restores the speed
+(more flips above ~1.3). Every score picks the best gain of ``--gains`` and stores it.
+``--lookahead 2 --rollout-gain 1.2 --min-cells 4 --max-cells 8`` collect DAgger data the way the
+policy is deployed: lifted intermediate waypoints (for MPPI's labels too), gained rollouts, long
+paths.
 
 When collection ends, a policy is fitted from scratch on all the data for
 ``--final-grad-steps`` and kept if it scores at least as well as the best round (long fits
 matter: 4k / 10k / 30k / 60k Adam steps gave 0.05 / 0.30 / 0.50 / 0.55 eval success on the
 same 42.5k labels).
+
+How the shipped ``policy.npz`` was made (one thread each, ``OMP_NUM_THREADS=1``; the recipe
+grew while it ran, so it is a chain, and the first two runs used earlier versions of this
+script: no augmentation and 128 hidden units in the first; the datasets stay in
+runs/ant_policy, not shipped):
+
+    python -m envs.ant_control.train_policy --minutes 60 --no-augment --hidden 128   # stopped after round 1
+    python -m envs.ant_control.train_policy --minutes 38 --resume runs/ant_policy/dataset_r0r1.npz --start-round 2
+    python -m envs.ant_control.train_policy --refit runs/ant_policy/dataset_r5.npz         # 60k steps
+    python -m envs.ant_control.train_policy --resume runs/ant_policy/dataset_r5.npz --start-round 6 \
+        --init-policy <the refit policy> --rollout-gain 1.2 --lookahead 2.0 --min-cells 4 --max-cells 8 \
+        --episode-steps 400 --round-steps 100000 --minutes 13 --gains 1.0 1.1 1.2 1.3 \
+        --out runs/ant_policy/policy_r6.npz --dataset-name dataset_r6.npz
+    python -m envs.ant_control.train_policy --retune runs/ant_policy/policy_r6.npz --gains 1.2 \
+        --policy-lookahead 2.5 --out envs/ant_control/policy.npz
+
+59,003 MPPI labels in all, about 1.5 h of one core. Gain 1.2 and lookahead 2.5 m were chosen
+on ``bench/bench_ant.py --seed 7 --policy-tasks 100`` tuning tasks.
 """
 
 from __future__ import annotations
@@ -32,7 +60,7 @@ from pathlib import Path
 
 import numpy as np
 
-from envs.ant_control import follow_waypoints, make_ant_sim
+from envs.ant_control import _target, follow_waypoints, make_ant_sim
 from envs.ant_control.mppi import MPPIController
 from envs.ant_control.policy import LAYERS, WEIGHTS, MLPPolicy, features
 from envs.ant_control.sim import astar_cells, free_cells
@@ -64,8 +92,14 @@ def open_task(sim, rng, hops=6):
     return pts[0], np.array(pts[1:])
 
 
-def run_episode(sim, expert, policy, start, waypoints, yaw, beta, steps, rng, switch=0.45):
-    """DAgger episode; returns features (T, 30) and expert labels (T, 8)."""
+def run_episode(sim, expert, policy, start, waypoints, yaw, beta, steps, rng, switch=0.45,
+                lookahead=0.0):
+    """DAgger episode; returns features (T, 30) and expert labels (T, 8).
+
+    ``lookahead`` > 0 shows both MPPI and the policy an intermediate waypoint nearer than that
+    at that distance (``follow_waypoints``' rule), so the labels teach walking through waypoints
+    in the states the deployed policy (which gets the same lifted targets) visits.
+    """
     sim.reset_to(start + rng.uniform(-0.5, 0.5, 2), yaw=yaw)
     expert.reset()
     feats, labels, k = [], [], 0
@@ -73,8 +107,9 @@ def run_episode(sim, expert, policy, start, waypoints, yaw, beta, steps, rng, sw
         xy = sim.xy()
         while k < len(waypoints) - 1 and np.linalg.norm(xy - waypoints[k]) < switch:
             k += 1
-        label = expert.act(sim, waypoints[k])
-        f = features(sim.obs(), xy, waypoints[k])
+        goal = _target(xy, waypoints[k], k < len(waypoints) - 1, lookahead)
+        label = expert.act(sim, goal)
+        f = features(sim.obs(), xy, goal)
         feats.append(f)
         labels.append(label)
         use_expert = policy is None or rng.random() < beta
@@ -191,19 +226,25 @@ def evaluate(sim, policy, tasks, steps=512):
 LIFTS = (0.0,)
 
 
-def score(sim, params, tasks, lifts=LIFTS):
-    """Best (success, flips, lift) of the policy ``params`` over the goal ``lifts`` tried."""
+def score(sim, params, tasks, lifts=LIFTS, gains=(1.0,)):
+    """Best (success, flips, lift, gain) of the policy ``params`` over the goal ``lifts`` and
+    output ``gains`` (see ``policy.MLPPolicy``) tried; ties go to fewer flips, then the first."""
     best = None
     for lift in lifts:
-        success, flips = evaluate(sim, MLPPolicy(params, lift=lift), tasks)
-        if best is None or success > best[0]:
-            best = (success, flips, lift)
+        for gain in gains:
+            success, flips = evaluate(sim, MLPPolicy(params, lift=lift, gain=gain), tasks)
+            if best is None or (success, -flips) > (best[0], -best[1]):
+                best = (success, flips, lift, gain)
     return best
 
 
-def weights(params, lift):
-    """The arrays written to the weights file."""
-    return {**{k: params[k].astype(np.float32) for k in ("mean", "std", *LAYERS)}, "lift": np.array(lift)}
+def weights(params, lift, gain=1.0, lookahead=None):
+    """The arrays written to the weights file (``lookahead`` only when given)."""
+    out = {**{k: params[k].astype(np.float32) for k in ("mean", "std", *LAYERS)}, "lift": np.array(lift),
+           "gain": np.array(gain)}
+    if lookahead is not None:
+        out["lookahead"] = np.array(lookahead)
+    return out
 
 
 def save_atomic(path: Path, arrays: dict) -> None:
@@ -220,11 +261,12 @@ def final_fit(args, maze, eval_tasks, x, y, best=-1.0) -> float:
     params = {"mean": xa.mean(0), "std": xa.std(0) + 1e-3}
     t0 = time.time()
     params, loss = fit(xa, ya, params, args.seed, args.final_grad_steps, args.hidden)
-    success, flips, lift = score(maze, params, eval_tasks)
+    success, flips, lift, gain = score(maze, params, eval_tasks, gains=args.gains)
     print(f"final fit on {len(x)} labels ({len(xa)} with copies): loss {loss:.4f}, "
-          f"eval success {success:.2f}, flips {flips:.2f} (lift {lift}), {time.time() - t0:.0f} s")
+          f"eval success {success:.2f}, flips {flips:.2f} (lift {lift}, gain {gain}), "
+          f"{time.time() - t0:.0f} s")
     if success >= best:
-        save_atomic(args.out, weights(params, lift))
+        save_atomic(args.out, weights(params, lift, gain))
         print(f"wrote {args.out}")
     return success
 
@@ -251,6 +293,26 @@ def main(argv=None) -> None:
     ap.add_argument("--start-round", type=int, default=1)
     ap.add_argument("--refit", type=Path, default=None,
                     help="skip collection: fit on this dataset.npz (x, y), evaluate, write --out")
+    ap.add_argument("--dataset-name", default="dataset.npz",
+                    help="file name of the aggregated dataset written to --work after each round")
+    ap.add_argument("--min-cells", type=int, default=2, help="shortest A* path of a maze episode")
+    ap.add_argument("--max-cells", type=int, default=6, help="longest A* path of a maze episode")
+    ap.add_argument("--lookahead", type=float, default=0.0,
+                    help="in episodes, lift intermediate waypoints nearer than this many metres "
+                         "to this distance for MPPI and the policy alike (0: off)")
+    ap.add_argument("--gains", type=float, nargs="+", default=[1.0],
+                    help="output gains tried when scoring a policy; the best is stored with it")
+    ap.add_argument("--rollout-gain", type=float, default=1.0,
+                    help="output gain of the policy when DAgger executes it")
+    ap.add_argument("--init-policy", type=Path, default=None,
+                    help="with --resume: roll out (and warm-start from) these weights instead of "
+                         "a quick fit on the resumed data")
+    ap.add_argument("--policy-lookahead", type=float, default=None,
+                    help="with --retune: the waypoint lookahead (m) to score with and store in "
+                         "the weights (default: none stored, MLPPolicy's 2 m)")
+    ap.add_argument("--retune", type=Path, default=None,
+                    help="skip collection and fitting: score these weights over --gains on the "
+                         "eval tasks and write them with the best gain to --out")
     args = ap.parse_args(argv)
 
     import torch
@@ -261,6 +323,25 @@ def main(argv=None) -> None:
     maze = make_ant_sim(seed=args.seed)
     eval_rng = np.random.default_rng(10_000 + args.seed)
     eval_tasks = [maze_task(maze, eval_rng) for _ in range(args.eval_tasks)]
+    if args.retune is not None:
+        try:
+            with np.load(args.retune, allow_pickle=False) as f:
+                params = {k: f[k].astype(np.float64) for k in ("mean", "std", *LAYERS)}
+                lift = float(f["lift"]) if "lift" in f.files else 0.0
+            best = None
+            for gain in args.gains:
+                policy = MLPPolicy(params, lift=lift, gain=gain, lookahead=args.policy_lookahead)
+                success, flips = evaluate(maze, policy, eval_tasks)
+                print(f"gain {gain}: eval success {success:.2f}, flips {flips:.2f}", flush=True)
+                if best is None or (success, -flips) > (best[0], -best[1]):
+                    best = (success, flips, gain)
+            success, flips, gain = best
+            save_atomic(args.out, weights(params, lift, gain, args.policy_lookahead))
+            print(f"wrote {args.out} with gain {gain}, lookahead {args.policy_lookahead} "
+                  f"(eval success {success:.2f}, flips {flips:.2f})")
+        finally:
+            maze.close()
+        return
     if args.refit is not None:
         try:
             with np.load(args.refit, allow_pickle=False) as f:
@@ -275,13 +356,17 @@ def main(argv=None) -> None:
     if args.resume is not None:
         with np.load(args.resume, allow_pickle=False) as f:
             data_x, data_y = [f["x"]], [f["y"]]
-        xa, ya = augment(data_x[0], data_y[0]) if args.augment else (data_x[0], data_y[0])
-        params = {"mean": xa.mean(0), "std": xa.std(0) + 1e-3}
-        params, _ = fit(xa, ya, params, args.seed, args.grad_steps, args.hidden)
-        policy, r = MLPPolicy(params), args.start_round
-        best, _, lift = score(maze, params, eval_tasks)
-        save_atomic(args.out, weights(params, lift))
-        print(f"resumed from {len(data_x[0])} labels: eval success {best:.2f}")
+        if args.init_policy is not None:
+            with np.load(args.init_policy, allow_pickle=False) as f:
+                params = {k: f[k].astype(np.float64) for k in ("mean", "std", *LAYERS)}
+        else:
+            xa, ya = augment(data_x[0], data_y[0]) if args.augment else (data_x[0], data_y[0])
+            params = {"mean": xa.mean(0), "std": xa.std(0) + 1e-3}
+            params, _ = fit(xa, ya, params, args.seed, args.grad_steps, args.hidden)
+        policy, r = MLPPolicy(params, gain=args.rollout_gain), args.start_round
+        best, _, lift, gain = score(maze, params, eval_tasks, gains=args.gains)
+        save_atomic(args.out, weights(params, lift, gain))
+        print(f"resumed from {len(data_x[0])} labels: eval success {best:.2f} (gain {gain})")
     bar = tqdm(total=int(args.minutes * 60), unit="s", desc="collect")
     t0 = time.time()
     try:
@@ -292,9 +377,9 @@ def main(argv=None) -> None:
             while n < target and time.time() < deadline:
                 on_floor = rng.random() < 0.25
                 sim = floor if on_floor else maze
-                start, wps = open_task(sim, rng) if on_floor else maze_task(sim, rng, 2, 6)
+                start, wps = open_task(sim, rng) if on_floor else maze_task(sim, rng, args.min_cells, args.max_cells)
                 x, y = run_episode(sim, expert, policy, start, wps, rng.uniform(-np.pi, np.pi),
-                                   beta, args.episode_steps, rng)
+                                   beta, args.episode_steps, rng, lookahead=args.lookahead)
                 data_x.append(x)
                 data_y.append(y)
                 n += len(x)
@@ -305,14 +390,14 @@ def main(argv=None) -> None:
             if params is None:
                 params = {"mean": xa.mean(0), "std": xa.std(0) + 1e-3}
             params, loss = fit(xa, ya, params, args.seed + r, args.grad_steps, args.hidden)
-            policy = MLPPolicy(params)  # DAgger rolls out the policy without lift
-            success, flips, lift = score(maze, params, eval_tasks)
+            policy = MLPPolicy(params, gain=args.rollout_gain)  # DAgger rolls out without lift
+            success, flips, lift, gain = score(maze, params, eval_tasks, gains=args.gains)
             tqdm.write(f"round {r}: {len(x)} labels, loss {loss:.4f}, eval success {success:.2f}, "
-                       f"flips {flips:.2f} (lift {lift}), {time.time() - t0:.0f} s")
-            save_atomic(args.work / "dataset.npz", {"x": x, "y": y})
+                       f"flips {flips:.2f} (lift {lift}, gain {gain}), {time.time() - t0:.0f} s")
+            save_atomic(args.work / args.dataset_name, {"x": x, "y": y})
             if success >= best:
                 best = success
-                save_atomic(args.out, weights(params, lift))
+                save_atomic(args.out, weights(params, lift, gain))
                 tqdm.write(f"  wrote {args.out}")
             r += 1
         bar.close()
