@@ -40,9 +40,9 @@ def dataset_root(cfg: DictConfig) -> Path:
     """The configured dataset folder, generated first if these settings have none yet."""
     if cfg.data.path:
         return Path(cfg.data.path)
-    return generate.run(generate.DataConfig(
+    return generate.run(generate.env_defaults(generate.DataConfig(
         env=cfg.env.name, n_specs=cfg.data.n_specs, demos_per_spec=cfg.data.demos_per_spec,
-        seed=cfg.data.seed, workers=cfg.data.workers))
+        seed=cfg.data.seed, workers=cfg.data.workers)))
 
 
 def build_planner(cfg: DictConfig, stats: dict) -> tuple[Planner, object]:

@@ -53,6 +53,8 @@ class Env:
     simulated: ClassVar[bool] = False
     # Per-method default settings for this env, e.g. {"grad": {"iterations": 150}}.
     method_defaults: ClassVar[dict[str, dict]] = {}
+    # Demonstration solver settings for this env (``ablate data``), e.g. {"starts": 4}.
+    solver_defaults: ClassVar[dict] = {}
     dt: float = 0.5
     horizon: int = 64
     control_limit: tuple[float, ...] = (1.0, 1.0)

@@ -19,9 +19,9 @@ penetration of obstacle spheres by points along the links); a demonstration is k
 (the table's far corners are out of the arm's reach) and clear of the start pose.
 
 The classical methods default to the paper's Panda iterations here (``method_defaults``:
-Grad-lite 50, Grad 150, CEM 200). For data, ``ablate data env=panda solver.starts=4
-solver.inits=4 solver.stop_rho=0.1`` is about 3x faster than the generic 8 x 8 at a similar
-solve rate here.
+Grad-lite 50, Grad 150, CEM 200), and ``ablate data env=panda`` to 4 starts x 4 inits with an
+early stop at robustness 0.1 (``solver_defaults``), about 3.6x the generic 8 x 8's solved
+specifications per second at a similar solve rate here.
 
 pybullet and pytorch-kinematics (the ``[panda]`` extra) are imported only when needed, so
 ``import envs`` works without them.
@@ -199,6 +199,9 @@ class PandaEnv(Env):
     # The paper's Panda iterations (REFERENCE.md): Grad-lite 50, Grad 150, CEM 200.
     method_defaults: ClassVar[dict[str, dict]] = {
         "grad_lite": {"iterations": 50}, "grad": {"iterations": 150}, "cem": {"iterations": 200}}
+    # Demonstrations: 4 starts x 4 inits, early stop at robustness 0.1 (3.6x the generic 8 x 8's
+    # solved specs/s at a similar solve rate, bench/bench_panda.py).
+    solver_defaults: ClassVar[dict] = {"starts": 4, "inits": 4, "stop_rho": 0.1}
     dt: float = 0.05
     horizon: int = 64
     control_limit: tuple[float, ...] = (1.0,) * 7  # rad/s

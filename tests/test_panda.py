@@ -244,3 +244,13 @@ except ImportError as exc:
     out = subprocess.run([sys.executable, "-c", code], check=False, capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     assert 'pip install -e ".[panda]"' in out.stdout
+
+
+def test_panda_data_defaults_to_its_own_solver_settings_and_overrides_win() -> None:
+    from ablate.data.generate import DataConfig, data_config, env_defaults
+
+    cfg = data_config(["env=panda", "n_specs=8"])
+    assert (cfg.solver.starts, cfg.solver.inits, cfg.solver.stop_rho, cfg.n_specs) == (4, 4, 0.1, 8)
+    assert data_config(["env=panda", "solver.starts=8"]).solver.starts == 8
+    assert data_config(["n_specs=8"]).solver == SolverConfig()  # linear: the generic settings
+    assert env_defaults(DataConfig(env="panda")).solver.inits == 4

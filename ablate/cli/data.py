@@ -24,9 +24,9 @@ def run(args: argparse.Namespace) -> int:
         config = apply_overrides(ShowConfig(), args.overrides[1:])
         print(f"wrote {show(config)}")
         return 0
-    from ablate.data.generate import DataConfig
+    from ablate.data.generate import data_config
     from ablate.data.generate import run as generate
 
-    root = generate(apply_overrides(DataConfig(), args.overrides))
+    root = generate(data_config(args.overrides))
     print(f"dataset: {root}")
     return 0

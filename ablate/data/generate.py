@@ -23,7 +23,7 @@ import torch
 from tqdm import tqdm
 
 import envs
-from ablate.config import to_dict
+from ablate.config import apply_overrides, to_dict
 from ablate.data.shards import (
     CONFIG,
     MANIFEST,
@@ -62,6 +62,20 @@ class DataConfig:
 
     def solver_config(self) -> SolverConfig:
         return replace(self.solver, stop_starts=self.demos_per_spec if self.early_stop else 0)
+
+
+def env_defaults(config: DataConfig) -> DataConfig:
+    """``config`` with its env's own solver settings (``Env.solver_defaults``) applied."""
+    cls = envs.ENVS.get(config.env)
+    own = cls.solver_defaults if cls is not None else {}
+    return replace(config, solver=replace(config.solver, **own))
+
+
+def data_config(overrides: list[str]) -> DataConfig:
+    """Settings from ``key=value`` overrides: the defaults, then the env's solver settings,
+    then the overrides (so ``solver.starts=8`` still wins over the env's)."""
+    env = apply_overrides(DataConfig(), [o for o in overrides if o.split("=", 1)[0] == "env"]).env
+    return apply_overrides(env_defaults(DataConfig(env=env)), overrides)
 
 
 def ablate_home() -> Path:
