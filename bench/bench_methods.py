@@ -2,7 +2,7 @@
 in one process one method after another (the eval protocol's clock: featurising to the last
 exact score), so that the ratios to Grad are comparable.
 
-    python bench/bench_methods.py --specs 16 --repeats 3 [--run NAME=RUN_DIR:KEY=V,KEY=V ...]
+    python bench/bench_methods.py --specs 16 --repeats 3 [--data DIR] [--run NAME=RUN_DIR:KEY=V,KEY=V ...]
 
 ``--run`` adds a trained run with eval settings, e.g.
 ``--run "flow10+refine=~/.cache/ablate/runs/gcn-flow-linear-cpu-s0:ode_steps=10,refine_steps=30"``.
@@ -39,6 +39,7 @@ def main() -> None:
     parser.add_argument("--specs", type=int, default=16)
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--split", default="val")
+    parser.add_argument("--data", default="", help="a dataset folder (default: the built-in Linear one)")
     parser.add_argument("--run", action="append", default=[], help="NAME=RUN_DIR[:key=value,...]")
     args = parser.parse_args()
 
@@ -47,8 +48,8 @@ def main() -> None:
     from ablate.data.module import load_dataset
     from ablate.evaluate import eval_specs, evaluate
 
-    env = envs.make("linear")
-    _, specs, demos = load_dataset(run(DataConfig(), progress=False))
+    manifest, specs, demos = load_dataset(args.data or run(DataConfig(), progress=False))
+    env = envs.make(manifest["settings"]["env"])
     items = eval_specs(specs, demos, args.split, args.specs)
     results = {}
     for name, method in methods(args, env).items():
