@@ -45,6 +45,11 @@ CELL_GRID = MazeGrid()  # the large maze in cell units
 MAZE_EXTRA = 'the maze envs need the [maze] extra: pip install -e ".[maze]"'
 
 
+
+class NoTorchDynamics(NotImplementedError, ValueError):
+    """A simulated env was asked for a torch rollout (a ValueError too, so the CLI reports it
+    as a one-line error: e.g. ``backbone=ctg`` guidance on a maze)."""
+
 @dataclass(frozen=True)
 class MazeScene:
     """How maze specifications are drawn and timed (cell units, steps)."""
@@ -246,7 +251,7 @@ class MazeEnv(Env):
         return CELL_GRID
 
     def integrate(self, x0: Tensor, u: Tensor) -> Tensor:
-        raise NotImplementedError(
+        raise NoTorchDynamics(
             f"{self.name} is simulated in MuJoCo: there is no torch rollout of controls. Plans are "
             f"scored on their predicted states and run with env.execute(x0, states, controls)")
 
