@@ -3,7 +3,7 @@
     python bench/bench_ant.py [--policy-tasks 100] [--mppi-tasks 6] [--steps 512] [--max-cells 8]
 
 Tasks: random distinct free start/goal cells of the large maze whose 4-neighbour A* path
-(``envs.maze.MazeGrid.astar``, or the local ``astar_cells`` without it) is at most
+(``envs.maze.MazeGrid.astar``) is at most
 ``--max-cells`` moves; the ant starts upright at the start cell centre and follows the path's
 cell centres (switch within 0.45 m); success = final torso position within 0.45 m of the
 goal centre after exactly ``--steps`` env steps. The same task list (seeded) is used for both
@@ -20,32 +20,17 @@ import time
 
 import numpy as np
 
-from envs.ant_control import (
-    astar_cells,
-    follow_waypoints,
-    free_cells,
-    make_ant_sim,
-    make_controller,
-)
-
-
-def astar_fn(maze_map):
-    """A* over ``maze_map``: ``envs.maze.MazeGrid.astar`` when that module exists, else the local one."""
-    try:
-        from envs.maze import MazeGrid
-    except ImportError:
-        return lambda a, b: astar_cells(maze_map, a, b)
-    grid = MazeGrid(layout=tuple(tuple(row) for row in maze_map))
-    return grid.astar
+from envs.ant_control import follow_waypoints, make_ant_sim, make_controller
+from envs.maze import MazeGrid
 
 
 def sample_tasks(sim, n: int, max_cells: int, rng) -> list[tuple[np.ndarray, np.ndarray]]:
     """``n`` (start xy (2,), waypoints (K, 2)) tasks: distinct free cells <= max_cells moves apart."""
-    maze_map = sim.maze.maze_map
-    astar, cells, tasks = astar_fn(maze_map), free_cells(maze_map), []
+    grid = MazeGrid(layout=tuple(map(tuple, sim.maze.maze_map)))
+    cells, tasks = grid.free_cells, []
     while len(tasks) < n:
         a, b = (cells[i] for i in rng.choice(len(cells), 2, replace=False))
-        path = astar(a, b)
+        path = grid.astar(a, b)
         if path is not None and len(path) - 1 <= max_cells:
             centres = np.array([sim.maze.cell_rowcol_to_xy(np.array(c)) for c in path])
             tasks.append((centres[0], centres[1:]))

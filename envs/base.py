@@ -139,21 +139,26 @@ class Env:
                     (atom.x - half, atom.y - half), atom.side, atom.side, color=color, alpha=0.35
                 )
             ax.add_patch(shape)
-        if trajectories is not None:
-            paths = np.asarray(torch.as_tensor(trajectories).detach().cpu())[..., :2]
-            for path in paths.reshape(-1, *paths.shape[-2:]):
-                (line,) = ax.plot(path[:, 0], path[:, 1], lw=1.2, alpha=0.9)
-                ax.plot(path[0, 0], path[0, 1], "o", color=line.get_color(), ms=3)
-        if x0 is not None:
-            ax.plot(x0[0], x0[1], "ko", ms=4)
-        lower, upper = self.scene.lower, self.scene.upper
-        ax.set_xlim(lower[0], upper[0])
-        ax.set_ylim(lower[1], upper[1])
-        ax.set_aspect("equal")
-        ax.set_xticks([])
-        ax.set_yticks([])
-        if title:
-            ax.set_title(title, fontsize=7)
+        draw_paths(ax, trajectories, x0, self.scene.lower, self.scene.upper, title)
+
+
+def draw_paths(ax, trajectories, x0, lower, upper, title: str | None = None, lw: float = 1.2) -> None:
+    """Paths (xy of each state) with their starts (dots), ``x0`` (black), the frame
+    [lower, upper] and the title. trajectories: (k, T + 1, n) array or tensor, or None."""
+    if trajectories is not None:
+        paths = np.asarray(torch.as_tensor(trajectories).detach().cpu())[..., :2]
+        for path in paths.reshape(-1, *paths.shape[-2:]):
+            (line,) = ax.plot(path[:, 0], path[:, 1], lw=lw, alpha=0.9)
+            ax.plot(path[0, 0], path[0, 1], "o", color=line.get_color(), ms=3)
+    if x0 is not None:
+        ax.plot(x0[0], x0[1], "ko", ms=4)
+    ax.set_xlim(lower[0], upper[0])
+    ax.set_ylim(lower[1], upper[1])
+    ax.set_aspect("equal")
+    ax.set_xticks([])
+    ax.set_yticks([])
+    if title:
+        ax.set_title(title, fontsize=7)
 
 
 def atom_polarity(formula: Formula) -> dict[Atom, bool]:

@@ -38,17 +38,17 @@ from ablate.stl import (
     batch_robustness,
 )
 from ablate.stl.templates import SceneConfig
-from envs.base import Env, Task
+from envs.base import Env, Task, draw_paths
 from envs.maze import Cell, MazeGrid, corner_waypoints
 
 CELL_GRID = MazeGrid()  # the large maze in cell units
 MAZE_EXTRA = 'the maze envs need the [maze] extra: pip install -e ".[maze]"'
 
 
-
 class NoTorchDynamics(NotImplementedError, ValueError):
     """A simulated env was asked for a torch rollout (a ValueError too, so the CLI reports it
     as a one-line error: e.g. ``backbone=ctg`` guidance on a maze)."""
+
 
 @dataclass(frozen=True)
 class MazeScene:
@@ -333,21 +333,8 @@ class MazeEnv(Env):
                                            color=color, alpha=0.45))
             if mark:
                 ax.text(atom.x, atom.y, mark, ha="center", va="center", fontsize=7)
-        if trajectories is not None:
-            paths = np.asarray(torch.as_tensor(trajectories).detach().cpu())[..., :2]
-            for path in paths.reshape(-1, *paths.shape[-2:]):
-                (line,) = ax.plot(path[:, 0], path[:, 1], lw=1.0, alpha=0.9)
-                ax.plot(path[0, 0], path[0, 1], "o", color=line.get_color(), ms=3)
-        if x0 is not None:
-            ax.plot(x0[0], x0[1], "ko", ms=4)
         hx, hy = grid.half_extent
-        ax.set_xlim(-hx, hx)
-        ax.set_ylim(-hy, hy)
-        ax.set_aspect("equal")
-        ax.set_xticks([])
-        ax.set_yticks([])
-        if title:
-            ax.set_title(title, fontsize=7)
+        draw_paths(ax, trajectories, x0, (-hx, -hy), (hx, hy), title, lw=1.0)
 
 
 def key_door_atoms(formula: Formula) -> tuple[set[Atom], set[Atom]]:

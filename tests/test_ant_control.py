@@ -12,15 +12,10 @@ import pytest
 pytest.importorskip("gymnasium_robotics", reason='needs the maze extra: pip install -e ".[maze]"')
 pytest.importorskip("mujoco")
 
-from envs.ant_control import (
-    astar_cells,
-    follow_waypoints,
-    free_cells,
-    make_ant_sim,
-    make_controller,
-)
+from envs.ant_control import follow_waypoints, make_ant_sim, make_controller
 from envs.ant_control.mppi import MPPIConfig, MPPIController
 from envs.ant_control.policy import WEIGHTS, features
+from envs.maze import MazeGrid
 
 
 @pytest.fixture(scope="module")
@@ -168,14 +163,15 @@ def test_augment_gives_eight_consistent_copies():
 
 
 def test_astar_on_large_maze(sim):
+    """The simulator's own map through the project's grid (envs.maze), as bench and training use it."""
     maze_map = sim.maze.maze_map
-    path = astar_cells(maze_map, (1, 1), (7, 10))
+    grid = MazeGrid(layout=tuple(map(tuple, maze_map)))
+    path = grid.astar((1, 1), (7, 10))
     assert path[0] == (1, 1) and path[-1] == (7, 10)
     assert all(maze_map[r][c] == 0 for r, c in path)
     assert all(abs(a[0] - b[0]) + abs(a[1] - b[1]) == 1 for a, b in itertools.pairwise(path))
-    assert (1, 1) in free_cells(maze_map) and (0, 0) not in free_cells(maze_map)
-    with pytest.raises(ValueError):
-        astar_cells([[0, 1, 0]], (0, 0), (0, 2))
+    assert (1, 1) in grid.free_cells and (0, 0) not in grid.free_cells
+    assert MazeGrid(layout=((0, 1, 0),)).astar((0, 0), (0, 2)) is None
 
 
 def test_temp_files_are_removed():

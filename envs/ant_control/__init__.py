@@ -21,14 +21,12 @@ from typing import Protocol
 
 import numpy as np
 
-from envs.ant_control.sim import AntSim, astar_cells, free_cells, make_ant_sim
+from envs.ant_control.sim import AntSim, make_ant_sim
 
 __all__ = [
     "AntSim",
     "Controller",
-    "astar_cells",
     "follow_waypoints",
-    "free_cells",
     "make_ant_sim",
     "make_controller",
 ]

@@ -63,18 +63,18 @@ import numpy as np
 from envs.ant_control import _target, follow_waypoints, make_ant_sim
 from envs.ant_control.mppi import MPPIController
 from envs.ant_control.policy import LAYERS, WEIGHTS, MLPPolicy, features
-from envs.ant_control.sim import astar_cells, free_cells
+from envs.maze import MazeGrid
 
 OPEN_MAP = [[1] * 12] + [[1] + [0] * 10 + [1] for _ in range(7)] + [[1] * 12]
 
 
 def maze_task(sim, rng, min_cells=1, max_cells=8):
     """Random start xy (2,) and A* waypoints (K, 2) between free cells ``min..max_cells`` apart."""
-    maze_map = sim.maze.maze_map
-    cells = free_cells(maze_map)
+    grid = MazeGrid(layout=tuple(map(tuple, sim.maze.maze_map)))
+    cells = grid.free_cells
     while True:
         a, b = (cells[i] for i in rng.choice(len(cells), 2, replace=False))
-        path = astar_cells(maze_map, a, b)
+        path = grid.astar(a, b)
         if min_cells <= len(path) - 1 <= max_cells:
             centres = np.array([sim.maze.cell_rowcol_to_xy(np.array(c)) for c in path])
             return centres[0], centres[1:]
