@@ -82,13 +82,20 @@ def goal_atom(grid: MazeGrid, cell: Cell) -> Box:
 # ----------------------------------------------------------------------------- skeletons
 
 
+Skeleton = tuple[Formula, list[int] | None, list[tuple[int, int]]]  # formula, visit, key/door
+
+
 def _reach(goal: Formula, last: int) -> Formula:
     return Eventually(0, last, goal)
 
 
-def _multi(atoms: list[Box], last: int, rng: np.random.Generator) -> tuple[Formula, list[int]]:
-    """Root And/Or over groups of goals, a group of >= 2 the opposite operator; returns the
-    formula and the goals a demonstration visits (one group of a root Or, one goal of an Or)."""
+def _single(atoms: list[Box], last: int, rng: np.random.Generator) -> Skeleton:
+    return _reach(atoms[0], last), None, []
+
+
+def _multi(atoms: list[Box], last: int, rng: np.random.Generator) -> Skeleton:
+    """Root And/Or over groups of goals, a group of >= 2 the opposite operator; the goals a
+    demonstration visits are one group of a root Or, one goal of each group of a root And."""
     root_and = rng.random() < 0.5
     n = len(atoms)
     cuts = np.sort(rng.choice(np.arange(1, n), size=int(rng.integers(2, n + 1)) - 1, replace=False))
@@ -100,19 +107,18 @@ def _multi(atoms: list[Box], last: int, rng: np.random.Generator) -> tuple[Formu
         operands.append(reaches[0] if len(reaches) == 1 else inner(tuple(reaches)))
     if root_and:  # every group, one goal of each
         visit = [group[int(rng.integers(len(group)))] for group in groups]
-        return And(tuple(operands)), visit
-    return Or(tuple(operands)), groups[int(rng.integers(len(groups)))]
+        return And(tuple(operands)), visit, []
+    return Or(tuple(operands)), groups[int(rng.integers(len(groups)))], []
 
 
-def _sequential(atoms: list[Box], last: int) -> Formula:
+def _sequential(atoms: list[Box], last: int, rng: np.random.Generator) -> Skeleton:
     node = _reach(atoms[-1], last)
     for atom in reversed(atoms[:-1]):
         node = Eventually(0, last, And((atom, node)))
-    return node
+    return node, None, []
 
 
-def _partial(atoms: list[Box], last: int, rng: np.random.Generator
-             ) -> tuple[Formula, list[tuple[int, int]]]:
+def _partial(atoms: list[Box], last: int, rng: np.random.Generator) -> Skeleton:
     """Key/door pairs drawn from a random total order (key earlier), as Linear's orderings."""
     n = len(atoms)
     order = rng.permutation(n)
@@ -122,28 +128,26 @@ def _partial(atoms: list[Box], last: int, rng: np.random.Generator
     clauses += [_reach(atoms[d], last) for d in sorted({door for _, door in chosen})]
     in_pair = {i for pair in chosen for i in pair}
     clauses += [_reach(atoms[i], last) for i in range(n) if i not in in_pair]
-    return And(tuple(clauses)), chosen
+    return And(tuple(clauses)), None, chosen
+
+
+# template -> builder of (formula, goals visited (None: all), key/door pairs)
+SKELETONS = {"single": _single, "multi": _multi, "sequential": _sequential, "partial": _partial}
+ORDERED = {"sequential"}  # templates whose goals are visited in the given order
 
 
 def sample_skeleton(template: str, grid: MazeGrid, scene: MazeScene, horizon: int,
                     rng: np.random.Generator) -> MazeTask:
     """Goal cells and a formula with placeholder windows [0, T] (x0 not yet set)."""
+    if template not in SKELETONS:
+        raise ValueError(f"unknown template {template!r}; choose one of {', '.join(SKELETONS)}")
     n = 1 if template == "single" else int(rng.choice(scene.goal_counts))
     cells = [grid.free_cells[i] for i in rng.choice(len(grid.free_cells), size=n, replace=False)]
     atoms = [goal_atom(grid, c) for c in cells]
-    last = horizon - 1
-    visit, before, ordered = list(range(n)), [], template == "sequential"
-    if template == "single":
-        formula = _reach(atoms[0], last)
-    elif template == "multi":
-        formula, visit = _multi(atoms, last, rng)
-    elif template == "sequential":
-        formula = _sequential(atoms, last)
-    elif template == "partial":
-        formula, before = _partial(atoms, last, rng)
-    else:
-        raise ValueError(f"unknown template {template!r}; choose one of single, multi, sequential, partial")
-    return MazeTask(formula, template, np.zeros(0), tuple(cells), tuple(visit), tuple(before), ordered)
+    formula, visit, before = SKELETONS[template](atoms, horizon - 1, rng)
+    visit = list(range(n)) if visit is None else visit
+    return MazeTask(formula, template, np.zeros(0), tuple(cells), tuple(visit), tuple(before),
+                    template in ORDERED)
 
 
 def plan_tour(task: MazeTask, grid: MazeGrid, start: Cell) -> tuple[list[int], list[Cell]] | None:
