@@ -15,6 +15,8 @@ import math
 import torch
 from torch import Tensor, nn
 
+from backbones.mish import FusedMish
+
 
 def sinusoidal(t: Tensor, dim: int, scale: float = 1000.0) -> Tensor:
     """t: (B,) in [0, 1] -> (B, dim): sin and cos of ``scale * t`` at geometric frequencies."""
@@ -28,7 +30,7 @@ class ConvBlock(nn.Sequential):
     """Conv1d(kernel 5, same length) -> GroupNorm(8) -> Mish: (B, cin, T) -> (B, cout, T)."""
 
     def __init__(self, cin: int, cout: int, kernel: int = 5) -> None:
-        super().__init__(nn.Conv1d(cin, cout, kernel, padding=kernel // 2), nn.GroupNorm(8, cout), nn.Mish())
+        super().__init__(nn.Conv1d(cin, cout, kernel, padding=kernel // 2), nn.GroupNorm(8, cout), FusedMish())
 
 
 class ResBlock(nn.Module):
@@ -38,7 +40,7 @@ class ResBlock(nn.Module):
     def __init__(self, cin: int, cout: int, emb: int) -> None:
         super().__init__()
         self.first, self.second = ConvBlock(cin, cout), ConvBlock(cout, cout)
-        self.emb = nn.Sequential(nn.Mish(), nn.Linear(emb, cout))
+        self.emb = nn.Sequential(FusedMish(), nn.Linear(emb, cout))
         self.shortcut = nn.Conv1d(cin, cout, 1) if cin != cout else nn.Identity()
 
     def forward(self, x: Tensor, e: Tensor) -> Tensor:
@@ -56,8 +58,8 @@ class TemporalUNet(nn.Module):
         widths = [dim * m for m in mults]
         emb = 4 * dim
         self.dim, self.factor = dim, 2 ** (len(widths) - 1)
-        self.time = nn.Sequential(nn.Linear(dim, emb), nn.Mish(), nn.Linear(emb, emb))
-        self.cond = nn.Sequential(nn.Linear(cond_dim, emb), nn.Mish(), nn.Linear(emb, emb))
+        self.time = nn.Sequential(nn.Linear(dim, emb), FusedMish(), nn.Linear(emb, emb))
+        self.cond = nn.Sequential(nn.Linear(cond_dim, emb), FusedMish(), nn.Linear(emb, emb))
         self.down, self.pool = nn.ModuleList(), nn.ModuleList()
         cin = channels
         for i, w in enumerate(widths):
