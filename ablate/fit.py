@@ -25,6 +25,7 @@ from ablate.data.shards import read_json, write_json
 from ablate.evaluate import eval_specs, evaluate, summarize, write_results
 from ablate.methods.learned import Learned, LearnedConfig
 from ablate.planner import Planner
+from ablate.precision import trainer_precision
 
 log = logging.getLogger(__name__)
 
@@ -92,6 +93,8 @@ def fit(overrides: list[str]) -> Path:
     if manifest["settings"]["env"] != cfg.env.name:
         raise ValueError(f"{root} holds {manifest['settings']['env']} data, but env={cfg.env.name}")
     cfg = OmegaConf.merge(cfg, {"data": {"path": str(root)}})  # the run reads this folder from now on
+    precision = trainer_precision(cfg.trainer.precision, _device(cfg))  # "auto" -> what this machine runs
+    cfg = OmegaConf.merge(cfg, {"trainer": {"precision": precision}})
     OmegaConf.save(cfg, folder / "config.yaml")
     (folder / "git.txt").write_text(_git_commit() + "\n")
     write_json(folder / "stats.json", manifest["stats"])
@@ -163,7 +166,8 @@ def compose_eval(cfg: DictConfig, overrides: list[str]) -> DictConfig:
 def learned_config(section: DictConfig) -> LearnedConfig:
     """The sampling and refinement settings of an ``eval`` config section."""
     return LearnedConfig(samples=section.samples, ode_steps=section.ode_steps, refine_steps=section.refine_steps,
-                         refine_keep=section.refine_keep, refine_lr=section.refine_lr)
+                         refine_keep=section.refine_keep, refine_lr=section.refine_lr,
+                         precision=section.precision)
 
 
 def evaluate_run(folder: Path, planner=None, env=None, cfg: DictConfig | None = None,

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import torch
 
+from ablate.precision import sampling_dtype
 from ablate.stl import parse, robustness
 
 
@@ -16,6 +17,7 @@ class PlanConfig:
     x0: list[float] = field(default_factory=list)  # initial state; position only is fine
     samples: int = 256
     ode_steps: int = 10
+    precision: str = "auto"  # sampling: auto | bf16 | fp32
     show: int = 8  # best rollouts drawn
     seed: int = 0
     out: str = ""  # PNG path, default <run>/plan.png
@@ -49,7 +51,8 @@ def plan(text: str, config: PlanConfig) -> tuple[Path, float, str]:
     enc = planner.encoder
     cond = enc.to_device(enc.collate([enc.featurize(formula)]))
     generator = torch.Generator(device=planner.device).manual_seed(config.seed)
-    controls, predicted = planner.sample(cond, x0, config.samples, config.ode_steps, generator=generator)
+    dtype = sampling_dtype(config.precision, planner.device)
+    controls, predicted = planner.sample(cond, x0, config.samples, config.ode_steps, generator=generator, dtype=dtype)
     with torch.no_grad():
         if env.simulated:  # rank by the plans themselves, then run the best in the simulator
             states = predicted

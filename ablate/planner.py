@@ -15,6 +15,7 @@ import torch
 from torch import Tensor, nn
 
 from ablate.data.module import Normalizer
+from ablate.precision import autocast
 
 
 def paper_schedule(step: int, total: int, lr: float, final_lr: float, fraction: float) -> float:
@@ -80,16 +81,21 @@ class Planner(L.LightningModule):
 
     @torch.no_grad()
     def sample(self, cond_batch: Any, x0: Tensor, samples: int, steps: int,
-               generator: torch.Generator | None = None, formula=None, env=None) -> tuple[Tensor, Tensor]:
+               generator: torch.Generator | None = None, formula=None, env=None,
+               dtype: torch.dtype | None = None) -> tuple[Tensor, Tensor]:
         """Plans for ONE formula: cond_batch of one formula, x0 (n,) in world units ->
-        controls (samples, T, m) and predicted states (samples, T+1, n), in world units.
+        controls (samples, T, m) and predicted states (samples, T+1, n), in world units, fp32.
 
         A guided backbone (one with ``guide(formula, env, x0, planner, steps)``) is guided
-        when ``formula`` and ``env`` are given."""
+        when ``formula`` and ``env`` are given. ``dtype=torch.bfloat16`` runs the networks
+        under autocast; the noise, the Euler / DDPM updates and any guidance stay fp32."""
         x0 = x0.to(self.device, torch.float32)
-        cond = self.condition(cond_batch, self.normalizer.encode("states", x0)[None]).expand(samples, -1)
+        with autocast(self.device, dtype):
+            cond = self.condition(cond_batch, self.normalizer.encode("states", x0)[None])
+        cond = cond.float().expand(samples, -1)
         guide = None
         if formula is not None and env is not None and hasattr(self.backbone, "guide"):
             guide = self.backbone.guide(formula, env, x0, self, steps)
-        rows = self.backbone.sample(cond, steps=steps, guide=guide, generator=generator)
-        return self.decode(rows, x0)
+        with autocast(self.device, dtype):
+            rows = self.backbone.sample(cond, steps=steps, guide=guide, generator=generator)
+        return self.decode(rows.float(), x0)

@@ -18,6 +18,7 @@ import numpy as np
 import torch
 from torch import Tensor, nn
 
+from ablate.precision import full_precision
 from backbones import register
 from backbones.unet import TemporalUNet
 
@@ -92,7 +93,7 @@ class DDPM(nn.Module):
             mean = (ab_prev.sqrt() * beta * x0 + (1 - beta).sqrt() * (1 - ab_prev) * x) / (1 - ab)
             var = beta * (1 - ab_prev) / (1 - ab)
             if guide is not None:
-                with torch.enable_grad():
+                with torch.enable_grad(), full_precision(x.device):
                     mean = mean + var * guide(x.detach(), kk.float() / self.steps).detach()
             x = mean
             if i + 1 < len(taus):

@@ -14,6 +14,7 @@ from typing import ClassVar
 import torch
 from torch import Tensor, nn
 
+from ablate.precision import full_precision
 from backbones import register
 from backbones.unet import TemporalUNet
 
@@ -67,7 +68,7 @@ class FlowMatching(nn.Module):
             t = torch.full((B,), i / steps, device=cond.device)
             v = self.velocity(x, t, cond)
             if guide is not None:
-                with torch.enable_grad():
+                with torch.enable_grad(), full_precision(x.device):
                     v = v + guide(x.detach(), t).detach()
             x = x + v / steps
         return x

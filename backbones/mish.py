@@ -23,10 +23,12 @@ _state = {"enabled": os.environ.get("ABLATE_FUSED_MISH", "1") != "0"}
 
 def mish_one_exp(x: Tensor) -> Tensor:
     """Mish with one exp; exact in float arithmetic up to rounding (x clamped inside the exp
-    at 20, where tanh(softplus(x)) is 1 to float64 precision)."""
-    n = torch.exp(x.clamp(max=20.0))
+    at 20, where tanh(softplus(x)) is 1 to float64 precision). bf16 / fp16 inputs are
+    computed in fp32 (as ATen does), forward and backward, and returned in their dtype."""
+    y = x if x.dtype == torch.float64 else x.float()
+    n = torch.exp(y.clamp(max=20.0))
     a = n * (n + 2.0)
-    return x * a / (a + 2.0)
+    return (y * a / (a + 2.0)).to(x.dtype)
 
 
 _compiled = torch.compile(mish_one_exp, dynamic=True)

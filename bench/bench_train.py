@@ -3,16 +3,23 @@
     python bench/bench_train.py [--steps 6] [--repeats 3]
 
 Per encoder: training steps/s at batch 256 on real batches of the default dataset (built if
-missing), plain eager fp32 against bf16 autocast, measured side by side; then sampling time
-per specification for 1024 samples at 10 and 100 Euler steps (gcn). Each measurement runs in a
-fresh process so that its peak memory (max RSS) is its own. Medians over ``--repeats`` (one
-run at 100 sampling steps).
+missing), then sampling time per specification for 1024 samples at 10 and 100 Euler steps
+(gcn), each in three variants measured side by side:
+
+- plain: eager fp32 with ATen's Mish (``ABLATE_FUSED_MISH=0``), the baseline;
+- fused: eager fp32 with the fused Mish of ``backbones/mish.py``;
+- bf16: the fused Mish under bf16 autocast, what ``precision: auto`` runs on a CPU with
+  native bf16 (AMX / AVX-512 BF16).
+
+Each measurement runs in a fresh process so that its peak memory (max RSS) is its own.
+Medians over ``--repeats`` (one run at 100 sampling steps).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import resource
 import statistics
 import subprocess
@@ -60,19 +67,24 @@ def measure(kind: str, encoder: str, precision: str, steps: int, repeats: int) -
         cond = planner.encoder.collate([item["cond"]])
         x0 = planner.normalizer.decode("states", item["x0"])
         planner.eval()
+        planner.sample(cond, x0, samples=64, steps=1, dtype=dtype)  # compiles the fused Mish
         for _ in range(repeats):
             start = time.perf_counter()
-            with torch.autocast("cpu", dtype=dtype, enabled=dtype is not None):
-                planner.sample(cond, x0, samples=1024, steps=steps)
+            planner.sample(cond, x0, samples=1024, steps=steps, dtype=dtype)
             times.append(time.perf_counter() - start)
     peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     return {"seconds": statistics.median(times), "peak_mb": peak_mb}
 
 
-def child(kind: str, target: str, precision: str, common: list[str]) -> dict:
-    """One measurement in a fresh process (its own peak memory)."""
+VARIANTS = {"plain": ("fp32", "0"), "fused": ("fp32", "1"), "bf16": ("bf16", "1")}  # precision, fused Mish
+
+
+def child(kind: str, target: str, variant: str, common: list[str]) -> dict:
+    """One measurement in a fresh process (its own peak memory and Mish setting)."""
+    precision, fused = VARIANTS[variant]
     command = [sys.executable, __file__, "--child", kind, target, precision, *common]
-    out = subprocess.run(command, capture_output=True, text=True, check=True)
+    env = {**os.environ, "ABLATE_FUSED_MISH": fused}
+    out = subprocess.run(command, capture_output=True, text=True, check=True, env=env)
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
@@ -88,20 +100,22 @@ def main() -> None:
         print(json.dumps(measure(kind, encoder.split(":")[0], precision, n, args.repeats)))
         return
     common = ["--steps", str(args.steps), "--repeats", str(args.repeats)]
-    print("training, batch 256, flow, U-Net width 32 (4.5M parameters with the gcn encoder)")
-    print("| encoder | fp32 s/step | fp32 steps/s | bf16 s/step | bf16 / fp32 | peak RSS fp32 (MB) |")
+    print("training, batch 256, flow, U-Net width 32 (4.5M parameters with the gcn encoder); s/step")
+    print("| encoder | plain fp32 | fused Mish fp32 | bf16 + fused | speed-up over plain | peak RSS plain / bf16 (MB) |")
     print("|---|---|---|---|---|---|")
     for encoder in ENCODERS:
-        fp32, bf16 = (child("train", encoder, p, common) for p in ("fp32", "bf16"))
-        print(f"| {encoder} | {fp32['seconds']:.3f} | {1 / fp32['seconds']:.2f} | {bf16['seconds']:.3f} | "
-              f"{bf16['seconds'] / fp32['seconds']:.2f} | {fp32['peak_mb']:.0f} |")
-    print("\nsampling 1024 trajectories for one specification (gcn + flow)")
-    print("| Euler steps | fp32 s | bf16 s | peak RSS fp32 (MB) |")
-    print("|---|---|---|---|")
+        r = {v: child("train", encoder, v, common) for v in VARIANTS}
+        print(f"| {encoder} | {r['plain']['seconds']:.3f} | {r['fused']['seconds']:.3f} | {r['bf16']['seconds']:.3f} | "
+              f"{r['plain']['seconds'] / r['bf16']['seconds']:.2f}x | "
+              f"{r['plain']['peak_mb']:.0f} / {r['bf16']['peak_mb']:.0f} |")
+    print("\nsampling 1024 trajectories for one specification (gcn + flow); seconds")
+    print("| Euler steps | plain fp32 | fused Mish fp32 | bf16 + fused | speed-up over plain | peak RSS plain (MB) |")
+    print("|---|---|---|---|---|---|")
     for steps in (10, 100):  # 100 steps once each: it takes minutes on a CPU
         runs = common if steps == 10 else ["--repeats", "1"]
-        fp32, bf16 = (child("sample", f"gcn:{steps}", p, runs) for p in ("fp32", "bf16"))
-        print(f"| {steps} | {fp32['seconds']:.2f} | {bf16['seconds']:.2f} | {fp32['peak_mb']:.0f} |")
+        r = {v: child("sample", f"gcn:{steps}", v, runs) for v in VARIANTS}
+        print(f"| {steps} | {r['plain']['seconds']:.2f} | {r['fused']['seconds']:.2f} | {r['bf16']['seconds']:.2f} | "
+              f"{r['plain']['seconds'] / r['bf16']['seconds']:.2f}x | {r['plain']['peak_mb']:.0f} |")
 
 
 if __name__ == "__main__":

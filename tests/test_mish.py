@@ -8,7 +8,8 @@ from backbones import mish as mish_module
 from backbones.mish import FusedMish, mish, mish_one_exp
 
 
-@pytest.mark.parametrize("dtype, tol", [(torch.float64, 1e-12), (torch.float32, 1e-5), (torch.bfloat16, 0.0)])
+@pytest.mark.parametrize("dtype, tol", [(torch.float64, 1e-12), (torch.float32, 1e-5), (torch.bfloat16, 0.0), (torch.float16, 0.0)])
+# (bf16 and fp16 are computed in fp32 inside, as ATen does: equal to the last bit)
 def test_fused_mish_matches_torch(dtype, tol):
     x = (torch.randn(4096, generator=torch.Generator().manual_seed(0), dtype=torch.float64) * 8).to(dtype)
     ours, theirs = x.clone().requires_grad_(), x.clone().requires_grad_()

@@ -24,7 +24,7 @@ trainer:
   batch_size: 256
   accelerator: auto
   devices: 1
-  precision: 32-true
+  precision: auto     # auto: bf16-mixed where bf16 is native (AMX / AVX-512 BF16 CPUs, bf16 GPUs), else 32-true
   num_workers: 0
   log_every_n_steps: 10
 eval:
@@ -35,6 +35,7 @@ eval:
   refine_steps: 0     # gradient steps on smooth robustness from the best samples (0: none)
   refine_keep: 64     # how many of the best samples are refined
   refine_lr: 0.05
+  precision: auto     # sampling: auto | bf16 | fp32 (the network only; rollouts and scores are fp32)
   splits: [train, val]
 logger:
   wandb: offline      # online | offline | disabled

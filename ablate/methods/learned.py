@@ -15,6 +15,7 @@ import torch
 from torch import Tensor
 
 from ablate.methods.base import Method, Plans, register
+from ablate.precision import sampling_dtype
 from ablate.solver import SolverConfig, optimize
 from ablate.stl import Formula, robustness
 
@@ -26,6 +27,7 @@ class LearnedConfig:
     refine_steps: int = 0
     refine_keep: int = 64
     refine_lr: float = 0.05
+    precision: str = "auto"  # sampling: auto | bf16 | fp32 (ablate.precision)
 
 
 @register
@@ -36,6 +38,7 @@ class Learned(Method):
     def __init__(self, env, planner, config: LearnedConfig | None = None) -> None:
         self.env, self.planner, self.config = env, planner, config or self.Config()
         self.device = planner.device
+        self.dtype = sampling_dtype(self.config.precision, self.device)
         if self.config.refine_steps > 0 and env.simulated:
             raise ValueError(f"refinement optimises through differentiable dynamics, which the "
                              f"simulated env {env.name!r} does not have; set eval.refine_steps=0")
@@ -45,7 +48,7 @@ class Learned(Method):
         cond = encoder.to_device(encoder.collate([encoder.featurize(formula)]), self.device)
         x0 = x0.to(self.device, torch.float32)
         controls, predicted = self.planner.sample(cond, x0, c.samples, c.ode_steps, generator=generator,
-                                                  formula=formula, env=self.env)
+                                                  formula=formula, env=self.env, dtype=self.dtype)
         if c.refine_steps > 0:
             refined, states = refine(self.env, formula, x0, controls, c)
             controls, predicted = torch.cat([controls, refined]), torch.cat([predicted, states])

@@ -35,7 +35,7 @@ import yaml
 from ablate.config import ConfigError
 from ablate.methods.base import METHODS
 
-LEARNED_ONLY_EVAL_KEYS = ("samples", "ode_steps", "refine_steps", "refine_keep", "refine_lr")
+LEARNED_ONLY_EVAL_KEYS = ("samples", "ode_steps", "refine_steps", "refine_keep", "refine_lr", "precision")
 TOP_KEYS = {"name", "fixed", "grid", "zip", "exclude", "seeds", "eval", "executor"}
 EVAL_KEYS = {"fixed", "grid"}
 
