@@ -82,7 +82,6 @@ def _loggers(cfg: DictConfig, folder: Path) -> list:
 def fit(overrides: list[str]) -> Path:
     """Train as configured, evaluate, write the run folder; returns it."""
     import lightning as L
-    from lightning.pytorch.callbacks import ModelCheckpoint
 
     cfg = compose(overrides)
     L.seed_everything(cfg.seed, workers=True)
@@ -101,12 +100,10 @@ def fit(overrides: list[str]) -> Path:
     planner, env = build_planner(cfg, manifest["stats"])
     module = STLDataModule(root, batch_size=cfg.trainer.batch_size, featurize=type(planner.encoder).featurize,
                            collate=type(planner.encoder).collate, num_workers=cfg.trainer.num_workers)
-    checkpoints = ModelCheckpoint(dirpath=folder / "checkpoints", filename="best", monitor="val/loss",
-                                  save_last=True, save_top_k=1)
     trainer = L.Trainer(
         max_epochs=cfg.trainer.max_epochs, max_time=cfg.trainer.max_time, accelerator=cfg.trainer.accelerator,
         devices=cfg.trainer.devices, precision=cfg.trainer.precision, logger=_loggers(cfg, folder),
-        callbacks=[checkpoints], default_root_dir=folder, log_every_n_steps=cfg.trainer.log_every_n_steps,
+        callbacks=checkpoint_callbacks(folder), default_root_dir=folder, log_every_n_steps=cfg.trainer.log_every_n_steps,
         deterministic=False, enable_model_summary=False)
     last = folder / "checkpoints" / "last.ckpt"
     resume = cfg.run.resume and last.exists()
@@ -116,6 +113,19 @@ def fit(overrides: list[str]) -> Path:
         _finish_wandb(trainer)
     evaluate_run(folder, planner=planner.to(_device(cfg)), env=env, cfg=cfg)
     return folder
+
+
+def checkpoint_callbacks(folder: Path) -> list:
+    """``checkpoints/best.ckpt`` (lowest val loss) and ``checkpoints/last.ckpt`` (every epoch).
+
+    Two callbacks: Lightning's ``save_last=True`` writes last.ckpt only when a best checkpoint
+    is written, so once the val loss stopped improving, "last" (what ``resume`` and
+    ``ablate eval`` read) would silently have been the best epoch's weights."""
+    from lightning.pytorch.callbacks import ModelCheckpoint
+
+    where = Path(folder) / "checkpoints"
+    return [ModelCheckpoint(dirpath=where, filename="best", monitor="val/loss", save_top_k=1),
+            ModelCheckpoint(dirpath=where, filename="last", monitor=None, save_top_k=1, every_n_epochs=1)]
 
 
 def _finish_wandb(trainer) -> None:

@@ -39,7 +39,7 @@ def mish(x: Tensor) -> Tensor:
     if _state["enabled"]:
         try:
             return _compiled(x)
-        except Exception as error:  # a compiler toolchain problem is not the user's problem
+        except Exception as error:  # noqa: BLE001 (any compiler toolchain failure: fall back)
             _state["enabled"] = False
             warnings.warn(f"fused Mish unavailable ({type(error).__name__}); using torch's Mish", stacklevel=2)
     return F.mish(x)

@@ -8,6 +8,7 @@ import itertools
 import json
 import math
 
+import lightning as L
 import numpy as np
 import pytest
 import torch
@@ -20,7 +21,7 @@ from ablate.cli import main
 from ablate.config import ConfigError, compose
 from ablate.data.module import STLDataModule, load_dataset
 from ablate.evaluate import eval_specs, evaluate, summarize
-from ablate.fit import build_planner
+from ablate.fit import build_planner, checkpoint_callbacks
 from ablate.methods import Method, Plans
 from ablate.planner import paper_schedule
 from ablate.stl import parse
@@ -170,3 +171,31 @@ def test_two_fits_in_one_process_log_to_their_own_wandb_runs(tiny_data, tmp_path
         assert main(args) == 0
     runs = [sorted(p.name for p in (folder / "wandb").glob("offline-run-*")) for folder in folders]
     assert all(len(r) == 1 for r in runs) and runs[0] != runs[1]
+
+
+class _WorseningModule(L.LightningModule):
+    """A toy model whose val loss rises every epoch: the best epoch is the first."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.w = torch.nn.Parameter(torch.zeros(1))
+
+    def training_step(self, batch, batch_idx):
+        return (self.w - 1).square().sum()
+
+    def validation_step(self, batch, batch_idx):
+        self.log("val/loss", float(self.current_epoch))
+
+    def configure_optimizers(self):
+        return torch.optim.SGD(self.parameters(), lr=0.1)
+
+
+def test_last_checkpoint_is_the_last_epoch_even_when_val_loss_worsens(tmp_path) -> None:
+    loader = torch.utils.data.DataLoader(torch.zeros(4, 1), batch_size=2)
+    trainer = L.Trainer(max_epochs=3, callbacks=checkpoint_callbacks(tmp_path), logger=False,
+                        enable_progress_bar=False, enable_model_summary=False, default_root_dir=tmp_path)
+    trainer.fit(_WorseningModule(), loader, loader)
+    read = {n: torch.load(tmp_path / "checkpoints" / f"{n}.ckpt", weights_only=True) for n in ("best", "last")}
+    assert read["best"]["epoch"] == 0
+    assert read["last"]["epoch"] == 2 and read["last"]["global_step"] == 6
+    assert sorted(p.name for p in (tmp_path / "checkpoints").iterdir()) == ["best.ckpt", "last.ckpt"]
