@@ -8,12 +8,10 @@ import json
 
 import pytest
 import torch
+from planners import SMALL, tiny_planner
 
 import envs
 from ablate.cli import main
-from ablate.config import compose
-from ablate.data.module import load_dataset
-from ablate.fit import build_planner
 from ablate.methods import METHODS, make
 from ablate.methods.cem import CEMConfig
 from ablate.methods.grad import GradConfig
@@ -26,7 +24,6 @@ EASY = parse("F[0,63] circle(2, 2, 0.8)")
 HARD = parse("F[0,30] circle(2, -2, 0.6) & F[31,63] circle(-2, 2, 0.6) & G[0,63] !circle(0, 0, 1)")
 FAST = {"grad": GradConfig(inits=16, iterations=30), "grad_lite": GradConfig(inits=16, iterations=10),
         "cem": CEMConfig(population=32, elites=6, iterations=20)}
-SMALL = ["encoder.hidden=16", "encoder.out_dim=16", "model.dim=8", "model.x0_dim=8"]
 
 
 def best(formula, controls) -> float:
@@ -90,13 +87,6 @@ def test_refinement_never_lowers_the_best_and_raises_it_on_random_plans() -> Non
     assert refined.shape == (8, ENV.horizon, 2) and states.shape == (8, ENV.horizon + 1, 2)
     assert refined.abs().max() <= 1.0
     assert best(HARD, refined) > best(HARD, controls)  # 40 steps from random plans must help
-
-
-def tiny_planner(tiny_data, backbone: str, *extra: str):
-    cfg = compose([f"backbone={backbone}", *SMALL, *extra])
-    manifest, _, _ = load_dataset(tiny_data)
-    planner, env = build_planner(cfg, manifest["stats"])
-    return planner.eval(), env
 
 
 def test_learned_refinement_adds_refined_plans_and_zero_steps_changes_nothing(tiny_data) -> None:

@@ -5,17 +5,16 @@ from __future__ import annotations
 
 import pytest
 import torch
+from planners import tiny_planner
 
 from ablate import precision
 from ablate.config import compose
-from ablate.data.module import load_dataset
-from ablate.fit import build_planner, learned_config
+from ablate.fit import learned_config
 from ablate.precision import lists_native_bf16, sampling_dtype, trainer_precision
 from ablate.stl import parse
 
 X0 = torch.tensor([-3.0, -3.0])
 FORMULA = parse("F[0,63] circle(2, 2, 0.8) & G[0,63] !circle(0, 0, 1)")
-SMALL = ["encoder.hidden=16", "encoder.out_dim=16", "model.dim=8", "model.x0_dim=8"]
 
 
 def test_cpu_flags_decide_native_bf16() -> None:
@@ -39,16 +38,15 @@ def test_unknown_sampling_precision_names_the_key() -> None:
     assert learned_config(compose(["eval.precision=bf16"]).eval).precision == "bf16"
 
 
-def tiny(tiny_data, *extra: str):
-    manifest, _, _ = load_dataset(tiny_data)
-    planner, env = build_planner(compose([*SMALL, *extra]), manifest["stats"])
+def tiny(tiny_data, backbone: str, *extra: str):
+    planner, env = tiny_planner(tiny_data, backbone, *extra)
     enc = planner.encoder
-    return planner.eval(), env, enc.to_device(enc.collate([enc.featurize(FORMULA)]))
+    return planner, env, enc.to_device(enc.collate([enc.featurize(FORMULA)]))
 
 
 @pytest.mark.parametrize("backbone", ["flow", "ddpm"])
 def test_bf16_sampling_returns_fp32_close_to_fp32_sampling(tiny_data, backbone) -> None:
-    planner, _, cond = tiny(tiny_data, f"backbone={backbone}")
+    planner, _, cond = tiny(tiny_data, backbone)
     full = planner.sample(cond, X0, 64, 10, generator=torch.Generator().manual_seed(0))
     half = planner.sample(cond, X0, 64, 10, generator=torch.Generator().manual_seed(0), dtype=torch.bfloat16)
     for a, b in zip(full, half):
@@ -58,7 +56,7 @@ def test_bf16_sampling_returns_fp32_close_to_fp32_sampling(tiny_data, backbone) 
 
 
 def test_guidance_runs_in_fp32_inside_bf16_sampling(tiny_data) -> None:
-    planner, env, cond = tiny(tiny_data, "backbone=ctg", "encoder=goal")
+    planner, env, cond = tiny(tiny_data, "ctg", "encoder=goal")
     seen = []
     make_guide = planner.backbone.guide
 
