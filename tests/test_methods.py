@@ -89,6 +89,29 @@ def test_refinement_never_lowers_the_best_and_raises_it_on_random_plans() -> Non
     assert best(HARD, refined) > best(HARD, controls)  # 40 steps from random plans must help
 
 
+def test_refinement_stops_early_once_a_plan_reaches_stop_rho() -> None:
+    controls = 0.3 * torch.randn((32, ENV.horizon, 2), generator=torch.Generator().manual_seed(0))
+    full = LearnedConfig(refine_steps=40, refine_keep=8)
+    early = LearnedConfig(refine_steps=40, refine_keep=8, refine_stop_rho=0.05, refine_check_every=2)
+    refined_full = refine(ENV, EASY, X0, controls, full)[0]
+    refined = refine(ENV, EASY, X0, controls, early)[0]
+    assert best(EASY, controls) < 0.05 <= best(EASY, refined)  # it refined, and reached the level
+    assert not torch.equal(refined, refined_full)  # ... and stopped before the 40 steps
+    done = LearnedConfig(refine_steps=40, refine_keep=8, refine_stop_rho=best(EASY, refined) - 1e-4)
+    assert refine(ENV, EASY, X0, refined, done)[0].shape[0] == 0  # already there: nothing refined
+
+
+def test_grad_early_stop_matches_the_full_run_until_it_stops() -> None:
+    full = make("grad", ENV, config=GradConfig(inits=16, iterations=30))
+    early = make("grad", ENV, config=GradConfig(inits=16, iterations=30, stop_rho=0.05, check_every=2))
+    a = full.plan(EASY, X0, torch.Generator().manual_seed(0))
+    b = early.plan(EASY, X0, torch.Generator().manual_seed(0))
+    assert best(EASY, b.controls) >= 0.05 and not torch.equal(a.controls, b.controls)
+    torch.testing.assert_close(b.controls[16:], a.controls[16:])  # the same initial plans
+    with pytest.raises(ValueError, match="check_every"):
+        make("grad", ENV, config=GradConfig(stop_rho=0.0, check_every=0)).plan(EASY, X0, torch.Generator())
+
+
 def test_learned_refinement_adds_refined_plans_and_zero_steps_changes_nothing(tiny_data) -> None:
     planner, env = tiny_planner(tiny_data, "flow")
     plain = Learned(env, planner, LearnedConfig(samples=16, ode_steps=2))

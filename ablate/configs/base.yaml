@@ -35,6 +35,8 @@ eval:
   refine_steps: 0     # gradient steps on smooth robustness from the best samples (0: none)
   refine_keep: 64     # how many of the best samples are refined
   refine_lr: 0.05
+  refine_stop_rho: null  # stop refining once a plan's exact robustness reaches this (null: all steps)
+  refine_check_every: 5  # refinement steps between those checks
   precision: auto     # sampling: auto | bf16 | fp32 (the network only; rollouts and scores are fp32)
   splits: [train, val]
 logger:

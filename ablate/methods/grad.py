@@ -3,7 +3,12 @@ robustness through the dynamics at test time, 64 initialisations, the demonstrat
 loss and optimiser (:func:`ablate.solver.optimize`); 50 iterations (Grad) or 10 (Grad-lite).
 
 The plans are the optimised controls beside the initial ones (128 candidates), so the best
-robustness is never below the starting point's, whatever the smooth loss did."""
+robustness is never below the starting point's, whatever the smooth loss did.
+
+``stop_rho`` (off by default, as in the paper): stop as soon as the best of the 64 rollouts
+has exact robustness >= stop_rho, checked every ``check_every`` iterations
+(:func:`ablate.solver.optimize`'s early stop). It is the same rule as refinement's
+``refine_stop_rho``, so the two can be compared on equal terms."""
 
 from __future__ import annotations
 
@@ -26,6 +31,18 @@ class GradConfig:
     margin: float = 0.5
     control_cost: float = 0.01
     init_scale: float = 0.1  # std of the initial tanh pre-activations
+    stop_rho: float | None = None  # early stop at this exact robustness (None: all iterations)
+    check_every: int = 5
+
+
+def early_stop(stop_rho: float | None, check_every: int) -> dict:
+    """The :class:`SolverConfig` fields of "stop once one candidate reaches exact robustness
+    ``stop_rho``" (``{}`` when ``stop_rho`` is None)."""
+    if stop_rho is None:
+        return {}
+    if check_every < 1:
+        raise ValueError(f"check_every must be >= 1, got {check_every}")
+    return {"stop_starts": 1, "stop_rho": float(stop_rho), "check_every": int(check_every)}
 
 
 @register
@@ -40,7 +57,7 @@ class Grad(Method):
     def plan(self, formula: Formula, x0: Tensor, generator: torch.Generator) -> Plans:
         c, env = self.config, self.env
         solver = SolverConfig(starts=1, inits=c.inits, iterations=c.iterations, lr=c.lr, tau=c.tau,
-                              margin=c.margin, control_cost=c.control_cost)
+                              margin=c.margin, control_cost=c.control_cost, **early_stop(c.stop_rho, c.check_every))
         z0 = c.init_scale * torch.randn((1, c.inits, env.horizon, env.control_dim), generator=generator)
         x0_all = x0.float()[None, None].expand(1, c.inits, -1)
         final = optimize(env, [formula], x0_all, z0, solver)

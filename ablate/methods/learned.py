@@ -5,7 +5,9 @@ Refinement (``refine_steps > 0``; the paper's Limitations leave it as future wor
 ``refine_keep`` samples whose rollouts score best are optimised for ``refine_steps`` Adam steps
 on the solver's loss (smooth robustness through the dynamics, :func:`ablate.solver.optimize`),
 starting from their own controls. The refined plans are returned beside the unrefined ones,
-so refinement never lowers the best robustness."""
+so refinement never lowers the best robustness. With ``refine_stop_rho`` set, refinement is
+skipped when the best sample already has exact robustness >= refine_stop_rho, and stops once a
+refined plan reaches it (checked every ``refine_check_every`` steps)."""
 
 from __future__ import annotations
 
@@ -15,6 +17,7 @@ import torch
 from torch import Tensor
 
 from ablate.methods.base import Method, Plans, register
+from ablate.methods.grad import early_stop
 from ablate.precision import sampling_dtype
 from ablate.solver import SolverConfig, optimize
 from ablate.stl import Formula, robustness
@@ -27,6 +30,8 @@ class LearnedConfig:
     refine_steps: int = 0
     refine_keep: int = 64
     refine_lr: float = 0.05
+    refine_stop_rho: float | None = None  # stop refining at this exact robustness (None: never)
+    refine_check_every: int = 5
     precision: str = "auto"  # sampling: auto | bf16 | fp32 (ablate.precision)
 
 
@@ -62,9 +67,12 @@ def refine(env, formula: Formula, x0: Tensor, controls: Tensor, config: LearnedC
     with torch.no_grad():
         rho = robustness(formula, env.positions(env.rollout(x0s, controls)))
     keep = rho.topk(min(config.refine_keep, len(controls))).indices
+    if config.refine_stop_rho is not None and rho[keep[0]] >= config.refine_stop_rho:
+        return controls[:0], env.rollout(x0s[:0], controls[:0])  # nothing to refine
     limit = controls.new_tensor(env.control_limit)
     z0 = torch.atanh((env.clip_controls(controls[keep]) / limit).clamp(-0.995, 0.995))
-    solver = SolverConfig(starts=1, inits=len(keep), iterations=config.refine_steps, lr=config.refine_lr)
+    solver = SolverConfig(starts=1, inits=len(keep), iterations=config.refine_steps, lr=config.refine_lr,
+                          **early_stop(config.refine_stop_rho, config.refine_check_every))
     refined = env.squash(optimize(env, [formula], x0s[keep][None], z0[None], solver))[0]
     with torch.no_grad():
         return refined, env.rollout(x0s[keep], refined)

@@ -35,7 +35,8 @@ import yaml
 from ablate.config import ConfigError
 from ablate.methods.base import METHODS
 
-LEARNED_ONLY_EVAL_KEYS = ("samples", "ode_steps", "refine_steps", "refine_keep", "refine_lr", "precision")
+LEARNED_ONLY_EVAL_KEYS = ("samples", "ode_steps", "refine_steps", "refine_keep", "refine_lr", "refine_stop_rho",
+                          "refine_check_every", "precision")
 TOP_KEYS = {"name", "fixed", "grid", "zip", "exclude", "seeds", "eval", "executor"}
 EVAL_KEYS = {"fixed", "grid"}
 
