@@ -3,9 +3,11 @@ in one process one method after another (the eval protocol's clock: featurising 
 exact score), so that the ratios to Grad are comparable.
 
     python bench/bench_methods.py --specs 16 --repeats 3 [--data DIR] [--run NAME=RUN_DIR:KEY=V,KEY=V ...]
+        [--method NAME=METHOD:KEY=V,...]
 
 ``--run`` adds a trained run with eval settings, e.g.
-``--run "flow10+refine=~/.cache/ablate/runs/gcn-flow-linear-cpu-s0:ode_steps=10,refine_steps=30"``.
+``--run "flow10+refine=~/.cache/ablate/runs/gcn-flow-linear-cpu-s0:ode_steps=10,refine_steps=30"``;
+``--method`` a classical method with its own settings, e.g. ``--method "grad+stop=grad:stop_rho=0.05"``.
 Prints, per method, the median over repeats of the median seconds per specification, the
 satisfaction rate on these specifications, and the ratio to Grad's runtime.
 """
@@ -24,7 +26,15 @@ def methods(args, env):
     from ablate.methods import make
     from ablate.methods.learned import Learned
 
+    from ablate.config import apply_overrides
+    from ablate.methods.base import METHODS
+
     out = {name: make(name, env) for name in ("grad_lite", "grad", "cem")}
+    for spec in args.method:
+        name, _, rest = spec.partition("=")
+        method, _, settings = rest.partition(":")
+        cls = METHODS[method]
+        out[name] = cls(env, apply_overrides(cls.defaults(env), [s for s in settings.split(",") if s]))
     for spec in args.run:
         name, _, rest = spec.partition("=")
         folder, _, settings = rest.partition(":")
@@ -41,6 +51,7 @@ def main() -> None:
     parser.add_argument("--split", default="val")
     parser.add_argument("--data", default="", help="a dataset folder (default: the built-in Linear one)")
     parser.add_argument("--run", action="append", default=[], help="NAME=RUN_DIR[:key=value,...]")
+    parser.add_argument("--method", action="append", default=[], help="NAME=METHOD[:key=value,...]")
     args = parser.parse_args()
 
     import envs
