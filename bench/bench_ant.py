@@ -6,9 +6,12 @@ Tasks: random distinct free start/goal cells of the large maze whose 4-neighbour
 (``envs.maze.MazeGrid.astar``) is at most
 ``--max-cells`` moves; the ant starts upright at the start cell centre and follows the path's
 cell centres (switch within 0.45 m); success = final torso position within 0.45 m of the
-goal centre after exactly ``--steps`` env steps. The same task list (seeded) is used for both
-controllers (MPPI gets its first ``--mppi-tasks``). Prints success, flip rate, median seconds per
-demonstration and demos per second on this core, and success by path length.
+goal centre after exactly ``--steps`` env steps without ever flipping over (a run that flips is
+not kept as a demonstration, even if the ant rights itself and arrives). The same task list
+(seeded) is used for both controllers (MPPI gets its first ``--mppi-tasks``). Prints success,
+flip rate, median and mean seconds per demonstration, demonstrations per second on this core
+(tasks / total seconds), the share of steps the policy's MPPI guard took, and success by path
+length.
 Run single-threaded (OMP_NUM_THREADS=1) for per-core figures.
 """
 
@@ -37,11 +40,12 @@ def sample_tasks(sim, n: int, max_cells: int, rng) -> list[tuple[np.ndarray, np.
     return tasks
 
 
-def run(name: str, sim, tasks, steps: int, weights=None, gain=None, lookahead=None) -> list[dict]:
-    if name == "policy" and (weights is not None or gain is not None or lookahead is not None):
+def run(name: str, sim, tasks, steps: int, weights=None, gain=None, lookahead=None,
+        guard_up=None) -> list[dict]:
+    if name == "policy" and any(v is not None for v in (weights, gain, lookahead, guard_up)):
         from envs.ant_control.policy import WEIGHTS, MLPPolicy
 
-        controller = MLPPolicy.load(weights or WEIGHTS, gain=gain, lookahead=lookahead)
+        controller = MLPPolicy.load(weights or WEIGHTS, gain=gain, lookahead=lookahead, guard_up=guard_up)
     else:
         controller = make_controller(name)
     rows = []
@@ -51,19 +55,25 @@ def run(name: str, sim, tasks, steps: int, weights=None, gain=None, lookahead=No
         out = follow_waypoints(sim, controller, wps, steps)
         rows.append({"seconds": time.perf_counter() - t, "reached": out["reached"],
                      "flipped": out["flipped"], "cells": len(wps)})
+    guarded = getattr(controller, "guard_steps", None)
+    if guarded is not None and controller.steps:
+        print(f"{name:>6}: MPPI guard acted on {guarded}/{controller.steps} steps "
+              f"({guarded / controller.steps:.1%}, guard_up {controller.guard_up})")
     return rows
 
 
 def report(name: str, rows: list[dict]) -> None:
     n = len(rows)
-    sec = statistics.median(r["seconds"] for r in rows)
-    ok = sum(r["reached"] for r in rows)
+    seconds = [r["seconds"] for r in rows]
+    success = [r["reached"] and not r["flipped"] for r in rows]
+    ok, reached = sum(success), sum(r["reached"] for r in rows)
     flips = sum(r["flipped"] for r in rows)
-    print(f"{name:>6}: success {ok}/{n} = {ok / n:.0%}, flipped {flips}/{n}, "
-          f"median {sec:.2f} s/demo = {1 / sec:.2f} demos/s/core")
+    print(f"{name:>6}: success {ok}/{n} = {ok / n:.1%} (reached {reached}, flipped {flips}), "
+          f"median {statistics.median(seconds):.2f} s/demo, mean {statistics.mean(seconds):.2f}, "
+          f"{n / sum(seconds):.2f} demos/s/core")
     by_len: dict[int, list[bool]] = {}
-    for r in rows:
-        by_len.setdefault(r["cells"], []).append(r["reached"])
+    for r, s in zip(rows, success):
+        by_len.setdefault(r["cells"], []).append(s)
     print("        by path length (cells): " + ", ".join(
         f"{k}: {sum(v)}/{len(v)}" for k, v in sorted(by_len.items())))
 
@@ -80,6 +90,9 @@ def main() -> None:
                     help="override the policy's output gain (default: the weights file's)")
     ap.add_argument("--lookahead", type=float, default=None,
                     help="override the policy's waypoint lookahead in metres (default: the file's)")
+    ap.add_argument("--guard-up", type=float, default=None,
+                    help="override the policy's MPPI guard threshold (up-axis z; < 0 = off; "
+                         "default: the weights file's)")
     args = ap.parse_args()
     sim = make_ant_sim(seed=args.seed)
     try:
@@ -89,7 +102,7 @@ def main() -> None:
         print(f"{args.steps}-step A* tasks in AntMaze_Large-v5, paths of 1-{args.max_cells} cells")
         if args.policy_tasks:
             report("policy", run("policy", sim, tasks[: args.policy_tasks], args.steps, args.weights,
-                                     args.gain, args.lookahead))
+                                     args.gain, args.lookahead, args.guard_up))
         if args.mppi_tasks:
             report("mppi", run("mppi", sim, tasks[: args.mppi_tasks], args.steps))
     finally:

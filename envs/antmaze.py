@@ -10,7 +10,7 @@ Low-level control comes from :mod:`envs.ant_control` (``make_ant_sim``, ``make_c
 ``follow_waypoints``): demonstrations follow the A* tour cell by cell, execution of a plan
 follows its planned xy subsampled to points ``execute_spacing`` apart (about a cell, the
 spacing the controller is made for). A run in which the ant flips over is not kept. Tours are
-at most 6 cells (kept from the first policy, which walked about one cell in 50-60 steps; the shipped one reaches 66 of 94 tasks of 7-8 cells in 512 steps). gymnasium and mujoco
+at most 6 cells (kept from the first policy, which walked about one cell in 50-60 steps; the shipped controller reaches 54 of 62 bench_ant.py tasks of 7-8 cells in 512 steps). gymnasium and mujoco
 (``[maze]`` extra) are imported on first use.
 """
 

@@ -197,3 +197,41 @@ def test_lookahead_lifts_only_intermediate_waypoints():
 def test_unknown_controller_name():
     with pytest.raises(ValueError, match="policy"):
         make_controller("sac")
+
+
+def tilt(sim, angle):
+    """Roll the ant's torso by ``angle`` (rad) about its x axis, at rest, in place."""
+    sim.data.qpos[3:7] = [np.cos(angle / 2), np.sin(angle / 2), 0.0, 0.0]
+    sim.data.qvel[:] = 0.0
+    sim._mj.mj_forward(sim.model, sim.data)
+
+
+def test_mppi_guard_acts_only_while_tilted(sim):
+    """guard_up 0.9: MPPI answers at 40 degrees of tilt (up z 0.77), the network when upright;
+    without a guard the network always answers."""
+    from envs.ant_control.policy import MLPPolicy
+
+    guarded, plain = MLPPolicy.load(guard_up=0.9), MLPPolicy.load(guard_up=-1)
+    assert plain.guard_up is None
+    goal = cell(sim, 5, 7)
+    sim.reset_to(cell(sim, 5, 6))
+    np.testing.assert_array_equal(guarded.act(sim, goal), plain.act(sim, goal))
+    assert guarded.guard_steps == 0 and guarded.steps == 1
+    tilt(sim, np.deg2rad(40))
+    assert sim.up_z() < 0.9
+    expected = MPPIController().act(sim, goal)  # same default seed as the guard's
+    np.testing.assert_allclose(guarded.act(sim, goal), expected)
+    assert guarded.guard_steps == 1 and plain.act(sim, goal) is not None and plain.guard is None
+
+
+def test_guard_threshold_is_stored_with_the_weights(tmp_path):
+    from envs.ant_control.policy import MLPPolicy
+    from envs.ant_control.train_policy import weights
+
+    with np.load(WEIGHTS, allow_pickle=False) as f:
+        params = {k: f[k] for k in f.files}
+    path = tmp_path / "guarded.npz"
+    np.savez(path, **weights(params, 0.0, 1.3, 2.5, guard_up=0.85))
+    policy = MLPPolicy.load(path)
+    assert (policy.gain, policy.lookahead, policy.guard_up) == (1.3, 2.5, 0.85)
+    assert MLPPolicy.load(path, guard_up=-1).guard_up is None

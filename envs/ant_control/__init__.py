@@ -9,10 +9,11 @@ default 9 x 12 large maze (``env.unwrapped.maze.cell_rowcol_to_xy``; maze_size_s
     out = follow_waypoints(sim, make_controller("policy"), waypoints, steps=512)
 
 Controllers (bench/bench_ant.py, 512-step A* tasks of 1-8 cells in the large maze, one core):
-``"policy"``, a 30-256-256-8 MLP distilled from MPPI by DAgger (numpy only; output gain 1.2,
-2.5 m lookahead): 84% success (100% on 1-4-cell, 86% on 5-6-cell, 80% on 7-cell, 47% on 8-cell
-paths), 4% flips, 0.2 s a demonstration; ``"mppi"``, the reference sampling controller: 90-100% success, no
-flips, about 23 s a demonstration. Prefer MPPI where success matters more than time.
+``"policy"``, a 30-256-256-8 MLP distilled from MPPI by DAgger (numpy only; output gain 1.4,
+2.5 m lookahead) with MPPI taking over while the torso tilts more than about 26 degrees
+(``guard_up`` 0.9, 3% of the steps): 91.5% success without a flip (3% flips), about 1 s a
+demonstration; the network alone (gain 1.2, ``guard_up=-1``): 84%, 0.2 s. ``"mppi"``, the
+reference sampling controller: 90-100% success, no flips, about 23 s a demonstration.
 """
 
 from __future__ import annotations

@@ -7,8 +7,8 @@ Input features (30,), rotation-invariant about the vertical axis (``features``):
     clipped goal distance (1).
 Network: normalise -> Linear(30, H) -> ReLU -> Linear(H, H) -> ReLU -> Linear(H, 8) -> gain * -> tanh.
 Weights ship as ``policy.npz`` next to this file (plain arrays; loaded with allow_pickle=False),
-with the goal ``lift``, output ``gain`` and waypoint ``lookahead`` chosen for it (see ``MLPPolicy``;
-entries a file lacks take the defaults 0, 1 and 2 m).
+with the goal ``lift``, output ``gain``, waypoint ``lookahead`` and MPPI ``guard_up`` chosen for it
+(see ``MLPPolicy``; entries a file lacks take the defaults 0, 1, 2 m and off).
 """
 
 from __future__ import annotations
@@ -63,12 +63,17 @@ class MLPPolicy:
     maze tasks of bench/bench_ant.py (2 m had been picked on the training eval tasks). The
     shipped weights store their own (2.5 m, with gain 1.2: picked on bench_ant.py --seed 7
     tasks, 86/100 against 83/100 at 2 m and 77/100 at 3 m).
+
+    The MPPI guard (``guard_up``) lets a higher gain be used: gain 1.4 alone flips the ant on
+    37 of the 100 seed-7 tasks (61 reached); with MPPI acting while up z < 0.9, 95 are
+    reached without a flip and 1 flips. The shipped file stores gain 1.4 and guard_up 0.9, both picked on
+    those seed-7 tasks (gains 1.3-1.5 x guard_up 0.5-0.9 tried).
     """
 
     lookahead = 2.0  # default; a weights file's ``lookahead`` entry overrides it (see ``load``)
 
     def __init__(self, params: dict[str, np.ndarray], lift: float = 0.0, gain: float = 1.0,
-                 lookahead: float | None = None):
+                 lookahead: float | None = None, guard_up: float | None = None):
         """``params``: mean, std (30,), w0 (30, H), b0 (H,), w1 (H, H), b1, w2 (H, 8), b2 (8,).
 
         ``lift`` (metres): a goal nearer than this is presented at this distance, in the same
@@ -77,9 +82,15 @@ class MLPPolicy:
         noisy MPPI labels averages them into weak, slow gaits (about 0.4-0.9 m/s against MPPI's
         3 m/s on open floor); a gain above 1 sharpens the actions back towards MPPI's.
         ``lookahead``: instance override of the class default (metres).
+        ``guard_up``: while the z of the torso's up axis is below this (1 = upright, 0.9 = about
+        26 degrees of tilt), the reference MPPI controller acts instead of the network, which
+        rights the ant where the network would tip it over; None = never.
         """
         self.lift = float(lift)
         self.gain = float(gain)
+        self.guard_up = None if guard_up is None else float(guard_up)
+        self.guard = None  # the MPPI controller, made on first use (it needs mujoco)
+        self.steps = self.guard_steps = 0  # act() calls, and those MPPI answered
         if lookahead is not None:
             self.lookahead = float(lookahead)
         missing = [k for k in ("mean", "std", *LAYERS) if k not in params]
@@ -93,9 +104,10 @@ class MLPPolicy:
 
     @classmethod
     def load(cls, path: str | Path = WEIGHTS, lift: float | None = None, gain: float | None = None,
-             lookahead: float | None = None) -> MLPPolicy:
-        """Load an ``.npz`` of the arrays above; ``lift``, ``gain`` and ``lookahead`` default to
-        the file's entries of those names (or 0, 1 and the class default 2 m)."""
+             lookahead: float | None = None, guard_up: float | None = None) -> MLPPolicy:
+        """Load an ``.npz`` of the arrays above; ``lift``, ``gain``, ``lookahead`` and
+        ``guard_up`` default to the file's entries of those names (or 0, 1, the class default
+        2 m and off); a negative ``guard_up`` turns the guard off."""
         path = Path(path)
         if not path.exists():
             raise FileNotFoundError(f"no policy weights at {path}: run python -m envs.ant_control.train_policy")
@@ -107,7 +119,11 @@ class MLPPolicy:
             gain = float(params.get("gain", 1.0))
         if lookahead is None and "lookahead" in params:
             lookahead = float(params["lookahead"])
-        return cls(params, lift=lift, gain=gain, lookahead=lookahead)
+        if guard_up is None and "guard_up" in params:
+            guard_up = float(params["guard_up"])
+        if guard_up is not None and guard_up < 0:
+            guard_up = None
+        return cls(params, lift=lift, gain=gain, lookahead=lookahead, guard_up=guard_up)
 
     def forward(self, feats: np.ndarray) -> np.ndarray:
         """(..., 30) features -> (..., 8) actions in [-1, 1]."""
@@ -118,7 +134,9 @@ class MLPPolicy:
         return np.tanh(self.gain * (h @ w2 + b2))
 
     def reset(self) -> None:
-        """Stateless."""
+        """The network is stateless; the guard forgets its plan."""
+        if self.guard is not None:
+            self.guard.reset()
 
     def act(self, sim, goal_xy: np.ndarray) -> np.ndarray:
         xy = sim.xy()
@@ -126,4 +144,14 @@ class MLPPolicy:
         d = float(np.linalg.norm(goal - xy))
         if 0.0 < d < self.lift:
             goal = xy + (goal - xy) * (self.lift / d)
+        self.steps += 1
+        if self.guard_up is not None and sim.up_z() < self.guard_up:
+            if self.guard is None:
+                from envs.ant_control.mppi import MPPIController
+
+                self.guard = MPPIController()
+            self.guard_steps += 1
+            return self.guard.act(sim, goal)
+        if self.guard is not None:
+            self.guard.nominal[:] = 0.0  # a later takeover plans afresh, not from a stale plan
         return self.forward(features(sim.obs(), xy, goal))

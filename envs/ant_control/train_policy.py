@@ -17,7 +17,7 @@ The dataset is kept in ``--work`` (default runs/ant_policy). Uses one CPU thread
     --resume runs/ant_policy/dataset.npz --start-round 2   continue DAgger from saved data
     --refit runs/ant_policy/dataset.npz                    only refit on saved data
     --retune envs/ant_control/policy.npz --gains 1 1.2     only pick the output gain of weights
-             [--policy-lookahead 2.5]                      (and store a waypoint lookahead)
+             [--policy-lookahead 2.5] [--guard-up 0.9]     (and store a lookahead, an MPPI guard)
 
 Output gain (``--gains``, ``policy.MLPPolicy``): MSE regression onto noisy MPPI labels averages
 them into a weak gait (0.4-0.9 m/s on open floor against MPPI's 3 m/s), too slow for 6-8-cell
@@ -46,9 +46,12 @@ runs/ant_policy, not shipped):
         --out runs/ant_policy/policy_r6.npz --dataset-name dataset_r6.npz
     python -m envs.ant_control.train_policy --retune runs/ant_policy/policy_r6.npz --gains 1.2 \
         --policy-lookahead 2.5 --out envs/ant_control/policy.npz
+    python -m envs.ant_control.train_policy --retune envs/ant_control/policy.npz --gains 1.4 \
+        --policy-lookahead 2.5 --guard-up 0.9 --out envs/ant_control/policy.npz   # the MPPI guard
 
-59,003 MPPI labels in all, about 1.5 h of one core. Gain 1.2 and lookahead 2.5 m were chosen
-on ``bench/bench_ant.py --seed 7 --policy-tasks 100`` tuning tasks.
+59,003 MPPI labels in all, about 1.5 h of one core. Gain 1.2 and lookahead 2.5 m, then gain
+1.4 with the MPPI guard at up z 0.9, were chosen on ``bench/bench_ant.py --seed 7
+--policy-tasks 100`` tuning tasks.
 """
 
 from __future__ import annotations
@@ -238,12 +241,14 @@ def score(sim, params, tasks, lifts=LIFTS, gains=(1.0,)):
     return best
 
 
-def weights(params, lift, gain=1.0, lookahead=None):
-    """The arrays written to the weights file (``lookahead`` only when given)."""
+def weights(params, lift, gain=1.0, lookahead=None, guard_up=None):
+    """The arrays written to the weights file (``lookahead`` and ``guard_up`` only when given)."""
     out = {**{k: params[k].astype(np.float32) for k in ("mean", "std", *LAYERS)}, "lift": np.array(lift),
            "gain": np.array(gain)}
     if lookahead is not None:
         out["lookahead"] = np.array(lookahead)
+    if guard_up is not None:
+        out["guard_up"] = np.array(guard_up)
     return out
 
 
@@ -310,6 +315,9 @@ def main(argv=None) -> None:
     ap.add_argument("--policy-lookahead", type=float, default=None,
                     help="with --retune: the waypoint lookahead (m) to score with and store in "
                          "the weights (default: none stored, MLPPolicy's 2 m)")
+    ap.add_argument("--guard-up", type=float, default=None,
+                    help="with --retune: the MPPI guard threshold (up-axis z, see policy.MLPPolicy) "
+                         "to score with and store in the weights")
     ap.add_argument("--retune", type=Path, default=None,
                     help="skip collection and fitting: score these weights over --gains on the "
                          "eval tasks and write them with the best gain to --out")
@@ -330,14 +338,16 @@ def main(argv=None) -> None:
                 lift = float(f["lift"]) if "lift" in f.files else 0.0
             best = None
             for gain in args.gains:
-                policy = MLPPolicy(params, lift=lift, gain=gain, lookahead=args.policy_lookahead)
+                policy = MLPPolicy(params, lift=lift, gain=gain, lookahead=args.policy_lookahead,
+                                   guard_up=args.guard_up)
                 success, flips = evaluate(maze, policy, eval_tasks)
                 print(f"gain {gain}: eval success {success:.2f}, flips {flips:.2f}", flush=True)
                 if best is None or (success, -flips) > (best[0], -best[1]):
                     best = (success, flips, gain)
             success, flips, gain = best
-            save_atomic(args.out, weights(params, lift, gain, args.policy_lookahead))
-            print(f"wrote {args.out} with gain {gain}, lookahead {args.policy_lookahead} "
+            save_atomic(args.out, weights(params, lift, gain, args.policy_lookahead, args.guard_up))
+            print(f"wrote {args.out} with gain {gain}, lookahead {args.policy_lookahead}, "
+                  f"guard_up {args.guard_up} "
                   f"(eval success {success:.2f}, flips {flips:.2f})")
         finally:
             maze.close()
