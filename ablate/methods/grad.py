@@ -5,7 +5,7 @@ loss and optimiser (:func:`ablate.solver.optimize`); 50 iterations (Grad) or 10 
 The plans are the optimised controls beside the initial ones (128 candidates), so the best
 robustness is never below the starting point's, whatever the smooth loss did.
 
-``stop_rho`` (off by default, as in the paper): stop as soon as the best of the 64 rollouts
+``stop_rho`` (off by default, as in the paper): stop as soon as the best of its rollouts
 has exact robustness >= stop_rho, checked every ``check_every`` iterations
 (:func:`ablate.solver.optimize`'s early stop). It is the same rule as refinement's
 ``refine_stop_rho``, so the two can be compared on equal terms."""
