@@ -67,8 +67,7 @@ class MLPPolicy:
     The MPPI guard (``guard_up``) lets a higher gain be used: gain 1.4 alone flips the ant on
     37 of the 100 seed-7 tasks (61 reached); with MPPI acting while up z < 0.9, 95 are
     reached without a flip and 1 flips. The shipped file stores gain 1.4 and guard_up 0.9,
-    both picked on
-    those seed-7 tasks (gains 1.2-1.5 x guard_up 0.5-0.9 tried).
+    both picked on those seed-7 tasks (gains 1.2-1.5 x guard_up 0.5-0.9 tried).
     """
 
     lookahead = 2.0  # default; a weights file's ``lookahead`` entry overrides it (see ``load``)
