@@ -40,6 +40,18 @@ class SolverConfig:
     stop_rho: float = 0.25
     check_every: int = 10
 
+    def __post_init__(self) -> None:
+        if self.check_every < 1:
+            raise ValueError(f"check_every must be >= 1, got {self.check_every}")
+
+
+def stop_at(stop_rho: float | None, check_every: int) -> dict:
+    """The :class:`SolverConfig` fields of "stop once any one candidate reaches exact
+    robustness ``stop_rho``", checked every ``check_every`` iterations (``{}``: no stop)."""
+    if stop_rho is None:
+        return {}
+    return {"stop_starts": 1, "stop_rho": float(stop_rho), "check_every": int(check_every)}
+
 
 @dataclass
 class Solution:

@@ -21,26 +21,26 @@ from pathlib import Path
 import torch
 
 
+def entry(spec: str) -> tuple[str, str, list[str]]:
+    """``NAME=TARGET[:key=value,...]`` -> (name, target, settings)."""
+    name, _, rest = spec.partition("=")
+    target, _, settings = rest.partition(":")
+    return name, target, [s for s in settings.split(",") if s]
+
+
 def methods(args, env):
+    from ablate.config import apply_overrides
     from ablate.fit import compose_eval, learned_config, load_run
     from ablate.methods import make
     from ablate.methods.learned import Learned
 
-    from ablate.config import apply_overrides
-    from ablate.methods.base import METHODS
-
     out = {name: make(name, env) for name in ("grad_lite", "grad", "cem")}
-    for spec in args.method:
-        name, _, rest = spec.partition("=")
-        method, _, settings = rest.partition(":")
-        cls = METHODS[method]
-        out[name] = cls(env, apply_overrides(cls.defaults(env), [s for s in settings.split(",") if s]))
-    for spec in args.run:
-        name, _, rest = spec.partition("=")
-        folder, _, settings = rest.partition(":")
+    for name, method, settings in map(entry, args.method):
+        defaults = make(method, env).config  # an unknown method name is reported here
+        out[name] = make(method, env, config=apply_overrides(defaults, settings))
+    for name, folder, settings in map(entry, args.run):
         cfg, planner, _ = load_run(Path(folder).expanduser())
-        cfg = compose_eval(cfg, [s for s in settings.split(",") if s])
-        out[name] = Learned(env, planner.eval(), learned_config(cfg.eval))
+        out[name] = Learned(env, planner.eval(), learned_config(compose_eval(cfg, settings).eval))
     return out
 
 

@@ -18,7 +18,7 @@ import torch
 from torch import Tensor
 
 from ablate.methods.base import Method, Plans, register
-from ablate.solver import SolverConfig, optimize
+from ablate.solver import SolverConfig, optimize, stop_at
 from ablate.stl import Formula
 
 
@@ -35,16 +35,6 @@ class GradConfig:
     check_every: int = 5
 
 
-def early_stop(stop_rho: float | None, check_every: int) -> dict:
-    """The :class:`SolverConfig` fields of "stop once one candidate reaches exact robustness
-    ``stop_rho``" (``{}`` when ``stop_rho`` is None)."""
-    if stop_rho is None:
-        return {}
-    if check_every < 1:
-        raise ValueError(f"check_every must be >= 1, got {check_every}")
-    return {"stop_starts": 1, "stop_rho": float(stop_rho), "check_every": int(check_every)}
-
-
 @register
 class Grad(Method):
     name = "grad"
@@ -57,7 +47,7 @@ class Grad(Method):
     def plan(self, formula: Formula, x0: Tensor, generator: torch.Generator) -> Plans:
         c, env = self.config, self.env
         solver = SolverConfig(starts=1, inits=c.inits, iterations=c.iterations, lr=c.lr, tau=c.tau,
-                              margin=c.margin, control_cost=c.control_cost, **early_stop(c.stop_rho, c.check_every))
+                              margin=c.margin, control_cost=c.control_cost, **stop_at(c.stop_rho, c.check_every))
         z0 = c.init_scale * torch.randn((1, c.inits, env.horizon, env.control_dim), generator=generator)
         x0_all = x0.float()[None, None].expand(1, c.inits, -1)
         final = optimize(env, [formula], x0_all, z0, solver)

@@ -17,9 +17,8 @@ import torch
 from torch import Tensor
 
 from ablate.methods.base import Method, Plans, register
-from ablate.methods.grad import early_stop
 from ablate.precision import sampling_dtype
-from ablate.solver import SolverConfig, optimize
+from ablate.solver import SolverConfig, optimize, stop_at
 from ablate.stl import Formula, robustness
 
 
@@ -72,7 +71,7 @@ def refine(env, formula: Formula, x0: Tensor, controls: Tensor, config: LearnedC
     limit = controls.new_tensor(env.control_limit)
     z0 = torch.atanh((env.clip_controls(controls[keep]) / limit).clamp(-0.995, 0.995))
     solver = SolverConfig(starts=1, inits=len(keep), iterations=config.refine_steps, lr=config.refine_lr,
-                          **early_stop(config.refine_stop_rho, config.refine_check_every))
+                          **stop_at(config.refine_stop_rho, config.refine_check_every))
     refined = env.squash(optimize(env, [formula], x0s[keep][None], z0[None], solver))[0]
     with torch.no_grad():
         return refined, env.rollout(x0s[keep], refined)

@@ -212,14 +212,15 @@ def fit(x, y, params, seed, grad_steps, hidden, lr=1e-3):
 
 
 def evaluate(sim, policy, tasks, steps=512):
-    """Fraction of (start, waypoints) tasks reached and of flips, with ``policy``."""
-    reached = flipped = 0
+    """Fractions of (start, waypoints) tasks succeeded (reached without ever flipping, as
+    bench/bench_ant.py counts) and of flips, with ``policy``."""
+    success = flipped = 0
     for start, wps in tasks:
         sim.reset_to(start)
         out = follow_waypoints(sim, policy, wps, steps)
-        reached += out["reached"]
+        success += out["reached"] and not out["flipped"]
         flipped += out["flipped"]
-    return reached / len(tasks), flipped / len(tasks)
+    return success / len(tasks), flipped / len(tasks)
 
 
 # Goal lifts tried when scoring (see policy.MLPPolicy). A 2-3 m lift rescued weakly trained
