@@ -15,6 +15,7 @@ import math
 import torch
 from torch import Tensor, nn
 
+from backbones.conv import Conv1d
 from backbones.mish import FusedMish
 
 
@@ -30,7 +31,7 @@ class ConvBlock(nn.Sequential):
     """Conv1d(kernel 5, same length) -> GroupNorm(8) -> Mish: (B, cin, T) -> (B, cout, T)."""
 
     def __init__(self, cin: int, cout: int, kernel: int = 5) -> None:
-        super().__init__(nn.Conv1d(cin, cout, kernel, padding=kernel // 2), nn.GroupNorm(8, cout), FusedMish())
+        super().__init__(Conv1d(cin, cout, kernel, padding=kernel // 2), nn.GroupNorm(8, cout), FusedMish())
 
 
 class ResBlock(nn.Module):
@@ -41,7 +42,7 @@ class ResBlock(nn.Module):
         super().__init__()
         self.first, self.second = ConvBlock(cin, cout), ConvBlock(cout, cout)
         self.emb = nn.Sequential(FusedMish(), nn.Linear(emb, cout))
-        self.shortcut = nn.Conv1d(cin, cout, 1) if cin != cout else nn.Identity()
+        self.shortcut = Conv1d(cin, cout, 1) if cin != cout else nn.Identity()
 
     def forward(self, x: Tensor, e: Tensor) -> Tensor:
         h = self.first(x) + self.emb(e)[:, :, None]
@@ -74,7 +75,7 @@ class TemporalUNet(nn.Module):
             self.up.append(nn.ModuleList([ResBlock(2 * w, out, emb), ResBlock(out, out, emb)]))
             up = nn.ConvTranspose1d(out, out, 4, stride=2, padding=1) if i > 0 else nn.Identity()
             self.unpool.append(up)
-        self.out = nn.Sequential(ConvBlock(widths[0], widths[0]), nn.Conv1d(widths[0], channels, 1))
+        self.out = nn.Sequential(ConvBlock(widths[0], widths[0]), Conv1d(widths[0], channels, 1))
 
     def check_horizon(self, horizon: int) -> None:
         """Raise ValueError unless the horizon survives the downsampling (divisible by 8)."""

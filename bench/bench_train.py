@@ -6,10 +6,12 @@ Per encoder: training steps/s at batch 256 on real batches of the default datase
 missing), then sampling time per specification for 1024 samples at 10 and 100 Euler steps
 (gcn), each in three variants measured side by side:
 
-- plain: eager fp32 with ATen's Mish (``ABLATE_FUSED_MISH=0``), the baseline;
-- fused: eager fp32 with the fused Mish of ``backbones/mish.py``;
-- bf16: the fused Mish under bf16 autocast, what ``precision: auto`` runs on a CPU with
-  native bf16 (AMX / AVX-512 BF16).
+- plain: eager fp32 with ATen's Mish (``ABLATE_FUSED_MISH=0``) and torch's default Adam, the
+  baseline (in fp32, ``backbones.conv.Conv1d`` is ``nn.Conv1d``'s own computation);
+- fused: eager fp32 with the fused Mish of ``backbones/mish.py`` and the Planner's fused Adam;
+- bf16: the same under bf16 autocast, where ``backbones.conv.Conv1d`` also takes its
+  matrix-product weight gradient: what ``precision: auto`` trains with on a CPU with native
+  bf16 (AMX / AVX-512 BF16).
 
 Each measurement runs in a fresh process so that its peak memory (max RSS) is its own.
 Medians over ``--repeats`` (one run at 100 sampling steps).
@@ -29,7 +31,7 @@ import time
 ENCODERS = ["gcn", "gru", "transformer", "treelstm", "goal"]
 
 
-def measure(kind: str, encoder: str, precision: str, steps: int, repeats: int) -> dict:
+def measure(kind: str, encoder: str, variant: str, steps: int, repeats: int) -> dict:
     """Runs in the child process: one configuration, timings and peak RSS."""
     import torch
 
@@ -37,17 +39,19 @@ def measure(kind: str, encoder: str, precision: str, steps: int, repeats: int) -
     from ablate.data.generate import DataConfig, run
     from ablate.data.module import STLDataModule, load_dataset
     from ablate.fit import build_planner
+    from ablate.planner import adam
 
     root = run(DataConfig(), progress=False)
     planner, _ = build_planner(compose([f"encoder={encoder}", "model.dim=32"]), load_dataset(root)[0]["stats"])
     enc = type(planner.encoder)
     dm = STLDataModule(root, batch_size=256, featurize=enc.featurize, collate=enc.collate)
     dm.setup()
-    dtype = torch.bfloat16 if precision == "bf16" else None
+    dtype = torch.bfloat16 if VARIANTS[variant][0] == "bf16" else None
     times = []
     if kind == "train":
         batch = next(iter(dm.train_dataloader()))
-        optimizer = torch.optim.Adam(planner.parameters(), lr=1e-4)
+        params, lr = planner.parameters(), 1e-4
+        optimizer = torch.optim.Adam(params, lr=lr) if variant == "plain" else adam(params, lr)
 
         def step():
             with torch.autocast("cpu", dtype=dtype, enabled=dtype is not None):
@@ -81,9 +85,8 @@ VARIANTS = {"plain": ("fp32", "0"), "fused": ("fp32", "1"), "bf16": ("bf16", "1"
 
 def child(kind: str, target: str, variant: str, common: list[str]) -> dict:
     """One measurement in a fresh process (its own peak memory and Mish setting)."""
-    precision, fused = VARIANTS[variant]
-    command = [sys.executable, __file__, "--child", kind, target, precision, *common]
-    env = {**os.environ, "ABLATE_FUSED_MISH": fused}
+    command = [sys.executable, __file__, "--child", kind, target, variant, *common]
+    env = {**os.environ, "ABLATE_FUSED_MISH": VARIANTS[variant][1]}
     out = subprocess.run(command, capture_output=True, text=True, check=True, env=env)
     return json.loads(out.stdout.strip().splitlines()[-1])
 
@@ -92,16 +95,16 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=6)
     parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--child", nargs=3, metavar=("KIND", "ENCODER", "PRECISION"))
+    parser.add_argument("--child", nargs=3, metavar=("KIND", "ENCODER", "VARIANT"))
     args = parser.parse_args()
     if args.child:
-        kind, encoder, precision = args.child
+        kind, encoder, variant = args.child
         n = args.steps if kind == "train" else int(encoder.split(":")[1])
-        print(json.dumps(measure(kind, encoder.split(":")[0], precision, n, args.repeats)))
+        print(json.dumps(measure(kind, encoder.split(":")[0], variant, n, args.repeats)))
         return
     common = ["--steps", str(args.steps), "--repeats", str(args.repeats)]
     print("training, batch 256, flow, U-Net width 32 (4.5M parameters with the gcn encoder); s/step")
-    print("| encoder | plain fp32 | fused Mish fp32 | bf16 + fused | speed-up over plain | peak RSS plain / bf16 (MB) |")
+    print("| encoder | plain fp32 | fused Mish + Adam fp32 | bf16 + fused + matmul grad | speed-up over plain | peak RSS plain / bf16 (MB) |")
     print("|---|---|---|---|---|---|")
     for encoder in ENCODERS:
         r = {v: child("train", encoder, v, common) for v in VARIANTS}
