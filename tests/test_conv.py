@@ -5,7 +5,12 @@ import pytest
 import torch
 from torch import Tensor, nn
 
-from backbones.conv import MATMUL_GRAD_MIN_CHANNELS, Conv1d, _MatmulGradConv1d, window_columns
+from backbones.conv import (
+    MATMUL_GRAD_MIN_CHANNELS,
+    Conv1d,
+    _MatmulGradConv1d,
+    window_columns,
+)
 
 
 def twins(cin: int, cout: int, kernel: int, dtype=torch.float32) -> tuple[nn.Conv1d, Conv1d]:
@@ -74,7 +79,9 @@ def test_gradcheck_in_float64():
     w = torch.randn(3, 6, 5, dtype=torch.float64, requires_grad=True)
     b = torch.randn(3, dtype=torch.float64, requires_grad=True)
     for padding in (0, 2):
-        apply = lambda x, w, b: _MatmulGradConv1d.apply(x, w, b, padding, torch.float64)  # noqa: E731
+        def apply(x, w, b, padding=padding):
+            return _MatmulGradConv1d.apply(x, w, b, padding, torch.float64)
+
         assert torch.autograd.gradcheck(apply, (x, w, b))
 
 
