@@ -1,6 +1,6 @@
 """Training and sampling benchmark of the Planner (flow backbone, Linear, U-Net width 32).
 
-    python bench/bench_train.py [--steps 6] [--repeats 3]
+    python bench/bench_train.py [--steps 6] [--repeats 3] [--encoders gcn gru ...] [--no-sampling]
 
 Per encoder: training steps/s at batch 256 on real batches of the default dataset (built if
 missing), then sampling time per specification for 1024 samples at 10 and 100 Euler steps
@@ -95,6 +95,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=6)
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--encoders", nargs="+", default=ENCODERS, choices=ENCODERS)
+    parser.add_argument("--no-sampling", action="store_true", help="training steps only")
     parser.add_argument("--child", nargs=3, metavar=("KIND", "ENCODER", "VARIANT"))
     args = parser.parse_args()
     if args.child:
@@ -106,11 +108,13 @@ def main() -> None:
     print("training, batch 256, flow, U-Net width 32 (4.5M parameters with the gcn encoder); s/step")
     print("| encoder | plain fp32 | fused Mish + Adam fp32 | bf16 + fused + matmul grad | speed-up over plain | peak RSS plain / bf16 (MB) |")
     print("|---|---|---|---|---|---|")
-    for encoder in ENCODERS:
+    for encoder in args.encoders:
         r = {v: child("train", encoder, v, common) for v in VARIANTS}
         print(f"| {encoder} | {r['plain']['seconds']:.3f} | {r['fused']['seconds']:.3f} | {r['bf16']['seconds']:.3f} | "
               f"{r['plain']['seconds'] / r['bf16']['seconds']:.2f}x | "
               f"{r['plain']['peak_mb']:.0f} / {r['bf16']['peak_mb']:.0f} |")
+    if args.no_sampling:
+        return
     print("\nsampling 1024 trajectories for one specification (gcn + flow); seconds")
     print("| Euler steps | plain fp32 | fused Mish fp32 | bf16 + fused | speed-up over plain | peak RSS plain (MB) |")
     print("|---|---|---|---|---|---|")

@@ -5,6 +5,12 @@ Built from Hugging Face ``transformers`` classes configured from scratch: a ``Be
 continuous (14-d), so they enter through a Linear(14, hidden) as ``inputs_embeds``; BERT adds
 its learned position embeddings and LayerNorm. Its word-embedding table (vocabulary of one) is
 never used and is frozen; the pooler is left out.
+
+Attention is BERT's ``eager`` implementation (softmax of explicit products) by default: for
+these short sequences (41 tokens at most in the default dataset) a training batch's forward
+and backward take 0.24 s with it against 0.36 s with ``sdpa`` on this project's CPU, where the
+fused attention's backward dominates. ``attention: sdpa`` selects the fused one (long
+sequences, GPUs); both compute the same function.
 """
 
 from __future__ import annotations
@@ -28,7 +34,7 @@ class TransformerEncoder(Encoder):
     name = "transformer"
 
     def __init__(self, hidden: int = 256, out_dim: int = 256, layers: int = 3, heads: int = 2,
-                 ffn: int = 512, dropout: float = 0.0, max_len: int = 1024) -> None:
+                 ffn: int = 512, dropout: float = 0.0, max_len: int = 1024, attention: str = "eager") -> None:
         super().__init__()
         from transformers import BertConfig, BertModel  # heavy import, only when used
 
@@ -38,6 +44,7 @@ class TransformerEncoder(Encoder):
             hidden_size=hidden, num_hidden_layers=layers, num_attention_heads=heads,
             intermediate_size=ffn, hidden_act="gelu", max_position_embeddings=max_len,
             hidden_dropout_prob=dropout, attention_probs_dropout_prob=dropout,
+            attn_implementation=attention,
         )
         self.embed_tokens = nn.Linear(TOKEN_DIM, hidden)
         self.bert = BertModel(config, add_pooling_layer=False)

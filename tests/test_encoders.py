@@ -114,6 +114,16 @@ def test_defaults_follow_the_paper() -> None:
     assert tree.hidden == 256
 
 
+def test_transformer_attention_implementations_agree() -> None:
+    torch.manual_seed(0)
+    eager = make("transformer", hidden=32, heads=2, layers=2, ffn=64)
+    sdpa = make("transformer", hidden=32, heads=2, layers=2, ffn=64, attention="sdpa")
+    sdpa.load_state_dict(eager.state_dict())
+    assert (eager.bert.config._attn_implementation, sdpa.bert.config._attn_implementation) == ("eager", "sdpa")
+    fs = [*THREE, LONG]  # different lengths: the padding mask matters
+    torch.testing.assert_close(embed(eager.eval(), fs), embed(sdpa.eval(), fs), rtol=1e-5, atol=1e-5)
+
+
 def test_transformer_builds_without_network(monkeypatch: pytest.MonkeyPatch) -> None:
     def refuse(*args, **kwargs):
         raise OSError("network access attempted")
@@ -263,3 +273,17 @@ def test_goal_encoder_handles_a_formula_without_atoms() -> None:
     with torch.no_grad():  # the empty set gets the learned empty embedding
         torch.testing.assert_close(out[0], enc.readout(enc.empty))
     assert (out[0] - out[1]).abs().max() > 1e-4
+
+
+def test_gru_padded_run_is_the_packed_run():
+    """Under autocast the GRU runs over the padded batch and reads each sequence's last token:
+    the same state as the packed run (fp32: to rounding), and that is the path autocast takes."""
+    torch.manual_seed(0)
+    enc = make("gru", hidden=32, out_dim=16)
+    tokens, lengths = enc.collate([enc.featurize(f) for f in [*THREE, LONG, MIXED]])
+    assert len(set(lengths.tolist())) > 1  # padding is present
+    torch.testing.assert_close(enc.last_padded(tokens, lengths), enc.last_packed(tokens, lengths),
+                               rtol=1e-5, atol=1e-6)
+    with torch.autocast("cpu", torch.bfloat16):
+        assert torch.equal(enc((tokens, lengths)), enc.readout(enc.last_padded(tokens, lengths)))
+    assert torch.equal(enc((tokens, lengths)), enc.readout(enc.last_packed(tokens, lengths)))

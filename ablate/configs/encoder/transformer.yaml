@@ -6,3 +6,4 @@ heads: 2
 ffn: 512
 dropout: 0.0
 max_len: 1024
+attention: eager   # BERT's attention: eager (faster here for short sequences) | sdpa
