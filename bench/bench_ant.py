@@ -54,7 +54,7 @@ def run(name: str, sim, tasks, steps: int, weights=None, gain=None, lookahead=No
         t = time.perf_counter()
         out = follow_waypoints(sim, controller, wps, steps)
         rows.append({"seconds": time.perf_counter() - t, "reached": out["reached"],
-                     "flipped": out["flipped"], "cells": len(wps)})
+                     "flipped": out["flipped"], "success": out["success"], "cells": len(wps)})
     guarded = getattr(controller, "guard_steps", None)
     if guarded is not None and controller.steps:
         print(f"{name:>6}: MPPI guard acted on {guarded}/{controller.steps} steps "
@@ -65,7 +65,7 @@ def run(name: str, sim, tasks, steps: int, weights=None, gain=None, lookahead=No
 def report(name: str, rows: list[dict]) -> None:
     n = len(rows)
     seconds = [r["seconds"] for r in rows]
-    success = [r["reached"] and not r["flipped"] for r in rows]
+    success = [r["success"] for r in rows]
     ok, reached = sum(success), sum(r["reached"] for r in rows)
     flips = sum(r["flipped"] for r in rows)
     print(f"{name:>6}: success {ok}/{n} = {ok / n:.1%} (reached {reached}, flipped {flips}), "

@@ -51,7 +51,7 @@ def measure(kind: str, encoder: str, variant: str, steps: int, repeats: int) -> 
     if kind == "train":
         batch = next(iter(dm.train_dataloader()))
         params, lr = planner.parameters(), 1e-4
-        optimizer = torch.optim.Adam(params, lr=lr) if variant == "plain" else adam(params, lr)
+        optimizer = adam(params, lr) if VARIANTS[variant][2] else torch.optim.Adam(params, lr=lr)
 
         def step():
             with torch.autocast("cpu", dtype=dtype, enabled=dtype is not None):
@@ -80,7 +80,8 @@ def measure(kind: str, encoder: str, variant: str, steps: int, repeats: int) -> 
     return {"seconds": statistics.median(times), "peak_mb": peak_mb}
 
 
-VARIANTS = {"plain": ("fp32", "0"), "fused": ("fp32", "1"), "bf16": ("bf16", "1")}  # precision, fused Mish
+# variant -> (precision, ABLATE_FUSED_MISH, the Planner's fused Adam)
+VARIANTS = {"plain": ("fp32", "0", False), "fused": ("fp32", "1", True), "bf16": ("bf16", "1", True)}
 
 
 def child(kind: str, target: str, variant: str, common: list[str]) -> dict:

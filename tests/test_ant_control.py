@@ -222,6 +222,10 @@ def test_mppi_guard_acts_only_while_tilted(sim):
     expected = MPPIController().act(sim, goal)  # same default seed as the guard's
     np.testing.assert_allclose(guarded.act(sim, goal), expected)
     assert guarded.guard_steps == 1 and plain.act(sim, goal) is not None and plain.guard is None
+    assert guarded.guarding and guarded.guard.nominal.any()  # MPPI keeps its plan while it acts
+    sim.reset_to(cell(sim, 5, 6))  # upright again: the network answers, the guard's plan is dropped
+    np.testing.assert_array_equal(guarded.act(sim, goal), plain.act(sim, goal))
+    assert not guarded.guarding and not guarded.guard.nominal.any()
 
 
 def test_guard_threshold_is_stored_with_the_weights(tmp_path):

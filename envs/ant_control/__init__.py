@@ -68,7 +68,8 @@ def follow_waypoints(sim: AntSim, controller: Controller, waypoints: np.ndarray,
     one is held. A controller with a ``lookahead`` attribute (metres; the MLP policy) is shown
     an intermediate waypoint nearer than that at that distance, in its direction, so it keeps
     walking through it; the last waypoint is always shown as it is. Returns ``{"xy": (steps + 1, 2), "actions": (steps, 8), "obs": (steps + 1, 27),
-    "reached": final xy within switch_radius of the last waypoint, "flipped": ever flipped}``.
+    "reached": final xy within switch_radius of the last waypoint, "flipped": ever flipped,
+    "success": reached and never flipped (what bench_ant.py and train_policy count)}``.
     """
     waypoints = np.asarray(waypoints, dtype=float).reshape(-1, 2)
     lookahead = float(getattr(controller, "lookahead", 0.0))
@@ -89,4 +90,5 @@ def follow_waypoints(sim: AntSim, controller: Controller, waypoints: np.ndarray,
         xy[t + 1] = sim.xy()
         flipped = flipped or sim.flipped()
     reached = bool(np.linalg.norm(xy[-1] - waypoints[-1]) < switch_radius)
-    return {"xy": xy, "actions": actions, "obs": obs, "reached": reached, "flipped": flipped}
+    return {"xy": xy, "actions": actions, "obs": obs, "reached": reached, "flipped": flipped,
+            "success": reached and not flipped}

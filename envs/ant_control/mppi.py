@@ -53,8 +53,12 @@ class MPPIController:
 
     def reset(self) -> None:
         """Forget the nominal plan and reseed the sampling noise."""
-        self.nominal = np.zeros((self.config.horizon, 8))
+        self.forget_plan()
         self.rng = np.random.default_rng(self.seed)
+
+    def forget_plan(self) -> None:
+        """Start the next call from a zero nominal plan (the noise stream goes on)."""
+        self.nominal = np.zeros((self.config.horizon, 8))
 
     def _scratch(self, sim: AntSim):
         if self._model is not sim.model:

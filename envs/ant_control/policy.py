@@ -90,6 +90,7 @@ class MLPPolicy:
         self.gain = float(gain)
         self.guard_up = None if guard_up is None else float(guard_up)
         self.guard = None  # the MPPI controller, made on first use (it needs mujoco)
+        self.guarding = False  # whether the guard answered the last act()
         self.steps = self.guard_steps = 0  # act() calls, and those MPPI answered
         if lookahead is not None:
             self.lookahead = float(lookahead)
@@ -135,6 +136,7 @@ class MLPPolicy:
 
     def reset(self) -> None:
         """The network is stateless; the guard forgets its plan."""
+        self.guarding = False
         if self.guard is not None:
             self.guard.reset()
 
@@ -151,7 +153,9 @@ class MLPPolicy:
 
                 self.guard = MPPIController()
             self.guard_steps += 1
+            self.guarding = True
             return self.guard.act(sim, goal)
-        if self.guard is not None:
-            self.guard.nominal[:] = 0.0  # a later takeover plans afresh, not from a stale plan
+        if self.guarding:  # handing back: a later takeover plans afresh, not from a stale plan
+            self.guard.forget_plan()
+            self.guarding = False
         return self.forward(features(sim.obs(), xy, goal))

@@ -218,7 +218,7 @@ def evaluate(sim, policy, tasks, steps=512):
     for start, wps in tasks:
         sim.reset_to(start)
         out = follow_waypoints(sim, policy, wps, steps)
-        success += out["reached"] and not out["flipped"]
+        success += out["success"]
         flipped += out["flipped"]
     return success / len(tasks), flipped / len(tasks)
 
