@@ -32,7 +32,7 @@ log = logging.getLogger(__name__)
 TOP_KEYS = {"name", "fit", "eval", "methods"}
 ENTRY_KEYS = {"method", "settings", "fit", "eval"}
 COLUMNS = ["entry", "satisfaction", "satisfaction_predicted_states", "seconds_median", "seconds_mean",
-           "n_specs", "split", "results"]
+           "solver_iterations_median", "n_specs", "split", "results"]
 
 
 def load(path: Path) -> dict:
@@ -118,9 +118,12 @@ def write_table(out: Path, rows: list[dict]) -> Path:
 
 def markdown(rows: list[dict]) -> str:
     """The comparison as a markdown table: one row per entry and split."""
-    lines = ["| method | split | specs | satisfaction | predicted-states sat. | median s/spec | mean s/spec |",
-             "|---|---|---|---|---|---|---|"]
+    header = ("| method | split | specs | satisfaction | predicted-states sat. | median s/spec | mean s/spec "
+              "| median gradient steps |")
+    lines = [header, "|---|---|---|---|---|---|---|---|"]
     for r in rows:
+        steps = r.get("solver_iterations_median")  # None: the method takes none (or older results)
         lines.append(f"| {r['entry']} | {r['split']} | {r['n_specs']} | {r['satisfaction']:.3f} | "
-                     f"{r['satisfaction_predicted_states']:.3f} | {r['seconds_median']:.3f} | {r['seconds_mean']:.3f} |")
+                     f"{r['satisfaction_predicted_states']:.3f} | {r['seconds_median']:.3f} | {r['seconds_mean']:.3f} "
+                     f"| {'-' if steps is None else f'{steps:g}'} |")
     return "\n".join(lines) + "\n"

@@ -97,7 +97,7 @@ def evaluate(method, env, items: list[EvalSpec], ood: int = 0, seed: int = 0,
             "spec": item.index, "split": item.split, "template": TEMPLATES[item.template],
             "nodes": formula.num_nodes, "ood": ood, "best_rho": best, "satisfied": best > 0,
             "best_rho_predicted": best_pred, "satisfied_predicted": best_pred > 0,
-            "seconds": seconds,
+            "seconds": seconds, "solver_iterations": plans.solver_iterations,
         })
     return rows
 
@@ -119,6 +119,9 @@ def summarize(rows: list[dict]) -> dict:
             "seconds_median": statistics.median(seconds),
             "seconds_mean": statistics.fmean(seconds),
         }
+        steps = [r["solver_iterations"] for r in part if r.get("solver_iterations") is not None]
+        out[split]["solver_iterations_median"] = statistics.median(steps) if steps else None  # Grad, refinement
+        out[split]["solver_iterations_mean"] = statistics.fmean(steps) if steps else None
     return out
 
 

@@ -94,10 +94,18 @@ def optimize(env: Env, formulas: list, x0_all: Tensor, z0: Tensor, config: Solve
     formulas: S; x0_all: (S, P, n); z0: (S, P, T, m) initial tanh pre-activations ->
     final pre-activations (S, P, T, m), detached (a task stopped early keeps the parameters
     it stopped with). ``iterations`` defaults to ``config.iterations``."""
+    return optimize_counted(env, formulas, x0_all, z0, config, iterations)[0]
+
+
+def optimize_counted(env: Env, formulas: list, x0_all: Tensor, z0: Tensor, config: SolverConfig,
+                     iterations: int | None = None) -> tuple[Tensor, Tensor]:
+    """:func:`optimize`, also returning how many Adam steps each task ran: (S,) int64
+    (fewer than the limit for a task that stopped early)."""
     S, P, T = z0.shape[0], z0.shape[1], z0.shape[2]
     z = z0.clone().requires_grad_(True)
     final = z0.clone()
     active = torch.arange(S)
+    steps = torch.zeros(S, dtype=torch.int64)
     optimizer = torch.optim.Adam([z], lr=config.lr)
     for it in range(config.iterations if iterations is None else iterations):
         active_formulas = [formulas[i] for i in active.tolist()]
@@ -111,6 +119,7 @@ def optimize(env: Env, formulas: list, x0_all: Tensor, z0: Tensor, config: Solve
         optimizer.zero_grad(set_to_none=True)
         loss.backward()
         optimizer.step()
+        steps[active] += 1
         if config.stop_starts and (it + 1) % config.check_every == 0:
             finished = _finished(env, active_formulas, x0_all[active], z[active].detach(), config)
             final[active[finished]] = z[active[finished]].detach()
@@ -118,7 +127,7 @@ def optimize(env: Env, formulas: list, x0_all: Tensor, z0: Tensor, config: Solve
             if len(active) == 0:
                 break
     final[active] = z[active].detach()
-    return final
+    return final, steps
 
 
 def _finished(env: Env, formulas, x0_all: Tensor, z: Tensor, config: SolverConfig) -> Tensor:

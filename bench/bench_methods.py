@@ -9,7 +9,9 @@ exact score), so that the ratios to Grad are comparable.
 ``--run "flow10+refine=~/.cache/ablate/runs/gcn-flow-linear-cpu-s0:ode_steps=10,refine_steps=30"``;
 ``--method`` a classical method with its own settings, e.g. ``--method "grad+stop=grad:stop_rho=0.05"``.
 Prints, per method, the median over repeats of the median seconds per specification, the
-satisfaction rate on these specifications, and the ratio to Grad's runtime.
+satisfaction rate on these specifications, the ratio to Grad's runtime, and the median number
+of gradient steps on smooth robustness per specification (Grad's, refinement's; 0 where
+refinement was skipped; "-" for a method that takes none).
 """
 
 from __future__ import annotations
@@ -57,7 +59,7 @@ def main() -> None:
     import envs
     from ablate.data.generate import DataConfig, run
     from ablate.data.module import load_dataset
-    from ablate.evaluate import eval_specs, evaluate
+    from ablate.evaluate import eval_specs, evaluate, summarize
 
     manifest, specs, demos = load_dataset(args.data or run(DataConfig(), progress=False))
     env = envs.make(manifest["settings"]["env"])
@@ -65,18 +67,21 @@ def main() -> None:
     results = {}
     for name, method in methods(args, env).items():
         evaluate(method, env, items[:1], progress=False)  # warm-up
-        medians, rates = [], []
+        medians, rates, steps = [], [], []
         for _ in range(args.repeats):
             rows = evaluate(method, env, items, progress=False)
             medians.append(statistics.median(r["seconds"] for r in rows))
             rates.append(sum(r["satisfied"] for r in rows) / len(rows))
-        results[name] = (statistics.median(medians), statistics.median(rates))
-        print(f"{name}: {results[name][0]:.4f} s/spec median, satisfaction {results[name][1]:.3f}", flush=True)
+            steps.append(summarize(rows)[args.split]["solver_iterations_median"])
+        iterations = "-" if steps[0] is None else f"{statistics.median(steps):g}"
+        results[name] = (statistics.median(medians), statistics.median(rates), iterations)
+        print(f"{name}: {results[name][0]:.4f} s/spec median, satisfaction {results[name][1]:.3f}, "
+              f"gradient steps {iterations}", flush=True)
     grad = results["grad"][0]
     print(f"\n{args.specs} {args.split} specifications, {args.repeats} repeats, torch threads {torch.get_num_threads()}")
-    print("| method | median s/spec | x Grad's runtime | satisfaction |\n|---|---|---|---|")
-    for name, (seconds, rate) in results.items():
-        print(f"| {name} | {seconds:.4f} | {seconds / grad:.2f} | {rate:.3f} |")
+    print("| method | median s/spec | x Grad's runtime | satisfaction | median gradient steps |\n|---|---|---|---|---|")
+    for name, (seconds, rate, iterations) in results.items():
+        print(f"| {name} | {seconds:.4f} | {seconds / grad:.2f} | {rate:.3f} | {iterations} |")
 
 
 if __name__ == "__main__":

@@ -83,8 +83,9 @@ def test_cem_rejects_more_elites_than_population() -> None:
 def test_refinement_never_lowers_the_best_and_raises_it_on_random_plans() -> None:
     controls = 0.3 * torch.randn((32, ENV.horizon, 2), generator=torch.Generator().manual_seed(0))
     config = LearnedConfig(refine_steps=40, refine_keep=8, refine_lr=0.05)
-    refined, states = refine(ENV, HARD, X0, controls, config)
+    refined, states, steps = refine(ENV, HARD, X0, controls, config)
     assert refined.shape == (8, ENV.horizon, 2) and states.shape == (8, ENV.horizon + 1, 2)
+    assert steps == 40  # no stop: every step runs
     assert refined.abs().max() <= 1.0
     assert best(HARD, refined) > best(HARD, controls)  # 40 steps from random plans must help
 
@@ -94,11 +95,18 @@ def test_refinement_stops_early_once_a_plan_reaches_stop_rho() -> None:
     full = LearnedConfig(refine_steps=40, refine_keep=8)
     early = LearnedConfig(refine_steps=40, refine_keep=8, refine_stop_rho=0.05, refine_check_every=2)
     refined_full = refine(ENV, EASY, X0, controls, full)[0]
-    refined = refine(ENV, EASY, X0, controls, early)[0]
+    refined, _, steps = refine(ENV, EASY, X0, controls, early)
     assert best(EASY, controls) < 0.05 <= best(EASY, refined)  # it refined, and reached the level
     assert not torch.equal(refined, refined_full)  # ... and stopped before the 40 steps
+    assert 2 <= steps < 40 and steps % 2 == 0  # at a check, every 2 steps
+    check_every_step = LearnedConfig(refine_steps=40, refine_keep=8, refine_stop_rho=0.05, refine_check_every=1)
+    first = refine(ENV, EASY, X0, controls, check_every_step)[2]
+    assert steps - 2 < first <= steps  # the first step at which a plan reached the level
+    torch.testing.assert_close(refine(ENV, EASY, X0, controls, LearnedConfig(refine_steps=first, refine_keep=8))[0],
+                               refine(ENV, EASY, X0, controls, check_every_step)[0])  # = that many plain steps
     done = LearnedConfig(refine_steps=40, refine_keep=8, refine_stop_rho=best(EASY, refined) - 1e-4)
-    assert refine(ENV, EASY, X0, refined, done)[0].shape[0] == 0  # already there: nothing refined
+    nothing, _, none = refine(ENV, EASY, X0, refined, done)
+    assert nothing.shape[0] == 0 and none == 0  # already there: nothing refined, no steps
 
 
 def test_grad_early_stop_matches_the_full_run_until_it_stops() -> None:
@@ -107,6 +115,7 @@ def test_grad_early_stop_matches_the_full_run_until_it_stops() -> None:
     a = full.plan(EASY, X0, torch.Generator().manual_seed(0))
     b = early.plan(EASY, X0, torch.Generator().manual_seed(0))
     assert best(EASY, b.controls) >= 0.05 and not torch.equal(a.controls, b.controls)
+    assert a.solver_iterations == 30 and 2 <= b.solver_iterations < 30
     torch.testing.assert_close(b.controls[16:], a.controls[16:])  # the same initial plans
     with pytest.raises(ValueError, match="check_every"):
         make("grad", ENV, config=GradConfig(stop_rho=0.0, check_every=0)).plan(EASY, X0, torch.Generator())
@@ -120,6 +129,7 @@ def test_learned_refinement_adds_refined_plans_and_zero_steps_changes_nothing(ti
     b = refined.plan(HARD, X0, torch.Generator().manual_seed(0))
     assert b.controls.shape[0] == 20 and torch.equal(b.controls[:16], a.controls)
     assert best(HARD, b.controls) >= best(HARD, a.controls)
+    assert a.solver_iterations is None and b.solver_iterations == 5
 
 
 def test_ctg_guidance_at_scale_zero_reproduces_unguided_samples(tiny_data) -> None:
@@ -164,6 +174,12 @@ def test_every_method_goes_through_ablate_eval_with_the_same_fields(tiny_data, t
             headers.add(tuple(next(csv.reader(f))))
         assert result["metrics"]["val"]["n_specs"] == 2, name
     assert len(fields) == 1 and len(headers) == 1
+    steps = {name: json.loads(next(folder.glob("results-splitval-n_specs2*.json")).read_text())
+             ["metrics"]["val"]["solver_iterations_median"] for name, folder in folders.items()}
+    assert steps == {"grad_lite": 2, "grad": 3, "cem": None, "flow": None, "ddpm": None, "ctg": None, "ltldog": None}
+    refined = next((tmp_path / "flow").glob("eval-*refine_steps2*.csv"))
+    with open(refined) as f:
+        assert {r["solver_iterations"] for r in csv.DictReader(f)} == {"2"}
     assert (tmp_path / "flow" / "results-splitval-n_specs2-samples4-ode_steps2-refine_steps2-refine_keep2.json").exists()
 
 
@@ -195,6 +211,8 @@ def test_compare_runs_every_entry_once_and_resumes(tiny_data, tmp_path, monkeypa
         rows = list(csv.DictReader(f))
     assert [r["entry"] for r in rows] == list(spec["methods"]) and {r["split"] for r in rows} == {"val"}
     assert all(r["n_specs"] == "2" and 0 <= float(r["satisfaction"]) <= 1 for r in rows)
+    assert [r["solver_iterations_median"] for r in rows] == ["2.0", "", "", "2.0"]  # grad_lite, cem, flow, refined
+    assert table.read_text().splitlines()[2].endswith("| 2 |") and table.read_text().splitlines()[3].endswith("| - |")
     runs = list((tmp_path / "home" / "runs").iterdir())
     assert len(runs) == 1  # both flow entries share one trained run
     stamps = {p: p.stat().st_mtime_ns for p in (tmp_path / "home").rglob("results*.json")}

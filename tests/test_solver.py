@@ -8,7 +8,7 @@ import pytest
 import torch
 
 import envs
-from ablate.solver import SolverConfig, solve
+from ablate.solver import SolverConfig, optimize, optimize_counted, solve
 from ablate.stl import batch_robustness
 
 SMALL = SolverConfig(starts=2, inits=4, iterations=100)
@@ -68,3 +68,25 @@ def test_early_stop_keeps_solutions_that_met_the_threshold() -> None:
     full = solve(env, tasks, rngs_for(range(8)), SolverConfig(starts=2, inits=4, iterations=100))
     # running every task to the end can only help the margin of the kept trajectory
     assert (full.robustness > 0).any(1).sum() >= (sol.robustness > 0).any(1).sum() - 1
+
+
+def test_optimize_counts_each_tasks_steps_up_to_its_stop() -> None:
+    env = envs.make("linear")
+    tasks, _ = tasks_for(env, "single", range(6))
+    x0 = torch.as_tensor(np.stack([t.x0 for t in tasks]), dtype=torch.float32)[:, None].expand(-1, 4, -1)
+    z0 = 0.1 * torch.randn((6, 4, env.horizon, 2), generator=torch.Generator().manual_seed(0))
+    formulas = [t.formula for t in tasks]
+    plain = SolverConfig(starts=1, inits=4, iterations=40)
+    z, steps = optimize_counted(env, formulas, x0, z0, plain)
+    assert steps.tolist() == [40] * 6
+    torch.testing.assert_close(z, optimize(env, formulas, x0, z0, plain), rtol=0, atol=0)
+    stop = SolverConfig(starts=1, inits=4, iterations=40, stop_starts=1, stop_rho=0.05, check_every=1)
+    z, steps = optimize_counted(env, formulas, x0, z0, stop)
+    rho = batch_robustness(formulas, env.positions(env.rollout(x0.flatten(0, 1), env.squash(z).flatten(0, 1))
+                                                   .view(6, 4, env.horizon + 1, -1))).amax(-1)
+    assert (steps < 40).any() and ((steps == 40) | (rho >= 0.05)).all()  # a task that stopped is there
+    for i in torch.nonzero(steps < 40).flatten().tolist():  # ... and was not there a step earlier
+        before, _ = optimize_counted(env, formulas[i:i + 1], x0[i:i + 1], z0[i:i + 1], plain, iterations=int(steps[i]) - 1)
+        rho_before = batch_robustness(formulas[i:i + 1], env.positions(env.rollout(
+            x0[i], env.squash(before[0]))).view(1, 4, env.horizon + 1, -1)).amax()
+        assert rho_before < 0.05

@@ -17,10 +17,13 @@ METHODS: dict[str, type[Method]] = {}
 @dataclass
 class Plans:
     """K candidate plans for one task, world units: controls (K, T, m), the method's own
-    predicted states (K, T+1, n) (for classical methods, the rollout of its controls)."""
+    predicted states (K, T+1, n) (for classical methods, the rollout of its controls), and
+    the gradient steps on smooth robustness it took for them (Grad's, refinement's; None for
+    a method that takes none)."""
 
     controls: Tensor
     predicted: Tensor
+    solver_iterations: int | None = None
 
 
 class Method:

@@ -18,7 +18,7 @@ import torch
 from torch import Tensor
 
 from ablate.methods.base import Method, Plans, register
-from ablate.solver import SolverConfig, optimize, stop_at
+from ablate.solver import SolverConfig, optimize_counted, stop_at
 from ablate.stl import Formula
 
 
@@ -50,10 +50,11 @@ class Grad(Method):
                               margin=c.margin, control_cost=c.control_cost, **stop_at(c.stop_rho, c.check_every))
         z0 = c.init_scale * torch.randn((1, c.inits, env.horizon, env.control_dim), generator=generator)
         x0_all = x0.float()[None, None].expand(1, c.inits, -1)
-        final = optimize(env, [formula], x0_all, z0, solver)
+        final, steps = optimize_counted(env, [formula], x0_all, z0, solver)
         with torch.no_grad():
             controls = env.squash(torch.cat([final[0], z0[0]]))
-            return Plans(controls, env.rollout(x0.float()[None].expand(len(controls), -1), controls))
+            states = env.rollout(x0.float()[None].expand(len(controls), -1), controls)
+            return Plans(controls, states, solver_iterations=int(steps[0]))
 
 
 @register

@@ -18,7 +18,7 @@ from torch import Tensor
 
 from ablate.methods.base import Method, Plans, register
 from ablate.precision import sampling_dtype
-from ablate.solver import SolverConfig, optimize, stop_at
+from ablate.solver import SolverConfig, optimize_counted, stop_at
 from ablate.stl import Formula, robustness
 
 
@@ -53,25 +53,28 @@ class Learned(Method):
         x0 = x0.to(self.device, torch.float32)
         controls, predicted = self.planner.sample(cond, x0, c.samples, c.ode_steps, generator=generator,
                                                   formula=formula, env=self.env, dtype=self.dtype)
-        if c.refine_steps > 0:
-            refined, states = refine(self.env, formula, x0, controls, c)
-            controls, predicted = torch.cat([controls, refined]), torch.cat([predicted, states])
-        return Plans(controls, predicted)
+        if c.refine_steps == 0:
+            return Plans(controls, predicted)
+        refined, states, steps = refine(self.env, formula, x0, controls, c)
+        return Plans(torch.cat([controls, refined]), torch.cat([predicted, states]), solver_iterations=steps)
 
 
-def refine(env, formula: Formula, x0: Tensor, controls: Tensor, config: LearnedConfig) -> tuple[Tensor, Tensor]:
+def refine(env, formula: Formula, x0: Tensor, controls: Tensor,
+           config: LearnedConfig) -> tuple[Tensor, Tensor, int]:
     """The best ``refine_keep`` of ``controls`` (K, T, m) after ``refine_steps`` gradient steps:
-    refined controls (k, T, m) and their rollouts (k, T+1, n)."""
+    refined controls (k, T, m), their rollouts (k, T+1, n), and the steps taken (fewer with
+    the stop; 0 and no plans when the best sample already reaches ``refine_stop_rho``)."""
     x0s = x0[None].expand(len(controls), -1)
     with torch.no_grad():
         rho = robustness(formula, env.positions(env.rollout(x0s, controls)))
     keep = rho.topk(min(config.refine_keep, len(controls))).indices
     if config.refine_stop_rho is not None and rho[keep[0]] >= config.refine_stop_rho:
-        return controls[:0], env.rollout(x0s[:0], controls[:0])  # nothing to refine
+        return controls[:0], env.rollout(x0s[:0], controls[:0]), 0  # nothing to refine
     limit = controls.new_tensor(env.control_limit)
     z0 = torch.atanh((env.clip_controls(controls[keep]) / limit).clamp(-0.995, 0.995))
     solver = SolverConfig(starts=1, inits=len(keep), iterations=config.refine_steps, lr=config.refine_lr,
                           **stop_at(config.refine_stop_rho, config.refine_check_every))
-    refined = env.squash(optimize(env, [formula], x0s[keep][None], z0[None], solver))[0]
+    z, steps = optimize_counted(env, [formula], x0s[keep][None], z0[None], solver)
+    refined = env.squash(z)[0]
     with torch.no_grad():
-        return refined, env.rollout(x0s[keep], refined)
+        return refined, env.rollout(x0s[keep], refined), int(steps[0])
