@@ -84,8 +84,13 @@ def run_entry(name: str, body: dict, spec: dict, out: Path) -> Path:
             evaluate_method(body["method"], [*settings, f"run.dir={folder}"], tag=tag)
         return results
     overrides = [*spec["fit"], *body["fit"]]
-    folder = run_dir(compose(overrides))
+    cfg = compose(overrides)
+    folder = run_dir(cfg)
     if not (folder / "results.json").exists():  # a finished fit ends with results.json
+        if cfg.trainer.devices != 1:  # DDP would start this whole comparison once per device
+            raise ConfigError(f"methods.{name}: ablate compare trains in its own process, on one device; "
+                              f"train multi-device runs first with `ablate fit ... trainer.devices=N` "
+                              f"(compare then reuses them)")
         log.info("%s: training %s", name, folder)
         fit([*overrides, "run.resume=true"])
     tag = result_tag(evals)

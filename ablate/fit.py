@@ -79,8 +79,12 @@ def _loggers(cfg: DictConfig, folder: Path) -> list:
     return loggers
 
 
-def fit(overrides: list[str]) -> Path:
-    """Train as configured, evaluate, write the run folder; returns it."""
+def fit(overrides: list[str]) -> Path | None:
+    """Train as configured, evaluate, write the run folder; returns it.
+
+    With ``trainer.devices`` > 1 (DDP), Lightning starts one more process per device, each
+    running the same command: they train together, then only global rank 0 evaluates and
+    returns the folder; the others return None."""
     import lightning as L
 
     cfg = compose(overrides)
@@ -111,6 +115,8 @@ def fit(overrides: list[str]) -> Path:
         trainer.fit(planner, module, ckpt_path=str(last) if resume else None)
     finally:
         _finish_wandb(trainer)
+    if not trainer.is_global_zero:  # a DDP worker: rank 0 evaluates and reports
+        return None
     evaluate_run(folder, planner=planner.to(_device(cfg)), env=env, cfg=cfg)
     return folder
 

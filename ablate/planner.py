@@ -55,13 +55,15 @@ class Planner(L.LightningModule):
     def _loss(self, batch: dict, stage: str) -> Tensor:
         rows = self.rows(batch)
         loss = self.backbone.loss(rows, self.condition(batch["cond"], batch["x0"]))
-        size = len(batch["x0"])
+        # epoch-level (val) values are averaged over DDP processes, so that every process
+        # and the best checkpoint see the same val/loss; a no-op in one process
+        log = {"batch_size": len(batch["x0"]), "sync_dist": stage == "val"}
         if hasattr(self.backbone, "auxiliary_loss"):  # e.g. LTLDoG's score predictor
-            self.log(f"{stage}/generative_loss", loss, batch_size=size)
+            self.log(f"{stage}/generative_loss", loss, **log)
             aux = self.backbone.auxiliary_loss(rows, batch["formula"], self)
-            self.log(f"{stage}/auxiliary_loss", aux, batch_size=size)
+            self.log(f"{stage}/auxiliary_loss", aux, **log)
             loss = loss + aux
-        self.log(f"{stage}/loss", loss, prog_bar=True, batch_size=size)
+        self.log(f"{stage}/loss", loss, prog_bar=True, **log)
         return loss
 
     def training_step(self, batch: dict, batch_idx: int) -> Tensor:

@@ -7,6 +7,10 @@ import csv
 import itertools
 import json
 import math
+import os
+import subprocess
+import sys
+from pathlib import Path
 
 import lightning as L
 import numpy as np
@@ -199,3 +203,27 @@ def test_last_checkpoint_is_the_last_epoch_even_when_val_loss_worsens(tmp_path) 
     assert read["best"]["epoch"] == 0
     assert read["last"]["epoch"] == 2 and read["last"]["global_step"] == 6
     assert sorted(p.name for p in (tmp_path / "checkpoints").iterdir()) == ["best.ckpt", "last.ckpt"]
+
+
+def test_two_process_ddp_fit_trains_together_and_evaluates_once(tiny_data, tmp_path) -> None:
+    """``trainer.devices=2`` on the CPU: Lightning's DDP starts a second process running the
+    same command; both train, only rank 0 evaluates and reports (a subprocess: DDP re-runs
+    the command line, which must be ``ablate fit``, not pytest)."""
+    repo = Path(__file__).resolve().parents[1]
+    run_dir = tmp_path / "ddp"
+    command = [sys.executable, "-m", "ablate", "fit", f"data.path={tiny_data}", f"run.dir={run_dir}",
+               "trainer.accelerator=cpu", "trainer.devices=2", "trainer.max_epochs=2", "trainer.batch_size=4",
+               "logger.wandb=disabled", "eval.n_specs=2", "eval.samples=4", "eval.ode_steps=2", *SMALL]
+    env = {**os.environ, "PYTHONPATH": str(repo), "OMP_NUM_THREADS": "1"}
+    out = subprocess.run(command, cwd=repo, env=env, capture_output=True, text=True, timeout=300, check=False)
+    assert out.returncode == 0, out.stderr[-3000:]
+    assert out.stdout.count(f"run: {run_dir}") == 1  # one report, from rank 0
+    assert "train: satisfaction" in out.stdout and "val: satisfaction" in out.stdout
+    with open(run_dir / "eval.csv") as f:
+        assert len(list(csv.DictReader(f))) == 4  # 2 train + 2 val specifications, written once
+    with open(run_dir / "logs" / "metrics.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert max(float(r["epoch"]) for r in rows if r.get("epoch")) == 1
+    assert any(r.get("val/loss") for r in rows)
+    state = torch.load(run_dir / "checkpoints" / "last.ckpt", map_location="cpu", weights_only=True)
+    assert state["epoch"] == 1

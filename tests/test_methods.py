@@ -234,3 +234,13 @@ def test_compare_file_errors_name_file_and_key(tmp_path, capsys, text, message) 
     assert main(["compare", str(path)]) == 2
     err = capsys.readouterr().err
     assert str(path) in err and message in err
+
+
+def test_compare_refuses_multi_device_fits(tmp_path, monkeypatch, capsys) -> None:
+    monkeypatch.setenv("ABLATE_HOME", str(tmp_path / "home"))
+    path = tmp_path / "ddp.yaml"
+    path.write_text("methods: {flow: {fit: [trainer.devices=2]}}")
+    assert main(["compare", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert "methods.flow: ablate compare trains in its own process, on one device" in err
+    assert not (tmp_path / "home" / "runs").exists()  # refused before any training

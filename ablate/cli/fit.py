@@ -22,6 +22,8 @@ def run_fit(args: argparse.Namespace) -> int:
     from ablate.fit import fit
 
     folder = fit(args.overrides)
+    if folder is None:  # a DDP worker process: rank 0 reports
+        return 0
     metrics = read_json(folder / "results.json")["metrics"]
     for split, m in metrics.items():
         print(f"{split}: satisfaction {m['satisfaction']:.3f} over {m['n_specs']} specs "

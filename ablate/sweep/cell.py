@@ -49,7 +49,8 @@ def run_cell(cell: Cell, folder: Path) -> Path:
 
     if cell.method == "learned":
         if not (folder / "results.json").exists():
-            fit([*cell.overrides, f"run.dir={folder}", "run.resume=true"])
+            if fit([*cell.overrides, f"run.dir={folder}", "run.resume=true"]) is None:
+                return folder  # a DDP worker process: rank 0 runs the evaluations
         for evals in cell.evals:
             tag = result_tag(evals)
             if not (folder / f"results{tag}.json").exists():
