@@ -84,8 +84,8 @@ def render(built: Built, rows: list[dict]) -> str:
          f"[`{built.table[0].name}`]({built.table[0].name}) (one row per results file, split and metric). "
          "Paper numbers are TeLoGraF (ICML 2025) Fig. 2: val satisfaction / seconds per specification on "
          "a GPU; ours are from the machines these runs ran on. Repeats of a method (seeds, repeated "
-         "evaluations) are averaged; the main comparison and the templates use OOD-free results at 10 "
-         "and 100 ODE steps.\n"),
+         "evaluations) are averaged, but a run evaluated with several sample counts counts with its "
+         "largest; the main comparison and the templates use OOD-free results at 10 and 100 ODE steps.\n"),
     ]
     for d in built.figures:
         title, about, table = SECTIONS[d.name]

@@ -1,7 +1,9 @@
 """The figures' data: views of the tidy table (rows of :data:`reports.gather.COLUMNS`).
 
 Each view returns records (dicts) in plotting order; repeats of a cell (seeds, repeated
-evaluations) are averaged. The headline views (main comparison, templates) use OOD-free
+evaluations) are averaged, except that a run evaluated with several sample counts at the same
+settings contributes only its evaluation with the most samples (``fit``'s closing eval beside
+a fuller ``ablate eval``, say). The headline views (main comparison, templates) use OOD-free
 results at 10 and 100 ODE steps (all steps of a run evaluated at neither).
 """
 
@@ -42,9 +44,21 @@ def learned(row: dict) -> bool:
     return bool(row.get("encoder"))
 
 
+def most_samples(rows: list[dict]) -> list[dict]:
+    """Rows less those of evaluations that the same run also has with more samples at the same
+    ODE steps, OOD k and refinement."""
+    def key(r: dict) -> tuple:
+        return r["run_dir"], r.get("ode_steps"), r.get("ood") or 0, r.get("refine_steps") or 0
+
+    most: dict[tuple, int] = {}
+    for r in rows:
+        most[key(r)] = max(most.get(key(r), 0), r.get("samples") or 0)
+    return [r for r in rows if (r.get("samples") or 0) == most[key(r)]]
+
+
 def headline(rows: list[dict]) -> list[dict]:
     """OOD-free rows; trained runs only at 10 or 100 ODE steps unless they have neither."""
-    rows = [r for r in rows if not r.get("ood")]
+    rows = [r for r in most_samples(rows) if not r.get("ood")]
     standard = {r["run_dir"] for r in rows if r.get("ode_steps") in HEADLINE_STEPS}
     return [r for r in rows if not learned(r) or r.get("ode_steps") in HEADLINE_STEPS
             or r["run_dir"] not in standard]
@@ -86,7 +100,7 @@ def encoders(rows: list[dict]) -> list[dict]:
     """Train and val satisfaction per encoder (series: label less its steps), trained runs
     without OOD or refinement, grouped by (env, backbone); each group at the ODE steps most
     of its encoders were evaluated with."""
-    rows = [r for r in rows if learned(r) and not r.get("ood") and not r.get("refine_steps")
+    rows = [r for r in most_samples(rows) if learned(r) and not r.get("ood") and not r.get("refine_steps")
             and r["metric"] == "satisfaction"]
     out = []
     for (env, backbone), group in _groups(rows, lambda r: (r["env"], r["backbone"])).items():
@@ -116,7 +130,7 @@ def ode_steps(rows: list[dict]) -> list[dict]:
     """Train/val satisfaction per ODE step count, one series (label less its steps) per env,
     trained runs without OOD, series with at least two step counts; ``paper`` holds the paper's
     (train, val) where it reports that point (Dubins, TeLoGraF)."""
-    rows = [r for r in rows if learned(r) and not r.get("ood") and r["metric"] == "satisfaction"]
+    rows = [r for r in most_samples(rows) if learned(r) and not r.get("ood") and r["metric"] == "satisfaction"]
     out = []
     for (env, series), group in _groups(rows, lambda r: (r["env"], strip_steps(r["label"]))).items():
         by_steps = _groups(group, lambda r: (r["ode_steps"],))
@@ -136,7 +150,7 @@ def ode_steps(rows: list[dict]) -> list[dict]:
 def ood(rows: list[dict]) -> list[dict]:
     """Val satisfaction against mean nodes per spec, one series per (env, label) with at least
     two OOD k values that have both numbers."""
-    rows = [r for r in rows if r["split"] == "val" and r["metric"] in ("satisfaction", "nodes_mean")]
+    rows = [r for r in most_samples(rows) if r["split"] == "val" and r["metric"] in ("satisfaction", "nodes_mean")]
     out = []
     for (env, label), group in _groups(rows, lambda r: (r["env"], r["label"])).items():
         points = []

@@ -211,6 +211,26 @@ def test_classical_only_root_builds_with_figures_skipped(tmp_path, monkeypatch, 
     assert "- Linear: TeLoGraF (paper 0.49 / 1.4 s)" in text
 
 
+def test_a_run_evaluated_at_several_sample_counts_counts_with_its_largest(tmp_path) -> None:
+    from reports import views
+
+    root = tmp_path / "home"
+    learned_run(root, "gcn-flow-linear-cpu-s0", "linear", "gcn", "flow", 0,
+                [("", 10, 0, {"train": (0.4, 0.5), "val": (0.2, 0.5)})])  # fit's eval at 16 samples
+    folder = root / "runs" / "gcn-flow-linear-cpu-s0"
+    write_results(folder, "-samples1024", {"n_specs": 4, "samples": 1024, "ode_steps": 10, "ood": 0,
+                                           "refine_steps": 0}, {"train": (0.8, 2.0), "val": (0.6, 2.0)})
+    write_results(folder, "-ode_steps2", {"n_specs": 4, "samples": 16, "ode_steps": 2, "ood": 0,
+                                          "refine_steps": 0}, {"train": (0.3, 0.1), "val": (0.1, 0.1)})
+    rows = gather(root).rows
+    (main,) = views.main(rows)
+    assert (main["val"], main["train"], main["n_val"], main["seconds_median"]) == (0.6, 0.8, 1, 2.0)
+    (encoder,) = views.encoders(rows)
+    assert (encoder["train"], encoder["val"]) == (0.8, 0.6)
+    steps = {r["ode_steps"]: r["val"] for r in views.ode_steps(rows)}
+    assert steps == {2: 0.1, 10: 0.6}  # another step count is another setting, kept
+
+
 @pytest.mark.parametrize("make", ["missing", "empty"])
 def test_missing_or_empty_root_is_one_clear_error(tmp_path, capsys, make) -> None:
     root = tmp_path / "runs"

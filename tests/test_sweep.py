@@ -18,6 +18,7 @@ from ablate.cli import main
 from ablate.sweep.cell import CELL_FILE, is_done
 from ablate.sweep.run import run_sweep
 from ablate.sweep.spec import cell_id, load
+from envs import ENVS
 
 SWEEPS = Path(__file__).parents[1] / "sweeps"
 TINY = ["data.n_specs=10", "data.workers=1", "model.dim=8", "model.x0_dim=8", "encoder.hidden=16",
@@ -85,11 +86,15 @@ def test_bad_sweep_files_get_errors_naming_file_and_key(tmp_path, capsys, spec, 
 
 def test_every_shipped_sweep_file_expands(capsys) -> None:
     names = {p.stem for p in SWEEPS.glob("*.yaml")}
-    assert {"main", "encoders", "ode_steps", "templates", "ood", "smoke"} <= names
+    assert {"main", "encoders", "encoders_linear_cpu", "ode_steps", "templates", "ood", "smoke"} <= names
     for path in SWEEPS.glob("*.yaml"):
         sweep = load(path)
         assert sweep.cells and len({c.id for c in sweep.cells}) == len(sweep.cells), path
         assert "scale=paper" in load(path, ["scale=paper"]).cells[0].overrides
+    main_cells = load(SWEEPS / "main.yaml").cells  # 5 envs x 7 methods, less 4 on each maze
+    assert len(main_cells) == 27 and {c.values["env"] for c in main_cells} == set(ENVS)
+    assert not [c for c in main_cells if c.values["env"] in ("pointmaze", "antmaze")
+                and c.values["method"] in ("grad_lite", "grad", "cem", "ctg")]  # need differentiable dynamics
     assert len(load(SWEEPS / "ode_steps.yaml").cells) == 1  # eval-only grid: trained once
     assert len(load(SWEEPS / "ode_steps.yaml").cells[0].evals) == 8
     assert len(load(SWEEPS / "ood.yaml").cells) == 4 and len(load(SWEEPS / "ood.yaml").cells[0].evals) == 5
