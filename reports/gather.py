@@ -4,7 +4,8 @@ A run is a folder holding ``results*.json`` (``ablate fit`` writes ``results.jso
 ``ablate eval`` a ``results-<tag>.json``, with ``eval.csv`` / ``eval-<tag>.csv`` beside it),
 its ``config.yaml`` and, for sweep cells, ``cell.json``. The table has one row per
 (results file, split, metric), columns :data:`COLUMNS`; metrics: ``satisfaction``,
-``satisfaction_predicted_states``, ``seconds_median``, ``seconds_mean``, ``template_<name>``
+``satisfaction_predicted_states``, ``seconds_median``, ``seconds_mean``,
+``solver_iterations_median`` (Grad's and refinement's gradient steps, where taken), ``template_<name>``
 (per-template satisfaction) and ``nodes_mean`` (mean formula size of the split's specs, from
 the eval csv).
 
@@ -34,7 +35,8 @@ from reports.io import write_csv, write_parquet
 COLUMNS = ["sweep", "cell", "label", "run_dir", "results_file", "method", "encoder", "backbone", "env",
            "seed", "scale", "split", "n_specs", "samples", "ode_steps", "ood", "refine_steps", "metric", "value"]
 INTS = ("seed", "n_specs", "samples", "ode_steps", "ood", "refine_steps")
-BASE_METRICS = ("satisfaction", "satisfaction_predicted_states", "seconds_median", "seconds_mean")
+BASE_METRICS = ("satisfaction", "satisfaction_predicted_states", "seconds_median", "seconds_mean",
+                "solver_iterations_median")  # the last: Grad's and refinement's gradient steps
 SKIP_DIRS = {"wandb", "checkpoints", "logs"}
 RESULTS = re.compile(r"results(-.+)?\.json")
 # config keys that do not change what a run is (left out of its setup signature)
@@ -165,7 +167,7 @@ def metric_rows(record: dict) -> list[dict]:
     """The tidy rows of one results file: one per split and metric."""
     rows = []
     for split, m in sorted(record["metrics"].items()):
-        values = {k: m[k] for k in BASE_METRICS if k in m}
+        values = {k: m[k] for k in BASE_METRICS if m.get(k) is not None}  # None: a method without steps
         values.update({f"template_{t}": v for t, v in m.get("per_template", {}).items()})
         if split in record["nodes"]:
             values["nodes_mean"] = record["nodes"][split]

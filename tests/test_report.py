@@ -220,9 +220,17 @@ def test_a_run_evaluated_at_several_sample_counts_counts_with_its_largest(tmp_pa
     folder = root / "runs" / "gcn-flow-linear-cpu-s0"
     write_results(folder, "-samples1024", {"n_specs": 4, "samples": 1024, "ode_steps": 10, "ood": 0,
                                            "refine_steps": 0}, {"train": (0.8, 2.0), "val": (0.6, 2.0)})
+    refined = json.loads((folder / "results-samples1024.json").read_text())
+    refined["eval"]["refine_steps"] = 30
+    refined["metrics"]["val"]["solver_iterations_median"] = 7.5
+    refined["metrics"]["train"]["solver_iterations_median"] = None
+    (folder / "results-samples1024-refine.json").write_text(json.dumps(refined))
     write_results(folder, "-ode_steps2", {"n_specs": 4, "samples": 16, "ode_steps": 2, "ood": 0,
                                           "refine_steps": 0}, {"train": (0.3, 0.1), "val": (0.1, 0.1)})
     rows = gather(root).rows
+    (steps,) = find(rows, metric="solver_iterations_median")  # written where not None
+    assert (steps["split"], steps["value"], steps["refine_steps"]) == ("val", 7.5, 30)
+    rows = [r for r in rows if r["refine_steps"] == 0]
     (main,) = views.main(rows)
     assert (main["val"], main["train"], main["n_val"], main["seconds_median"]) == (0.6, 0.8, 1, 2.0)
     (encoder,) = views.encoders(rows)
