@@ -105,7 +105,8 @@ def optimize_counted(env: Env, formulas: list, x0_all: Tensor, z0: Tensor, confi
     z = z0.clone().requires_grad_(True)
     final = z0.clone()
     active = torch.arange(S)
-    steps = torch.zeros(S, dtype=torch.int64)
+    steps = torch.zeros(S, dtype=torch.int64)  # filled in as tasks stop, and at the end
+    done = 0  # Adam steps taken so far by every task still active
     optimizer = torch.optim.Adam([z], lr=config.lr)
     for it in range(config.iterations if iterations is None else iterations):
         active_formulas = [formulas[i] for i in active.tolist()]
@@ -119,14 +120,16 @@ def optimize_counted(env: Env, formulas: list, x0_all: Tensor, z0: Tensor, confi
         optimizer.zero_grad(set_to_none=True)
         loss.backward()
         optimizer.step()
-        steps[active] += 1
-        if config.stop_starts and (it + 1) % config.check_every == 0:
+        done = it + 1
+        if config.stop_starts and done % config.check_every == 0:
             finished = _finished(env, active_formulas, x0_all[active], z[active].detach(), config)
             final[active[finished]] = z[active[finished]].detach()
+            steps[active[finished]] = done
             active = active[~finished]
             if len(active) == 0:
                 break
     final[active] = z[active].detach()
+    steps[active] = done
     return final, steps
 
 
