@@ -9,6 +9,8 @@ The file (YAML, safe-loaded) names shared settings and the entries::
     methods:
       grad: {method: grad}                 # a classical method (+ optional settings: [k=v])
       flow (10 steps): {fit: [], eval: [ode_steps=10]}   # a trained run (fitted if missing)
+    baseline: grad                         # optional: the entry whose median time the others are
+                                           # divided by ("x baseline"; default: grad, if an entry)
 
 Trained entries with the same ``fit`` overrides share one run (fitted once, then reused);
 each entry's evaluation is written beside its run under a tag of its settings, and skipped
@@ -29,10 +31,10 @@ from ablate.data.shards import read_json, write_csv, write_text
 from ablate.evaluate import result_tag
 
 log = logging.getLogger(__name__)
-TOP_KEYS = {"name", "fit", "eval", "methods"}
+TOP_KEYS = {"name", "fit", "eval", "methods", "baseline"}
 ENTRY_KEYS = {"method", "settings", "fit", "eval"}
 COLUMNS = ["entry", "satisfaction", "satisfaction_predicted_states", "seconds_median", "seconds_mean",
-           "solver_iterations_median", "n_specs", "split", "results"]
+           "seconds_median_ratio", "solver_iterations_median", "n_specs", "split", "results"]
 
 
 def load(path: Path) -> dict:
@@ -51,6 +53,9 @@ def load(path: Path) -> dict:
         if not isinstance(spec.setdefault(key, []), list):
             raise ConfigError(f"{path}: {key} must be a list of key=value strings")
     spec.setdefault("name", path.stem)
+    spec.setdefault("baseline", "grad" if "grad" in spec["methods"] else None)
+    if spec["baseline"] is not None and spec["baseline"] not in spec["methods"]:
+        raise ConfigError(f"{path}: baseline {spec['baseline']!r} is not an entry; entries: {list(spec['methods'])}")
     for entry, body in spec["methods"].items():
         body = spec["methods"][entry] = dict(body or {})
         unknown = set(body) - ENTRY_KEYS
@@ -112,23 +117,30 @@ def compare(path: Path) -> Path:
         for split, m in read_json(results)["metrics"].items():
             rows.append({"entry": name, "split": split, "results": str(results),
                          **{k: m[k] for k in COLUMNS if k in m}})
-    return write_table(out, rows)
+    base = {r["split"]: r["seconds_median"] for r in rows if r["entry"] == spec["baseline"]}
+    for r in rows:  # runtime as a multiple of the baseline's, on the same split
+        r["seconds_median_ratio"] = r["seconds_median"] / base[r["split"]] if r["split"] in base else None
+    return write_table(out, rows, spec["baseline"])
 
 
-def write_table(out: Path, rows: list[dict]) -> Path:
+def write_table(out: Path, rows: list[dict], baseline: str | None = None) -> Path:
     """``compare.csv`` (every column) and ``compare.md`` (the table), written atomically."""
     write_csv(out / "compare.csv", COLUMNS, rows)
-    return write_text(out / "compare.md", markdown(rows))
+    return write_text(out / "compare.md", markdown(rows, baseline))
 
 
-def markdown(rows: list[dict]) -> str:
-    """The comparison as a markdown table: one row per entry and split."""
+def markdown(rows: list[dict], baseline: str | None = None) -> str:
+    """The comparison as a markdown table: one row per entry and split (with the runtime as a
+    multiple of ``baseline``'s where that entry is in the table)."""
+    ratio = baseline is not None and any(r.get("seconds_median_ratio") is not None for r in rows)
     header = ("| method | split | specs | satisfaction | predicted-states sat. | median s/spec | mean s/spec "
-              "| median gradient steps |")
-    lines = [header, "|---|---|---|---|---|---|---|---|"]
+              + (f"| x {baseline}'s median " if ratio else "") + "| median gradient steps |")
+    lines = [header, "|---" * (8 + ratio) + "|"]
     for r in rows:
         steps = r.get("solver_iterations_median")  # None: the method takes none (or older results)
+        times = r.get("seconds_median_ratio")
         lines.append(f"| {r['entry']} | {r['split']} | {r['n_specs']} | {r['satisfaction']:.3f} | "
                      f"{r['satisfaction_predicted_states']:.3f} | {r['seconds_median']:.3f} | {r['seconds_mean']:.3f} "
-                     f"| {'-' if steps is None else f'{steps:g}'} |")
+                     + (f"| {'-' if times is None else f'{times:.2f}'} " if ratio else "")
+                     + f"| {'-' if steps is None else f'{steps:g}'} |")
     return "\n".join(lines) + "\n"

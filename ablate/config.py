@@ -117,6 +117,10 @@ def compose(overrides: Sequence[str] = ()) -> DictConfig:
         numeric = isinstance(old, float) and isinstance(new, int) and not isinstance(new, bool)
         if old is not None and type(old) is not type(new) and not numeric:  # None: any type
             raise ConfigError(f"{key}={text}: expected {type(old).__name__}, like the default {old!r}")
+    from backbones.networks import NETWORKS
+
+    if merged.model.net not in NETWORKS:
+        raise ConfigError(f"model.net={merged.model.net}: unknown network; choose one of {sorted(NETWORKS)}")
     return merged
 
 

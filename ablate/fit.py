@@ -33,7 +33,8 @@ log = logging.getLogger(__name__)
 def run_dir(cfg: DictConfig) -> Path:
     if cfg.run.dir:
         return Path(cfg.run.dir)
-    name = f"{cfg.encoder.name}-{cfg.backbone.name}-{cfg.env.name}-{cfg.scale}-s{cfg.seed}"
+    backbone = cfg.backbone.name if cfg.model.net == "unet" else f"{cfg.backbone.name}-{cfg.model.net}"
+    name = f"{cfg.encoder.name}-{backbone}-{cfg.env.name}-{cfg.scale}-s{cfg.seed}"
     return generate.ablate_home() / "runs" / name
 
 
@@ -51,7 +52,8 @@ def build_planner(cfg: DictConfig, stats: dict) -> tuple[Planner, object]:
     encoder = encoders.make(cfg.encoder.name, **group_kwargs(cfg.encoder))
     backbone = backbones.make(
         cfg.backbone.name, channels=env.state_dim + env.control_dim, horizon=env.horizon,
-        cond_dim=encoder.out_dim + cfg.model.x0_dim, dim=cfg.model.dim, **group_kwargs(cfg.backbone))
+        cond_dim=encoder.out_dim + cfg.model.x0_dim, dim=cfg.model.dim, net=cfg.model.net,
+        **group_kwargs(cfg.backbone))
     planner = Planner(encoder, backbone, Normalizer(stats), env.state_dim, env.control_dim,
                       x0_dim=cfg.model.x0_dim, lr=cfg.optim.lr, final_lr=cfg.optim.final_lr,
                       decay_fraction=cfg.optim.decay_fraction)
@@ -156,8 +158,10 @@ def load_run(folder: Path) -> tuple[DictConfig, Planner, object]:
         if not (folder / needed).exists():
             raise FileNotFoundError(f"{folder}: no {needed}; is this a finished `ablate fit` run?")
     cfg = OmegaConf.load(folder / "config.yaml")
-    with open_dict(cfg):  # eval keys added since the run was made get their defaults
-        cfg.eval = OmegaConf.merge(compose([]).eval, cfg.eval)
+    with open_dict(cfg):  # eval and model keys added since the run was made get their defaults
+        defaults = compose([])
+        cfg.eval = OmegaConf.merge(defaults.eval, cfg.eval)
+        cfg.model = OmegaConf.merge(defaults.model, cfg.model)
     planner, env = build_planner(cfg, read_json(folder / "stats.json"))
     state = torch.load(folder / "checkpoints" / "last.ckpt", map_location="cpu", weights_only=True)
     planner.load_state_dict(state["state_dict"])

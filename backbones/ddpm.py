@@ -20,7 +20,7 @@ from torch import Tensor, nn
 
 from ablate.precision import full_precision
 from backbones import register
-from backbones.unet import TemporalUNet
+from backbones.networks import make_network
 
 Guide = Callable[[Tensor, Tensor], Tensor]
 
@@ -41,12 +41,11 @@ class DDPM(nn.Module):
 
     def __init__(
         self, channels: int = 4, horizon: int = 64, cond_dim: int = 288, dim: int = 32,
-        steps: int = 100, clip: float = 5.0,
+        steps: int = 100, clip: float = 5.0, net: str = "unet",
     ) -> None:
         super().__init__()
         self.channels, self.horizon, self.steps, self.clip = channels, horizon, steps, clip
-        self.net = TemporalUNet(channels, cond_dim, dim)
-        self.net.check_horizon(horizon)
+        self.net = make_network(net, channels, horizon, cond_dim, dim)
         self.register_buffer("alpha_bar", torch.tensor(cosine_alpha_bar(steps), dtype=torch.float32))
 
     def epsilon(self, x: Tensor, k: Tensor, cond: Tensor) -> Tensor:

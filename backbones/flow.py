@@ -16,7 +16,7 @@ from torch import Tensor, nn
 
 from ablate.precision import full_precision
 from backbones import register
-from backbones.unet import TemporalUNet
+from backbones.networks import make_network
 
 Guide = Callable[[Tensor, Tensor], Tensor]
 
@@ -28,12 +28,12 @@ class FlowMatching(nn.Module):
     name: ClassVar[str] = "flow"
 
     def __init__(
-        self, channels: int = 4, horizon: int = 64, cond_dim: int = 288, dim: int = 32, train_steps: int = 100
+        self, channels: int = 4, horizon: int = 64, cond_dim: int = 288, dim: int = 32, train_steps: int = 100,
+        net: str = "unet",
     ) -> None:
         super().__init__()
         self.channels, self.horizon, self.train_steps = channels, horizon, train_steps
-        self.net = TemporalUNet(channels, cond_dim, dim)
-        self.net.check_horizon(horizon)
+        self.net = make_network(net, channels, horizon, cond_dim, dim)
 
     def velocity(self, x: Tensor, t: Tensor, cond: Tensor) -> Tensor:
         """x: (B, T, C), t: (B,) in [0, 1], cond: (B, cond_dim) -> velocity (B, T, C)."""

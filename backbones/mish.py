@@ -34,9 +34,15 @@ def mish_one_exp(x: Tensor) -> Tensor:
 _compiled = torch.compile(mish_one_exp, dynamic=True)
 
 
+# Below this many elements the compiled call's fixed cost (about 25 us a call on one core)
+# outweighs its faster loop, and ATen's Mish is quicker (measured crossover 4K-16K elements).
+SMALL = 8192
+
+
 def mish(x: Tensor) -> Tensor:
-    """Mish of any shape; the fused kernel where it compiles, ATen's otherwise."""
-    if _state["enabled"]:
+    """Mish of any shape; the fused kernel where it compiles and the tensor has at least
+    ``SMALL`` elements, ATen's otherwise."""
+    if _state["enabled"] and x.numel() >= SMALL:
         try:
             return _compiled(x)
         except Exception as error:  # noqa: BLE001 (any compiler toolchain failure: fall back)

@@ -11,6 +11,8 @@ import torch
 import backbones
 from backbones.ddpm import DDPM
 from backbones.flow import FlowMatching
+from backbones.mlp import TrajectoryMLP
+from backbones.networks import NETWORKS, make_network
 from backbones.unet import TemporalUNet
 
 SMALL = {"channels": 2, "horizon": 16, "cond_dim": 6, "dim": 8}  # dim 8: GroupNorm(8) divides every width
@@ -48,6 +50,21 @@ def test_every_backbone_trains_a_step_and_samples(name: str) -> None:
     for steps in (1, 2, 10):
         x = model.sample(cond, steps=steps, generator=seeded())
         assert x.shape == (3, 16, 2) and torch.isfinite(x).all()
+
+
+@pytest.mark.parametrize("name,net", [(b, n) for b in sorted(backbones.BACKBONES) for n in sorted(NETWORKS)])
+def test_every_backbone_trains_on_every_network(name: str, net: str) -> None:
+    model = backbones.make(name, **SMALL, net=net)
+    assert type(model.net) is type(make_network(net, 2, 16, 6, 8))
+    x1, cond = torch.randn(3, 16, 2), torch.randn(3, 6)
+    model.loss(x1, cond).backward()
+    assert all(p.grad is not None and torch.isfinite(p.grad).all() for p in model.net.parameters())
+    assert model.sample(cond, steps=2, generator=seeded()).shape == (3, 16, 2)
+
+
+def test_unknown_network_lists_the_choices() -> None:
+    with pytest.raises(ValueError, match=r"unknown network 'cnn'; choose one of \['mlp', 'unet'\]"):
+        backbones.make("flow", **SMALL, net="cnn")
 
 
 def test_unknown_name_lists_the_choices() -> None:
@@ -107,6 +124,41 @@ def test_unet_output_depends_on_input_time_and_condition() -> None:
 def test_unet_size_at_dim_32() -> None:
     count = sum(p.numel() for p in TemporalUNet(channels=4, cond_dim=256 + 32, dim=32).parameters())
     assert 4.0e6 < count < 5.0e6, count
+
+
+# -- the trajectory MLP
+
+
+def test_mlp_output_depends_on_input_time_and_condition_per_row() -> None:
+    net = TrajectoryMLP(channels=2, horizon=16, cond_dim=6, dim=8)
+    x, t, cond = torch.randn(2, 16, 2), torch.tensor([0.3, 0.7]), torch.randn(2, 6)
+    out = net(x, t, cond)
+    assert out.shape == (2, 16, 2)
+    for changed in (net(x + 0.5, t, cond), net(x, t + 0.01, cond), net(x, t, cond + 0.5)):
+        assert (changed - out).abs().max() > 1e-5
+    # every output row may depend on every input row (the whole trajectory is one vector) ...
+    late = x.clone()
+    late[:, -1] += 1.0
+    assert (net(late, t, cond)[:, 0] - out[:, 0]).abs().max() > 1e-5
+    # ... but batch rows stay independent
+    other = net(torch.cat([x[:1], -x[1:]]), torch.tensor([0.3, 0.1]), torch.cat([cond[:1], -cond[1:]]))
+    assert torch.allclose(other[0], out[0], atol=1e-6) and not torch.allclose(other[1], out[1])
+
+
+def test_mlp_is_built_for_one_horizon() -> None:
+    net = TrajectoryMLP(channels=2, horizon=16, cond_dim=6, dim=8)
+    with pytest.raises(ValueError, match="built for horizon 16, got T = 12"):
+        net(torch.randn(1, 12, 2), torch.zeros(1), torch.zeros(1, 6))
+    assert backbones.make("flow", **{**SMALL, "horizon": 20}, net="mlp").horizon == 20  # any horizon
+
+
+def test_mlp_size_at_dim_16() -> None:
+    hidden, emb, rows = 256, 64, 64 * 4  # 16 x dim, 4 x dim, T x C
+    count = sum(p.numel() for p in TrajectoryMLP(channels=4, horizon=64, cond_dim=288, dim=16).parameters())
+    expected = ((16 * emb + emb) + (emb * emb + emb)) + ((288 * emb + emb) + (emb * emb + emb)) \
+        + (rows * hidden + hidden) + 3 * (2 * hidden + 2 * (hidden * hidden + hidden) + emb * hidden + hidden) \
+        + (2 * hidden + hidden * rows + rows)
+    assert count == expected
 
 
 # -- flow matching math

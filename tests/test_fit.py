@@ -25,7 +25,7 @@ from ablate.cli import main
 from ablate.config import ConfigError, compose
 from ablate.data.module import STLDataModule, load_dataset
 from ablate.evaluate import eval_specs, evaluate, summarize
-from ablate.fit import build_planner, checkpoint_callbacks
+from ablate.fit import build_planner, checkpoint_callbacks, load_run, run_dir
 from ablate.methods import Method, Plans
 from ablate.planner import paper_schedule
 from ablate.stl import parse
@@ -52,6 +52,28 @@ def test_config_errors_name_the_key() -> None:
         compose(["eval.samples=many"])
     assert compose(["encoder=treelstm", "encoder.hidden=128"]).encoder.hidden == 128
     assert compose(["optim.lr=1"]).optim.lr == 1  # an int where a float is expected is fine
+
+
+def test_the_network_is_a_model_key_and_names_the_run(monkeypatch, tmp_path) -> None:
+    monkeypatch.setenv("ABLATE_HOME", str(tmp_path))
+    assert compose([]).model.net == "unet"
+    assert run_dir(compose([])).name == "gcn-flow-linear-cpu-s0"  # unchanged for the U-Net
+    assert run_dir(compose(["model.net=mlp", "backbone=ddpm"])).name == "gcn-ddpm-mlp-linear-cpu-s0"
+    with pytest.raises(ConfigError, match=r"model.net=cnn: unknown network; choose one of \['mlp', 'unet'\]"):
+        compose(["model.net=cnn"])
+
+
+def test_mlp_fit_and_runs_saved_before_model_net_load(tiny_data, tmp_path) -> None:
+    common = [f"data.path={tiny_data}", "trainer.max_epochs=1", "logger.wandb=disabled", "eval.n_specs=1",
+              "eval.samples=2", "eval.ode_steps=1", "eval.splits=[val]", "trainer.batch_size=8", *SMALL]
+    assert main(["fit", "model.net=mlp", f"run.dir={tmp_path / 'mlp'}", *common]) == 0
+    assert type(load_run(tmp_path / "mlp")[1].backbone.net).__name__ == "TrajectoryMLP"
+    assert main(["fit", f"run.dir={tmp_path / 'old'}", *common]) == 0
+    config = OmegaConf.load(tmp_path / "old" / "config.yaml")
+    del config.model["net"]  # as written before model.net existed
+    OmegaConf.save(config, tmp_path / "old" / "config.yaml")
+    cfg, planner, _ = load_run(tmp_path / "old")
+    assert cfg.model.net == "unet" and type(planner.backbone.net).__name__ == "TemporalUNet"
 
 
 def test_paper_schedule() -> None:

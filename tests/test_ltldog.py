@@ -199,7 +199,7 @@ def test_the_config_composes_and_builds() -> None:
     # every config key is a constructor argument with the same default, and vice versa
     keys = group_kwargs(compose(["backbone=ltldog"]).backbone)
     params = inspect.signature(LTLDoG).parameters
-    passed = {"channels", "horizon", "cond_dim", "dim"}
+    passed = {"channels", "horizon", "cond_dim", "dim", "net"}  # from the env, the encoder and model.*
     assert set(keys) == set(params) - passed
     assert all(keys[k] == params[k].default for k in keys), keys
 

@@ -196,7 +196,7 @@ def test_compare_runs_every_entry_once_and_resumes(tiny_data, tmp_path, monkeypa
     monkeypatch.setenv("ABLATE_HOME", str(tmp_path / "home"))
     fit = [f"data.path={tiny_data}", "trainer.max_epochs=1", "logger.wandb=disabled", "eval.n_specs=1",
            "eval.samples=4", "eval.ode_steps=2", "trainer.batch_size=8", *SMALL]
-    spec = {"name": "tiny", "fit": fit, "eval": ["split=val", "n_specs=2", "samples=4"],
+    spec = {"name": "tiny", "fit": fit, "eval": ["split=val", "n_specs=2", "samples=4"], "baseline": "cem",
             "methods": {"grad_lite": {"method": "grad_lite", "settings": ["iterations=2", "inits=4"]},
                         "cem": {"method": "cem", "settings": ["iterations=2", "population=8", "elites=2"]},
                         "flow": {"fit": [], "eval": ["ode_steps=2"]},
@@ -212,7 +212,11 @@ def test_compare_runs_every_entry_once_and_resumes(tiny_data, tmp_path, monkeypa
     assert [r["entry"] for r in rows] == list(spec["methods"]) and {r["split"] for r in rows} == {"val"}
     assert all(r["n_specs"] == "2" and 0 <= float(r["satisfaction"]) <= 1 for r in rows)
     assert [r["solver_iterations_median"] for r in rows] == ["2.0", "", "", "2.0"]  # grad_lite, cem, flow, refined
-    assert table.read_text().splitlines()[2].endswith("| 2 |") and table.read_text().splitlines()[3].endswith("| - |")
+    lines = table.read_text().splitlines()
+    assert "| x cem's median |" in lines[0] and lines[2].endswith("| 2 |") and lines[3].endswith("| 1.00 | - |")
+    cem = float(rows[1]["seconds_median"])
+    for r in rows:  # every runtime as a multiple of the baseline entry's
+        assert float(r["seconds_median_ratio"]) == pytest.approx(float(r["seconds_median"]) / cem)
     runs = list((tmp_path / "home" / "runs").iterdir())
     assert len(runs) == 1  # both flow entries share one trained run
     stamps = {p: p.stat().st_mtime_ns for p in (tmp_path / "home").rglob("results*.json")}
@@ -221,12 +225,35 @@ def test_compare_runs_every_entry_once_and_resumes(tiny_data, tmp_path, monkeypa
     assert stamps == {p: p.stat().st_mtime_ns for p in (tmp_path / "home").rglob("results*.json")}
 
 
+def test_every_shipped_comparison_file_composes() -> None:
+    """Every entry of every file in sweeps/compare: its fit and eval overrides and its
+    classical settings are valid, so a long comparison does not stop at its tenth entry."""
+    from pathlib import Path
+
+    from ablate.compare import load
+    from ablate.config import apply_overrides, compose
+    from ablate.fit import compose_eval
+
+    files = sorted((Path(__file__).parents[1] / "sweeps" / "compare").glob("*.yaml"))
+    assert files
+    for path in files:
+        spec = load(path)
+        for name, body in spec["methods"].items():
+            cfg = compose([*spec["fit"], *body["fit"]])
+            compose_eval(cfg, [*spec["eval"], *body["eval"]])
+            if "method" in body:
+                apply_overrides(METHODS[body["method"]].defaults(envs.make(cfg.env.name)), body["settings"])
+    linear = load(files[0])
+    assert linear["baseline"] == "grad" and "flow-mlp (1 step, 64 samples) + refinement, stop" in linear["methods"]
+
+
 @pytest.mark.parametrize("text,message", [
     ("methods: {}", "needs a 'methods' mapping"),
     ("methods: {a: {method: grad, fit: []}}", "methods.a: give exactly one of"),
     ("methods: {a: {method: grad, setings: []}}", "methods.a: unknown key(s) ['setings']"),
     ("methods: {a: {method: grad}}\nevals: []", "unknown key 'evals'"),
     ("methods: {a: {method: grad, eval: split=val}}", "methods.a.eval must be a list"),
+    ("methods: {a: {method: grad}}\nbaseline: grad", "baseline 'grad' is not an entry; entries: ['a']"),
 ])
 def test_compare_file_errors_name_file_and_key(tmp_path, capsys, text, message) -> None:
     path = tmp_path / "bad.yaml"

@@ -12,7 +12,8 @@ data:
   seed: 0
   workers: 2
 model:
-  dim: 32             # U-Net base width (channels dim x (1, 2, 4, 8))
+  net: unet           # the backbone's network: unet (the paper's temporal U-Net) | mlp (residual MLP, far cheaper per call)
+  dim: 32             # base width: U-Net channels dim x (1, 2, 4, 8); MLP hidden width 16 x dim
   x0_dim: 32          # width of the initial-state embedding beside the encoder's
 optim:
   lr: 5.0e-4
