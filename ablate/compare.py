@@ -13,7 +13,8 @@ The file (YAML, safe-loaded) names shared settings and the entries::
                                            # divided by ("x baseline"; default: grad, if an entry)
 
 Trained entries with the same ``fit`` overrides share one run (fitted once, then reused);
-each entry's evaluation is written beside its run under a tag of its settings, and skipped
+classical entries are evaluated in ``<name>/<entry name>/`` (so ``grad`` and ``grad + stop``
+stay apart in reports); each entry's evaluation is written beside its run under a tag of its settings, and skipped
 when it exists, so an interrupted comparison resumes where it stopped. The table goes to
 ``$ABLATE_HOME/compare/<name>/compare.{csv,md}``.
 """
@@ -21,6 +22,7 @@ when it exists, so an interrupted comparison resumes where it stopped. The table
 from __future__ import annotations
 
 import logging
+import re
 from pathlib import Path
 
 import yaml
@@ -81,7 +83,8 @@ def run_entry(name: str, body: dict, spec: dict, out: Path) -> Path:
 
     evals = [*spec["eval"], *body["eval"]]
     if "method" in body:
-        folder = out / body["method"]
+        # one folder per entry: two entries of one method (grad, grad + stop) stay two setups
+        folder = out / (re.sub(r"[^A-Za-z0-9._-]+", "-", name).strip("-") or body["method"])
         settings = [*_shared_data(spec["fit"]), *evals, *body["settings"]]
         tag = result_tag([o for o in settings if not o.startswith(("data.", "env=", "seed="))])
         results = folder / f"results{tag}.json"

@@ -10,8 +10,10 @@ its ``config.yaml`` and, for sweep cells, ``cell.json``. The table has one row p
 the eval csv).
 
 Methods: classical runs are named by ``method.name`` (grad, grad_lite, cem); trained runs by
-their backbone (flow, ddpm, ctg, ltldog), with ``encoder`` set. Labels: ``cell.json``'s
-``label`` (less a trailing ``-s<seed>``), else ``<encoder>+<backbone>`` or the classical
+their backbone (flow, ddpm, ctg, ltldog), with ``encoder`` set, and ``-<net>`` appended when
+the backbone's network is not the paper's U-Net (``flow-mlp`` for ``model.net=mlp``, which
+the paper's columns never claim). Labels: ``cell.json``'s
+``label`` (less a trailing ``-s<seed>``), else ``<encoder>+<method>`` or the classical
 method's name; trained runs add `` (N steps)``, and `` + refine (K)`` when refined K steps.
 Runs whose training or method settings differ (beyond seed and paths) but would share a label
 in an env get `` [<sweep or folder>]`` appended, so only repeats of the same setup (seeds,
@@ -109,12 +111,14 @@ def read_record(results: Path) -> dict:
     method = settings.get("method") or config.get("method")
     env = (config.get("env") or {}).get("name", "")
     classical = isinstance(method, dict)
+    backbone = (config.get("backbone") or {}).get("name", "")
+    net = (config.get("model") or {}).get("net", "unet")  # runs made before model.net: the U-Net
     record = {
         "sweep": cell.get("sweep", ""), "cell": cell.get("cell", cell.get("id", "")),
         "run_dir": str(folder.resolve()), "results_file": results.name,
-        "method": method.get("name", "") if classical else (config.get("backbone") or {}).get("name", ""),
+        "method": method.get("name", "") if classical else backbone if net == "unet" else f"{backbone}-{net}",
         "encoder": "" if classical else (config.get("encoder") or {}).get("name", ""),
-        "backbone": "" if classical else (config.get("backbone") or {}).get("name", ""),
+        "backbone": "" if classical else backbone,
         "env": env, "seed": config.get("seed"), "scale": config.get("scale", ""),
         "samples": None if classical else settings.get("samples"),
         "ode_steps": None if classical else settings.get("ode_steps"),
@@ -137,7 +141,7 @@ def base_label(record: dict) -> str:
         if not record["encoder"]:
             label = record["method"] or Path(record["run_dir"]).name
         else:
-            label = f"{record['encoder']}+{record['backbone']}"
+            label = f"{record['encoder']}+{record['method']}"
     if record["encoder"] or record["backbone"]:
         if record["ode_steps"] is not None:
             label += f" ({record['ode_steps']} steps)"

@@ -199,6 +199,7 @@ def test_compare_runs_every_entry_once_and_resumes(tiny_data, tmp_path, monkeypa
     spec = {"name": "tiny", "fit": fit, "eval": ["split=val", "n_specs=2", "samples=4"], "baseline": "cem",
             "methods": {"grad_lite": {"method": "grad_lite", "settings": ["iterations=2", "inits=4"]},
                         "cem": {"method": "cem", "settings": ["iterations=2", "population=8", "elites=2"]},
+                        "cem, 4 elites": {"method": "cem", "settings": ["iterations=2", "population=8", "elites=4"]},
                         "flow": {"fit": [], "eval": ["ode_steps=2"]},
                         "flow + refinement": {"fit": [], "eval": ["ode_steps=2", "refine_steps=2"]}}}
     path = tmp_path / "tiny.yaml"
@@ -211,7 +212,7 @@ def test_compare_runs_every_entry_once_and_resumes(tiny_data, tmp_path, monkeypa
         rows = list(csv.DictReader(f))
     assert [r["entry"] for r in rows] == list(spec["methods"]) and {r["split"] for r in rows} == {"val"}
     assert all(r["n_specs"] == "2" and 0 <= float(r["satisfaction"]) <= 1 for r in rows)
-    assert [r["solver_iterations_median"] for r in rows] == ["2.0", "", "", "2.0"]  # grad_lite, cem, flow, refined
+    assert [r["solver_iterations_median"] for r in rows] == ["2.0", "", "", "", "2.0"]  # grad_lite, cem x 2, flow, refined
     lines = table.read_text().splitlines()
     assert "| x cem's median |" in lines[0] and lines[2].endswith("| 2 |") and lines[3].endswith("| 1.00 | - |")
     cem = float(rows[1]["seconds_median"])
@@ -220,7 +221,9 @@ def test_compare_runs_every_entry_once_and_resumes(tiny_data, tmp_path, monkeypa
     runs = list((tmp_path / "home" / "runs").iterdir())
     assert len(runs) == 1  # both flow entries share one trained run
     stamps = {p: p.stat().st_mtime_ns for p in (tmp_path / "home").rglob("results*.json")}
-    assert len(stamps) == 5  # fit's own results.json + four entries
+    assert len(stamps) == 6  # fit's own results.json + five entries
+    folders = {p.parent.name for p in stamps if "compare" in p.parts}
+    assert folders == {"grad_lite", "cem", "cem-4-elites"}  # a folder per classical entry
     assert main(["compare", str(path)]) == 0  # finished: nothing is recomputed
     assert stamps == {p: p.stat().st_mtime_ns for p in (tmp_path / "home").rglob("results*.json")}
 

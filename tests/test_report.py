@@ -17,6 +17,7 @@ import yaml
 from ablate.cli import main
 from reports import figures
 from reports.gather import COLUMNS, gather, read_table
+from reports.paper import paper_method
 
 matplotlib.use("Agg")
 
@@ -144,6 +145,20 @@ def test_tidy_table_rows_columns_and_hand_checked_values(synthetic) -> None:
     assert (swept["sweep"], swept["cell"], swept["label"], swept["value"]) == \
         ("main", "dubins-grad-s0-1a2b3c4d", "dubins-grad", 0.3)
     assert {r["seed"] for r in find(g.rows, label="gcn+flow (10 steps)", env="linear")} == {0, 1}
+
+
+def test_a_run_on_the_mlp_network_is_its_own_method_and_not_the_papers(tmp_path) -> None:
+    for name in ("unet", "mlp"):
+        learned_run(tmp_path, name, "linear", "gcn", "flow", evals=[("", 10, 0, {"val": (0.5, 0.1)})])
+    path = tmp_path / "runs" / "mlp" / "config.yaml"
+    config = yaml.safe_load(path.read_text())
+    config["model"]["net"] = "mlp"
+    path.write_text(yaml.safe_dump(config))
+    rows = find(gather(tmp_path / "runs").rows, metric="satisfaction")
+    by_method = {r["method"]: r for r in rows}
+    assert set(by_method) == {"flow", "flow-mlp"}  # the U-Net run's config has no model.net: the U-Net
+    assert by_method["flow-mlp"]["label"] == "gcn+flow-mlp (10 steps)" and by_method["flow-mlp"]["backbone"] == "flow"
+    assert paper_method(by_method["flow"]) == "Fast" and paper_method(by_method["flow-mlp"]) is None
 
 
 def test_table_csv_reads_back_as_the_gathered_rows(synthetic, reported) -> None:
