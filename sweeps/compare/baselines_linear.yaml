@@ -3,7 +3,8 @@
 # CPU scale (dim 16, 40 epochs on the default 2,000-spec dataset) and are fitted if missing;
 # `flow` entries share the run `ablate fit` makes by default, `flow-mlp` entries the run of
 # `ablate fit model.net=mlp` (the same flow matching with a residual MLP for the U-Net).
-# "stop": Grad's / refinement's early stop at exact robustness 0.05, checked after every step.
+# "stop": Grad's / refinement's early stop at exact robustness 0.05, checked after every step
+# (refinement: the best 16 samples, lr 0.1, at most 100 steps).
 name: baselines-linear
 fit: [env=linear, scale=cpu]
 eval: [split=val, n_specs=64, samples=256]
@@ -21,11 +22,18 @@ methods:
   flow (10 steps) + refinement: {fit: [], eval: [ode_steps=10, refine_steps=30]}
   flow (1 step, 64 samples) + refinement, stop:
     fit: []
-    eval: [ode_steps=1, samples=64, refine_steps=50, refine_keep=16, refine_lr=0.1, refine_stop_rho=0.05, refine_check_every=1]
+    eval: [ode_steps=1, samples=64, refine_steps=100, refine_keep=16, refine_lr=0.1, refine_stop_rho=0.05, refine_check_every=1]
   flow-mlp (10 steps): {fit: [model.net=mlp], eval: [ode_steps=10]}
   flow-mlp (10 steps, 16 samples) + refinement, stop:
     fit: [model.net=mlp]
-    eval: [ode_steps=10, samples=16, refine_steps=50, refine_keep=16, refine_lr=0.1, refine_stop_rho=0.05, refine_check_every=1]
+    eval: [ode_steps=10, samples=16, refine_steps=100, refine_keep=16, refine_lr=0.1, refine_stop_rho=0.05, refine_check_every=1]
   flow-mlp (1 step, 64 samples) + refinement, stop:
     fit: [model.net=mlp]
-    eval: [ode_steps=1, samples=64, refine_steps=50, refine_keep=16, refine_lr=0.1, refine_stop_rho=0.05, refine_check_every=1]
+    eval: [ode_steps=1, samples=64, refine_steps=100, refine_keep=16, refine_lr=0.1, refine_stop_rho=0.05, refine_check_every=1]
+  # the same two with a second training seed (another run, other sampling noise)
+  flow-mlp seed 1 (10 steps, 16 samples) + refinement, stop:
+    fit: [model.net=mlp, seed=1]
+    eval: [ode_steps=10, samples=16, refine_steps=100, refine_keep=16, refine_lr=0.1, refine_stop_rho=0.05, refine_check_every=1]
+  flow-mlp seed 1 (1 step, 64 samples) + refinement, stop:
+    fit: [model.net=mlp, seed=1]
+    eval: [ode_steps=1, samples=64, refine_steps=100, refine_keep=16, refine_lr=0.1, refine_stop_rho=0.05, refine_check_every=1]
