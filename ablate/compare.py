@@ -14,8 +14,8 @@ The file (YAML, safe-loaded) names shared settings and the entries::
 
 Trained entries with the same ``fit`` overrides share one run (fitted once, then reused);
 classical entries are evaluated in ``<name>/<entry name>/`` (so ``grad`` and ``grad + stop``
-stay apart in reports); each entry's evaluation is written beside its run under a tag of its settings, and skipped
-when it exists, so an interrupted comparison resumes where it stopped. The table goes to
+stay apart in reports). Each entry's evaluation is written beside its run under a tag of its
+settings, and skipped when it exists, so an interrupted comparison resumes where it stopped. The table goes to
 ``$ABLATE_HOME/compare/<name>/compare.{csv,md}``.
 """
 

@@ -79,6 +79,12 @@ def _all_keys(cfg, prefix: str = "") -> list[str]:
     return out
 
 
+def model_name(backbone: str, net: str = "unet") -> str:
+    """A trained model's name in run folders and reports: the backbone, with ``-<net>`` where
+    its network is not the paper's U-Net (``flow``, ``flow-mlp``)."""
+    return backbone if net == "unet" else f"{backbone}-{net}"
+
+
 def compose(overrides: Sequence[str] = ()) -> DictConfig:
     """The run config: ``base.yaml``, then the ``scale`` preset, then the selected group files,
     then dotted overrides. Unknown keys are errors that suggest the nearest name."""

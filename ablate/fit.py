@@ -18,7 +18,7 @@ from omegaconf import DictConfig, OmegaConf, open_dict
 import backbones
 import encoders
 import envs
-from ablate.config import compose, group_kwargs
+from ablate.config import compose, group_kwargs, model_name
 from ablate.data import generate
 from ablate.data.module import Normalizer, STLDataModule, load_dataset
 from ablate.data.shards import read_json, write_json
@@ -33,8 +33,7 @@ log = logging.getLogger(__name__)
 def run_dir(cfg: DictConfig) -> Path:
     if cfg.run.dir:
         return Path(cfg.run.dir)
-    backbone = cfg.backbone.name if cfg.model.net == "unet" else f"{cfg.backbone.name}-{cfg.model.net}"
-    name = f"{cfg.encoder.name}-{backbone}-{cfg.env.name}-{cfg.scale}-s{cfg.seed}"
+    name = f"{cfg.encoder.name}-{model_name(cfg.backbone.name, cfg.model.net)}-{cfg.env.name}-{cfg.scale}-s{cfg.seed}"
     return generate.ablate_home() / "runs" / name
 
 

@@ -32,6 +32,7 @@ from pathlib import Path
 
 import yaml
 
+from ablate.config import model_name
 from reports.io import write_csv, write_parquet
 
 COLUMNS = ["sweep", "cell", "label", "run_dir", "results_file", "method", "encoder", "backbone", "env",
@@ -116,7 +117,7 @@ def read_record(results: Path) -> dict:
     record = {
         "sweep": cell.get("sweep", ""), "cell": cell.get("cell", cell.get("id", "")),
         "run_dir": str(folder.resolve()), "results_file": results.name,
-        "method": method.get("name", "") if classical else backbone if net == "unet" else f"{backbone}-{net}",
+        "method": method.get("name", "") if classical else model_name(backbone, net),
         "encoder": "" if classical else (config.get("encoder") or {}).get("name", ""),
         "backbone": "" if classical else backbone,
         "env": env, "seed": config.get("seed"), "scale": config.get("scale", ""),
