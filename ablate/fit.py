@@ -26,6 +26,7 @@ from ablate.evaluate import eval_specs, evaluate, summarize, write_results
 from ablate.methods.learned import Learned, LearnedConfig
 from ablate.planner import Planner
 from ablate.precision import trainer_precision
+from backbones.networks import compile_for_training
 
 log = logging.getLogger(__name__)
 
@@ -103,6 +104,8 @@ def fit(overrides: list[str]) -> Path | None:
     (folder / "git.txt").write_text(_git_commit() + "\n")
     write_json(folder / "stats.json", manifest["stats"])
     planner, env = build_planner(cfg, manifest["stats"])
+    if cfg.trainer.compile:
+        compile_for_training(planner.backbone)
     module = STLDataModule(root, batch_size=cfg.trainer.batch_size, featurize=type(planner.encoder).featurize,
                            collate=type(planner.encoder).collate, num_workers=cfg.trainer.num_workers)
     trainer = L.Trainer(

@@ -20,7 +20,7 @@ from torch import Tensor, nn
 
 from ablate.precision import full_precision
 from backbones import register
-from backbones.networks import make_network
+from backbones.networks import call_network, make_network
 
 Guide = Callable[[Tensor, Tensor], Tensor]
 
@@ -50,7 +50,7 @@ class DDPM(nn.Module):
 
     def epsilon(self, x: Tensor, k: Tensor, cond: Tensor) -> Tensor:
         """Predicted noise: x: (B, T, C) at integer steps k: (B,), cond: (B, cond_dim) -> (B, T, C)."""
-        return self.net(x, k.float() / self.steps, cond)
+        return call_network(self, x, k.float() / self.steps, cond)
 
     def loss(self, x1: Tensor, cond: Tensor) -> Tensor:
         """MSE on eps; x1: (B, T, C) clean data, cond: (B, cond_dim).

@@ -16,7 +16,7 @@ from torch import Tensor, nn
 
 from ablate.precision import full_precision
 from backbones import register
-from backbones.networks import make_network
+from backbones.networks import call_network, make_network
 
 Guide = Callable[[Tensor, Tensor], Tensor]
 
@@ -37,7 +37,7 @@ class FlowMatching(nn.Module):
 
     def velocity(self, x: Tensor, t: Tensor, cond: Tensor) -> Tensor:
         """x: (B, T, C), t: (B,) in [0, 1], cond: (B, cond_dim) -> velocity (B, T, C)."""
-        return self.net(x, t, cond)
+        return call_network(self, x, t, cond)
 
     def loss(self, x1: Tensor, cond: Tensor) -> Tensor:
         """MSE between v(X_t, t) and X1 - X0; x1: (B, T, C), cond: (B, cond_dim).

@@ -11,7 +11,11 @@ missing), then sampling time per specification for 1024 samples at 10 and 100 Eu
 - fused: eager fp32 with the fused Mish of ``backbones/mish.py`` and the Planner's fused Adam;
 - bf16: the same under bf16 autocast, where ``backbones.conv.Conv1d`` also takes its
   matrix-product weight gradient: what ``precision: auto`` trains with on a CPU with native
-  bf16 (AMX / AVX-512 BF16).
+  bf16 (AMX / AVX-512 BF16);
+- compiled (training only): bf16 with the network compiled for training steps
+  (``trainer.compile=true``, :func:`backbones.networks.compile_for_training`); its first step,
+  which compiles, is reported apart (inductor caches compiled code on disk, so after the first
+  encoder the others mostly reuse it).
 
 Each measurement runs in a fresh process so that its peak memory (max RSS) is its own.
 Medians over ``--repeats`` (one run at 100 sampling steps).
@@ -40,18 +44,22 @@ def measure(kind: str, encoder: str, variant: str, steps: int, repeats: int) -> 
     from ablate.data.module import STLDataModule, load_dataset
     from ablate.fit import build_planner
     from ablate.planner import adam
+    from backbones.networks import compile_for_training
 
     root = run(DataConfig(), progress=False)
     planner, _ = build_planner(compose([f"encoder={encoder}", "model.dim=32"]), load_dataset(root)[0]["stats"])
     enc = type(planner.encoder)
     dm = STLDataModule(root, batch_size=256, featurize=enc.featurize, collate=enc.collate)
     dm.setup()
-    dtype = torch.bfloat16 if VARIANTS[variant][0] == "bf16" else None
-    times = []
+    precision, _, fused_adam, compiled = VARIANTS[variant]
+    dtype = torch.bfloat16 if precision == "bf16" else None
+    times, first = [], None
     if kind == "train":
         batch = next(iter(dm.train_dataloader()))
         params, lr = planner.parameters(), 1e-4
-        optimizer = adam(params, lr) if VARIANTS[variant][2] else torch.optim.Adam(params, lr=lr)
+        optimizer = adam(params, lr) if fused_adam else torch.optim.Adam(params, lr=lr)
+        if compiled:
+            compile_for_training(planner.backbone)
 
         def step():
             with torch.autocast("cpu", dtype=dtype, enabled=dtype is not None):
@@ -60,7 +68,9 @@ def measure(kind: str, encoder: str, variant: str, steps: int, repeats: int) -> 
             loss.backward()
             optimizer.step()
 
+        start = time.perf_counter()
         step()
+        first = time.perf_counter() - start
         for _ in range(repeats):
             start = time.perf_counter()
             for _ in range(steps):
@@ -77,11 +87,13 @@ def measure(kind: str, encoder: str, variant: str, steps: int, repeats: int) -> 
             planner.sample(cond, x0, samples=1024, steps=steps, dtype=dtype)
             times.append(time.perf_counter() - start)
     peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    return {"seconds": statistics.median(times), "peak_mb": peak_mb}
+    return {"seconds": statistics.median(times), "peak_mb": peak_mb, "first_step": first}
 
 
-# variant -> (precision, ABLATE_FUSED_MISH, the Planner's fused Adam)
-VARIANTS = {"plain": ("fp32", "0", False), "fused": ("fp32", "1", True), "bf16": ("bf16", "1", True)}
+# variant -> (precision, ABLATE_FUSED_MISH, the Planner's fused Adam, trainer.compile)
+VARIANTS = {"plain": ("fp32", "0", False, False), "fused": ("fp32", "1", True, False),
+            "bf16": ("bf16", "1", True, False), "compiled": ("bf16", "1", True, True)}
+SAMPLING_VARIANTS = ["plain", "fused", "bf16"]  # compile_for_training leaves sampling eager
 
 
 def child(kind: str, target: str, variant: str, common: list[str]) -> dict:
@@ -107,13 +119,16 @@ def main() -> None:
         return
     common = ["--steps", str(args.steps), "--repeats", str(args.repeats)]
     print("training, batch 256, flow, U-Net width 32 (4.5M parameters with the gcn encoder); s/step")
-    print("| encoder | plain fp32 | fused Mish + Adam fp32 | bf16 + fused + matmul grad | speed-up over plain | peak RSS plain / bf16 (MB) |")
-    print("|---|---|---|---|---|---|")
+    print("| encoder | plain fp32 | fused Mish + Adam fp32 | bf16 + fused + matmul grad | speed-up over plain "
+          "| bf16 + compile | speed-up over plain | compiling first step (s) | peak RSS plain / bf16 / compiled (MB) |")
+    print("|---|---|---|---|---|---|---|---|---|")
     for encoder in args.encoders:
         r = {v: child("train", encoder, v, common) for v in VARIANTS}
-        print(f"| {encoder} | {r['plain']['seconds']:.3f} | {r['fused']['seconds']:.3f} | {r['bf16']['seconds']:.3f} | "
-              f"{r['plain']['seconds'] / r['bf16']['seconds']:.2f}x | "
-              f"{r['plain']['peak_mb']:.0f} / {r['bf16']['peak_mb']:.0f} |")
+        plain = r["plain"]["seconds"]
+        print(f"| {encoder} | {plain:.3f} | {r['fused']['seconds']:.3f} | {r['bf16']['seconds']:.3f} | "
+              f"{plain / r['bf16']['seconds']:.2f}x | {r['compiled']['seconds']:.3f} | "
+              f"{plain / r['compiled']['seconds']:.2f}x | {r['compiled']['first_step']:.0f} | "
+              f"{r['plain']['peak_mb']:.0f} / {r['bf16']['peak_mb']:.0f} / {r['compiled']['peak_mb']:.0f} |", flush=True)
     if args.no_sampling:
         return
     print("\nsampling 1024 trajectories for one specification (gcn + flow); seconds")
@@ -121,7 +136,7 @@ def main() -> None:
     print("|---|---|---|---|---|---|")
     for steps in (10, 100):  # 100 steps once each: it takes minutes on a CPU
         runs = common if steps == 10 else ["--repeats", "1"]
-        r = {v: child("sample", f"gcn:{steps}", v, runs) for v in VARIANTS}
+        r = {v: child("sample", f"gcn:{steps}", v, runs) for v in SAMPLING_VARIANTS}
         print(f"| {steps} | {r['plain']['seconds']:.2f} | {r['fused']['seconds']:.2f} | {r['bf16']['seconds']:.2f} | "
               f"{r['plain']['seconds'] / r['bf16']['seconds']:.2f}x | {r['plain']['peak_mb']:.0f} |")
 

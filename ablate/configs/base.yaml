@@ -26,6 +26,7 @@ trainer:
   accelerator: auto
   devices: 1
   precision: auto     # auto: bf16-mixed where bf16 is native (AMX / AVX-512 BF16 CPUs, bf16 GPUs), else 32-true
+  compile: false      # torch.compile the network for training steps (CPU bf16: ~1.2x faster steps, after 2-3 min of compiling)
   num_workers: 0
   log_every_n_steps: 10
 eval:
