@@ -13,16 +13,15 @@ The file (YAML, safe-loaded) names shared settings and the entries::
                                            # divided by ("x baseline"; default: grad, if an entry)
 
 Trained entries with the same ``fit`` overrides share one run (fitted once, then reused);
-classical entries are evaluated in ``<name>/<entry name>/`` (so ``grad`` and ``grad + stop``
-stay apart in reports). Each entry's evaluation is written beside its run under a tag of its
-settings, and skipped when it exists, so an interrupted comparison resumes where it stopped. The table goes to
-``$ABLATE_HOME/compare/<name>/compare.{csv,md}``.
+classical entries are evaluated in ``<name>/<entry name, slugged>/`` (so ``grad`` and
+``grad + stop`` stay apart in reports). Each entry's evaluation is written beside its run
+under a tag of its settings, and skipped when it exists, so an interrupted comparison resumes
+where it stopped. The table goes to ``$ABLATE_HOME/compare/<name>/compare.{csv,md}``.
 """
 
 from __future__ import annotations
 
 import logging
-import re
 from pathlib import Path
 
 import yaml
@@ -31,6 +30,7 @@ from ablate.config import ConfigError, compose
 from ablate.data import generate
 from ablate.data.shards import read_json, write_csv, write_text
 from ablate.evaluate import result_tag
+from ablate.sweep.spec import slug
 
 log = logging.getLogger(__name__)
 TOP_KEYS = {"name", "fit", "eval", "methods", "baseline"}
@@ -84,7 +84,7 @@ def run_entry(name: str, body: dict, spec: dict, out: Path) -> Path:
     evals = [*spec["eval"], *body["eval"]]
     if "method" in body:
         # one folder per entry: two entries of one method (grad, grad + stop) stay two setups
-        folder = out / (re.sub(r"[^A-Za-z0-9._-]+", "-", name).strip("-") or body["method"])
+        folder = out / slug(name)
         settings = [*_shared_data(spec["fit"]), *evals, *body["settings"]]
         tag = result_tag([o for o in settings if not o.startswith(("data.", "env=", "seed="))])
         results = folder / f"results{tag}.json"
