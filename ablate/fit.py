@@ -108,8 +108,12 @@ def fit(overrides: list[str]) -> Path | None:
         compile_for_training(planner.backbone)
     module = STLDataModule(root, batch_size=cfg.trainer.batch_size, featurize=type(planner.encoder).featurize,
                            collate=type(planner.encoder).collate, num_workers=cfg.trainer.num_workers)
+    every = cfg.trainer.val_every_n_epochs
+    if every < 1:  # compose() has already checked that it is an int
+        raise ValueError(f"trainer.val_every_n_epochs must be >= 1, got {every}")
     trainer = L.Trainer(
-        max_epochs=cfg.trainer.max_epochs, max_time=cfg.trainer.max_time, accelerator=cfg.trainer.accelerator,
+        max_epochs=cfg.trainer.max_epochs, max_time=cfg.trainer.max_time, check_val_every_n_epoch=every,
+        accelerator=cfg.trainer.accelerator,
         devices=cfg.trainer.devices, precision=cfg.trainer.precision, logger=_loggers(cfg, folder),
         callbacks=checkpoint_callbacks(folder), default_root_dir=folder, log_every_n_steps=cfg.trainer.log_every_n_steps,
         deterministic=False, enable_model_summary=False)
@@ -130,12 +134,16 @@ def checkpoint_callbacks(folder: Path) -> list:
 
     Two callbacks: Lightning's ``save_last=True`` writes last.ckpt only when a best checkpoint
     is written, so once the val loss stopped improving, "last" (what ``resume`` and
-    ``ablate eval`` read) would silently have been the best epoch's weights."""
+    ``ablate eval`` read) would silently have been the best epoch's weights. "best" is
+    considered after each validation only (``trainer.val_every_n_epochs``), "last" after
+    every epoch."""
     from lightning.pytorch.callbacks import ModelCheckpoint
 
     where = Path(folder) / "checkpoints"
-    return [ModelCheckpoint(dirpath=where, filename="best", monitor="val/loss", save_top_k=1),
-            ModelCheckpoint(dirpath=where, filename="last", monitor=None, save_top_k=1, every_n_epochs=1)]
+    return [ModelCheckpoint(dirpath=where, filename="best", monitor="val/loss", save_top_k=1,
+                            save_on_train_epoch_end=False),
+            ModelCheckpoint(dirpath=where, filename="last", monitor=None, save_top_k=1, every_n_epochs=1,
+                            save_on_train_epoch_end=True)]
 
 
 def _finish_wandb(trainer) -> None:

@@ -227,6 +227,24 @@ def test_last_checkpoint_is_the_last_epoch_even_when_val_loss_worsens(tmp_path) 
     assert sorted(p.name for p in (tmp_path / "checkpoints").iterdir()) == ["best.ckpt", "last.ckpt"]
 
 
+def test_validation_every_n_epochs_keeps_last_checkpoint_every_epoch(tiny_data, tmp_path, capsys) -> None:
+    run_dir = tmp_path / "run"
+    args = ["fit", f"data.path={tiny_data}", f"run.dir={run_dir}", "trainer.max_epochs=3", "logger.wandb=disabled",
+            "eval.n_specs=1", "eval.samples=2", "eval.ode_steps=1", "trainer.batch_size=8", *SMALL]
+    assert main([*args, "trainer.val_every_n_epochs=2", "trainer.log_every_n_steps=1"]) == 0
+    with open(run_dir / "logs" / "metrics.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert sorted({int(float(r["epoch"])) for r in rows if r.get("val/loss")}) == [1]  # after the 2nd epoch only
+    assert {int(float(r["epoch"])) for r in rows if r.get("train/loss")} == {0, 1, 2}  # logged every step
+    read = {n: torch.load(run_dir / "checkpoints" / f"{n}.ckpt", weights_only=True) for n in ("best", "last")}
+    assert read["best"]["epoch"] == 1 and read["last"]["epoch"] == 2
+    capsys.readouterr()
+    for bad, message in (("0", "trainer.val_every_n_epochs must be >= 1, got 0"),
+                         ("true", "trainer.val_every_n_epochs=true: expected int")):
+        assert main([*args, f"trainer.val_every_n_epochs={bad}"]) == 2
+        assert message in capsys.readouterr().err
+
+
 def test_two_process_ddp_fit_trains_together_and_evaluates_once(tiny_data, tmp_path) -> None:
     """``trainer.devices=2`` on the CPU: Lightning's DDP starts a second process running the
     same command; both train, only rank 0 evaluates and reports (a subprocess: DDP re-runs
