@@ -90,6 +90,8 @@ def fit(overrides: list[str]) -> Path | None:
     import lightning as L
 
     cfg = compose(overrides)
+    if cfg.trainer.val_every_n_epochs < 1:  # compose() has checked that it is an int
+        raise ValueError(f"trainer.val_every_n_epochs must be >= 1, got {cfg.trainer.val_every_n_epochs}")
     L.seed_everything(cfg.seed, workers=True)
     folder = run_dir(cfg)
     folder.mkdir(parents=True, exist_ok=True)
@@ -108,12 +110,9 @@ def fit(overrides: list[str]) -> Path | None:
         compile_for_training(planner.backbone)
     module = STLDataModule(root, batch_size=cfg.trainer.batch_size, featurize=type(planner.encoder).featurize,
                            collate=type(planner.encoder).collate, num_workers=cfg.trainer.num_workers)
-    every = cfg.trainer.val_every_n_epochs
-    if every < 1:  # compose() has already checked that it is an int
-        raise ValueError(f"trainer.val_every_n_epochs must be >= 1, got {every}")
     trainer = L.Trainer(
-        max_epochs=cfg.trainer.max_epochs, max_time=cfg.trainer.max_time, check_val_every_n_epoch=every,
-        accelerator=cfg.trainer.accelerator,
+        max_epochs=cfg.trainer.max_epochs, max_time=cfg.trainer.max_time, accelerator=cfg.trainer.accelerator,
+        check_val_every_n_epoch=cfg.trainer.val_every_n_epochs,
         devices=cfg.trainer.devices, precision=cfg.trainer.precision, logger=_loggers(cfg, folder),
         callbacks=checkpoint_callbacks(folder), default_root_dir=folder, log_every_n_steps=cfg.trainer.log_every_n_steps,
         deterministic=False, enable_model_summary=False)

@@ -241,8 +241,9 @@ def test_validation_every_n_epochs_keeps_last_checkpoint_every_epoch(tiny_data, 
     capsys.readouterr()
     for bad, message in (("0", "trainer.val_every_n_epochs must be >= 1, got 0"),
                          ("true", "trainer.val_every_n_epochs=true: expected int")):
-        assert main([*args, f"trainer.val_every_n_epochs={bad}"]) == 2
+        assert main([*args, f"run.dir={tmp_path / 'bad'}", f"trainer.val_every_n_epochs={bad}"]) == 2
         assert message in capsys.readouterr().err
+        assert not (tmp_path / "bad").exists()  # refused before the run folder is made
 
 
 def test_two_process_ddp_fit_trains_together_and_evaluates_once(tiny_data, tmp_path) -> None:

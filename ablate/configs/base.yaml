@@ -26,7 +26,7 @@ trainer:
   accelerator: auto
   devices: 1
   precision: auto     # auto: bf16-mixed where bf16 is native (AMX / AVX-512 BF16 CPUs, bf16 GPUs), else 32-true
-  compile: false      # torch.compile the network for training steps (CPU bf16: ~1.2x faster steps, after 2-3 min of compiling)
+  compile: false      # torch.compile the network for training steps (CPU bf16: ~1.2x faster steps, after 1-2.5 min of compiling)
   num_workers: 0
   val_every_n_epochs: 1  # val loss (and the best checkpoint) every N epochs; last.ckpt is written every epoch either way
   log_every_n_steps: 10
