@@ -3,6 +3,7 @@ gradient checked against torch's own convolution backward and against finite dif
 
 import pytest
 import torch
+import torch.nn.functional as F
 from torch import Tensor, nn
 
 from backbones.conv import (
@@ -30,6 +31,34 @@ def grads(conv: nn.Module, x: Tensor, g: Tensor, autocast: bool = False):
     return y.detach().float(), x.grad, conv.weight.grad, conv.bias.grad
 
 
+BF16_EPS = torch.finfo(torch.bfloat16).eps  # 2^-7: the gap between 1 and the next bf16
+
+
+def exact_grads(x: Tensor, w: Tensor, g: Tensor, padding: int) -> tuple[Tensor, Tensor, Tensor]:
+    """Input, weight and bias gradients of conv1d in float64 (exact for bf16 inputs up to
+    float64 rounding): x (B, cin, T), w (cout, cin, k), g (B, cout, T)."""
+    x, w = x.double().requires_grad_(True), w.double().requires_grad_(True)
+    b = torch.zeros(w.shape[0], dtype=torch.float64, requires_grad=True)
+    F.conv1d(x, w, b, padding=padding).backward(g.double())
+    return x.grad, w.grad, b.grad
+
+
+def assert_within_bf16_sum_error(got: Tensor, x: Tensor, w: Tensor, g: Tensor, padding: int, roundings: int,
+                                 which: int) -> None:
+    """Each gradient entry is a sum of products; summed in bf16 with at most ``roundings``
+    roundings of a partial sum (each off by at most eps/2 of it, and a partial sum is at most
+    the sum of |terms|), an entry is within ``roundings * eps/2 * sum |terms|`` of the exact
+    value. ``sum |terms|`` is the same gradient of |x|, |w|, |g|: it grows with the reduction
+    length (B*T terms for the weight, cout*k for the input), as the error of a long sum does.
+    The bound holds whatever the order of the sum (oneDNN's on an AVX2 CPU, where bf16 is
+    emulated, is not the one on a CPU with AMX), and a wrong gradient is off by about the
+    entry itself, far more."""
+    exact = exact_grads(x, w, g, padding)[which]
+    bound = roundings * BF16_EPS / 2 * exact_grads(x.abs(), w.abs(), g.abs(), padding)[which]
+    excess = (got.double() - exact).abs() - bound
+    assert excess.max() <= 0, f"off by {float(excess.max())} more than the bf16 bound"
+
+
 
 def test_window_columns_are_the_padded_windows():
     x = torch.arange(2 * 3 * 4, dtype=torch.float32).view(2, 3, 4)
@@ -50,18 +79,27 @@ def test_matches_nn_conv1d_under_bf16_autocast(kernel, cin, cout, length):
         assert fast.uses_matmul_grad(x)
     (ya, *ga), (yb, *gb) = grads(reference, x, g, autocast=True), grads(fast, x, g, autocast=True)
     assert torch.equal(yb, ya)  # the same bf16 convolution
-    for a, b in zip(ga, gb):
+    bf16 = [t.bfloat16() for t in (x, reference.weight.detach(), g)]  # what autocast computes with
+    for which, (a, b) in enumerate(zip(ga, gb)):
         assert a.dtype == b.dtype == torch.float32
-        assert (b - a).abs().max() <= 0.01 * a.abs().max()  # bf16 rounding of sums taken in another order
+        # ours sums in fp32 and rounds once (one bf16 rounding); torch's own on a CPU without
+        # native bf16 rounds partial sums too (measured up to 0.94 eps * sum |terms| on an
+        # AMD EPYC): both are held to the bound of their summation, against float64
+        assert_within_bf16_sum_error(b, *bf16, kernel // 2, roundings=2, which=which)
+        assert_within_bf16_sum_error(a, *bf16, kernel // 2, roundings=4, which=which)
 
 
 def test_matches_nn_conv1d_with_bf16_weights():
     reference, fast = twins(128, 16, 5, torch.bfloat16)
     x, g = torch.randn(4, 128, 8, dtype=torch.bfloat16), torch.randn(4, 16, 8)
     assert fast.uses_matmul_grad(x)
-    for a, b in zip(grads(reference, x, g), grads(fast, x, g)):
-        assert a.dtype == b.dtype
-        assert (b.float() - a.float()).abs().max() <= 0.01 * a.float().abs().max()
+    (ya, *ga), (yb, *gb) = grads(reference, x, g), grads(fast, x, g)
+    assert torch.equal(yb, ya)
+    bf16 = (x, reference.weight.detach(), g.bfloat16())
+    for which, (a, b) in enumerate(zip(ga, gb)):
+        assert a.dtype == b.dtype == torch.bfloat16
+        assert_within_bf16_sum_error(b, *bf16, 2, roundings=2, which=which)
+        assert_within_bf16_sum_error(a, *bf16, 2, roundings=4, which=which)
 
 
 def test_fp32_keeps_torch_own_gradient():
