@@ -126,11 +126,45 @@ def summarize(rows: list[dict]) -> dict:
 
 
 def result_tag(overrides: list[str]) -> str:
-    """A file-name-safe tag for results of these eval settings (folders and paths left out):
-    ``["split=val", "ode_steps=100"]`` -> ``"-splitval-ode_steps100"``; none -> ``"-eval"``."""
-    parts = [re.sub(r"[^A-Za-z0-9._]+", "", o.replace("=", "")) for o in overrides
-             if not o.startswith(("run.", "data.path="))]
-    return "-" + "-".join(parts) if parts else "-eval"
+    """A file-name-safe tag for results of these eval settings (folders and paths left out),
+    distinct for distinct settings: ``["split=val", "ode_steps=100"]`` ->
+    ``"-splitval-ode_steps100"``; none -> ``"-eval"``.
+
+    One part per override, joined by ``-``. Characters other than ``a-z0-9._`` are written
+    ``~xx`` (their UTF-8 bytes in hex), so no part holds a ``-``. An override keeps the readable
+    ``keyvalue`` form when its key can be read back: the key is letters, ``_`` and ``.`` and
+    the value starts with a digit or an escaped character (``refine_lr=1e-3`` ->
+    ``refine_lr1e~2d3``, ``refine_stop_rho=-0.5`` -> ``refine_stop_rho~2d0.5``), or the key is
+    ``split`` or ``env`` and the value is letters, ``_`` and ``.`` (``splitval``). Any other
+    override is ``~`` and the whole override escaped (``precision=bf16`` ->
+    ``~precision~3dbf16``). A tag over 200 characters is cut to 180 and ends in ``--`` and 16
+    hex digits of a SHA-256 of the overrides, so file names stay well under 255 bytes."""
+    import hashlib
+
+    safe = set("abcdefghijklmnopqrstuvwxyz0123456789._")
+    key_chars = safe - set("0123456789")
+
+    def escape(text: str) -> str:
+        return "".join(c if c in safe else "".join(f"~{b:02x}" for b in c.encode("utf-8", "surrogatepass"))
+                       for c in text)
+
+    def part(item: str) -> str:
+        key, sep, value = item.partition("=")
+        value = escape(value)
+        if sep and key in ("env", "split") and set(value) <= key_chars:  # no other part is all key_chars
+            return key + value
+        if sep and re.fullmatch(r"[a-z_.]+", key) and value and value[0] not in key_chars:
+            return key + value  # the key ends where the first digit or ~ starts
+        return "~" + escape(item)
+
+    kept = [o for o in overrides if not o.startswith(("run.", "data.path="))]
+    if not kept:
+        return "-eval"
+    tag = "-" + "-".join(part(o) for o in kept)
+    if len(tag) > 200:  # short tags never hold "--"
+        text = "".join(f"{len(o)}:{o}" for o in kept).encode("utf-8", "surrogatepass")
+        tag = tag[:180] + "--" + hashlib.sha256(text).hexdigest()[:16]
+    return tag
 
 
 def write_results(folder: Path, rows: list[dict], summary: dict, settings: dict, tag: str = "") -> Path:
