@@ -5,16 +5,21 @@ random stream ``default_rng([seed, i])`` for its objects, start states and contr
 and the validation split iff ``i % 5 == 4`` (20%, and 20% of every template). A shard holds
 ``shard_size`` consecutive specifications and is solved as one batch, so its bytes depend
 only on the settings and the seed: an interrupted run resumes at the first missing shard and
-ends with the same dataset as an uninterrupted one.
+ends with the same dataset as an uninterrupted one. One run at a time writes a folder: it
+holds an exclusive ``flock`` on ``.ablate-data.lock`` there (released when the run ends, even
+if it is killed), and a second run is refused.
 """
 
 from __future__ import annotations
 
 import contextlib
+import fcntl
+import json
 import logging
 import multiprocessing
 import os
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -23,13 +28,14 @@ import torch
 from tqdm import tqdm
 
 import envs
-from ablate.config import apply_overrides, to_dict
+from ablate.config import ConfigError, apply_overrides, to_dict
 from ablate.data.shards import (
     CONFIG,
     MANIFEST,
     SCHEMA_VERSION,
     DatasetError,
     Shard,
+    expected_fields,
     read_json,
     read_shard,
     shard_is_complete,
@@ -42,6 +48,11 @@ from ablate.stl.templates import TEMPLATES
 
 log = logging.getLogger(__name__)
 VAL_EVERY = 5  # spec i is in the validation split iff i % VAL_EVERY == VAL_EVERY - 1
+LOCK = ".ablate-data.lock"
+# smallest allowed value of each setting that counts something (seed: default_rng needs >= 0)
+MINIMUM = {"n_specs": 1, "demos_per_spec": 1, "workers": 1, "seed": 0, "shard_size": 1,
+           "solver.starts": 1, "solver.inits": 1, "solver.iterations": 1, "solver.check_every": 1}
+POSITIVE = ("solver.lr", "solver.tau")  # must be > 0
 
 
 @dataclass
@@ -62,6 +73,24 @@ class DataConfig:
 
     def solver_config(self) -> SolverConfig:
         return replace(self.solver, stop_starts=self.demos_per_spec if self.early_stop else 0)
+
+
+def check_config(config: DataConfig) -> None:
+    """Refuse settings that cannot make a dataset, naming the key, its value and the range."""
+    def get(key: str):
+        value = config
+        for part in key.split("."):
+            value = getattr(value, part)
+        return value
+
+    for key, low in MINIMUM.items():
+        value = get(key)
+        if isinstance(value, bool) or not isinstance(value, int) or value < low:
+            raise ConfigError(f"data setting {key}={value!r} is out of range: it must be an integer >= {low}")
+    for key in POSITIVE:
+        value = get(key)
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not value > 0:
+            raise ConfigError(f"data setting {key}={value!r} is out of range: it must be a number > 0")
 
 
 def env_defaults(config: DataConfig) -> DataConfig:
@@ -126,7 +155,8 @@ def generate_shard(config: DataConfig, index: int) -> Shard:
     ids_arr = np.array(ids, dtype=np.int64)
     return Shard(
         attrs={"schema_version": SCHEMA_VERSION, "env": config.env, "seed": config.seed,
-               "first_spec": first, "n_specs": len(ids)},
+               "first_spec": first, "n_specs": len(ids),
+               "settings": json.dumps(content_settings(config), sort_keys=True)},
         specs={
             "spec_index": ids_arr,
             "formula": np.array([str(t.formula) for t in tasks], dtype=object),
@@ -164,34 +194,95 @@ def _work(job: tuple[DataConfig, Path, int]) -> int:
     return int(shard.attrs["n_specs"])
 
 
-def _check_settings(root: Path, config: DataConfig) -> None:
-    """Refuse to mix settings in one folder; record them on first use."""
-    wanted = content_settings(config)
-    path = root / CONFIG
-    if path.exists():
-        have = read_json(path)
-        diff = sorted(k for k in set(have) | set(wanted) if have.get(k) != wanted.get(k))
-        if diff:
+@contextlib.contextmanager
+def dataset_lock(root: Path) -> Iterator[Path]:
+    """Hold the folder's lock file (an exclusive, non-blocking ``flock``) or refuse; the lock
+    file is removed on the way out, and the kernel releases the lock if the process dies."""
+    path = Path(root) / LOCK
+    while True:
+        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            os.close(fd)
             raise DatasetError(
-                f"{root} holds a dataset made with other settings ({', '.join(diff)}); "
-                "choose another out= or delete the folder"
-            )
-    else:
-        write_json(path, wanted)
+                f"{root}: another `ablate data` run is writing this dataset: a live process holds the lock "
+                f"{path}; wait for it to end (or stop it), then rerun (the lock is released when that "
+                "process exits, even if it is killed, so a leftover lock file never blocks)"
+            ) from None
+        try:  # the last holder may have removed the file between our open and our lock
+            same = os.path.samestat(os.fstat(fd), os.stat(path))
+        except FileNotFoundError:
+            same = False
+        if same:
+            break
+        os.close(fd)
+    try:
+        yield path
+    finally:
+        os.unlink(path)
+        os.close(fd)
+
+
+def _check_settings(root: Path, config: DataConfig) -> None:
+    """Refuse to mix settings in one folder: ``config.json``, ``dataset.json`` and the shard
+    files there must all be of these settings. Writes nothing."""
+    wanted = content_settings(config)
+    for path in (root / CONFIG, root / MANIFEST):
+        if path.exists():
+            have = read_json(path)
+            have = have.get("settings", {}) if path.name == MANIFEST and isinstance(have, dict) else have
+            if not isinstance(have, dict):
+                raise DatasetError(f"{path}: not a settings record; delete the folder or choose another out=")
+            diff = sorted(k for k in set(have) | set(wanted) if have.get(k) != wanted.get(k))
+            if diff:
+                raise DatasetError(
+                    f"{root} holds a dataset made with other settings ({', '.join(diff)}), as its "
+                    f"{path.name} records; choose another out= or delete the folder"
+                )
+    names = {shard_path(root, i).name for i in range(config.n_shards)}
+    extra = sorted(p.name for p in root.glob("shard-*.h5") if p.name not in names)
+    if extra:
+        raise DatasetError(
+            f"{root} holds {extra[0]}, beyond the {config.n_shards} shards of these settings: another "
+            "dataset's; choose another out= or delete the folder"
+        )
+
+
+def _is_complete(root: Path, config: DataConfig) -> bool:
+    """True if the folder holds the finished dataset of these settings (read-only check)."""
+    if not ((root / MANIFEST).exists() and (root / CONFIG).exists()):
+        return False
+    _check_settings(root, config)
+    return True
 
 
 def run(config: DataConfig, progress: bool = True) -> Path:
     """Generate (or finish) the dataset; returns its folder. Idempotent."""
+    check_config(config)
     envs.make(config.env)  # fail fast on an unknown env, listing the choices
-    if config.n_specs < 1 or config.shard_size < 1 or config.workers < 1:
-        raise ValueError("n_specs, shard_size and workers must be >= 1")
     root = dataset_dir(config)
-    root.mkdir(parents=True, exist_ok=True)
-    _check_settings(root, config)
-    if (root / MANIFEST).exists():
+    if _is_complete(root, config):  # no lock: a finished dataset may be on read-only storage
         log.info("dataset already complete: %s", root)
         return root
-    todo = [i for i in range(config.n_shards) if not shard_is_complete(shard_path(root, i))]
+    root.mkdir(parents=True, exist_ok=True)
+    with dataset_lock(root):
+        _check_settings(root, config)
+        settings = content_settings(config)
+        if (root / MANIFEST).exists():  # finished; only its config.json was gone
+            write_json(root / CONFIG, settings)
+            return root
+        # a shard of other settings is refused here, before config.json records these
+        todo = [i for i in range(config.n_shards)
+                if not shard_is_complete(shard_path(root, i), expected_fields(settings, i))]
+        if not (root / CONFIG).exists():
+            write_json(root / CONFIG, settings)
+        _generate(root, config, todo, progress)
+    return root
+
+
+def _generate(root: Path, config: DataConfig, todo: list[int], progress: bool) -> None:
+    """Write the shards ``todo``, then ``dataset.json``."""
     done = config.n_specs - sum(
         min(config.shard_size, config.n_specs - i * config.shard_size) for i in todo
     )
@@ -211,15 +302,17 @@ def run(config: DataConfig, progress: bool = True) -> Path:
     manifest = build_manifest(root, config, time.perf_counter() - start, len(todo))
     write_json(root / MANIFEST, manifest)
     log.info(format_summary(manifest))
-    return root
 
 
 def build_manifest(root: Path, config: DataConfig, seconds: float, generated: int) -> dict:
     """Summary per template and normalisation statistics over the training demos."""
     per_template = {t: {"specs": 0, "solved": 0, "fully_solved": 0, "demos": 0} for t in TEMPLATES}
     sums: dict[str, list] = {"states": [], "controls": []}
+    checksums = {}
     for i in range(config.n_shards):
-        shard = read_shard(shard_path(root, i))
+        path = shard_path(root, i)
+        shard = read_shard(path, expect=expected_fields(content_settings(config), i))
+        checksums[path.name] = shard.sha256
         for template, n in zip(shard.specs["template"], shard.specs["n_demos"]):
             row = per_template[TEMPLATES[template]]
             row["specs"] += 1
@@ -242,6 +335,7 @@ def build_manifest(root: Path, config: DataConfig, seconds: float, generated: in
         "schema_version": SCHEMA_VERSION,
         "settings": content_settings(config),
         "shards": [shard_path(root, i).name for i in range(config.n_shards)],
+        "checksums": checksums,  # sha256 of each shard file, checked on every read
         "templates": per_template,
         "stats": stats,
         "seconds_last_run": round(seconds, 2),

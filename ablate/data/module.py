@@ -14,7 +14,7 @@ from torch import Tensor
 from torch.utils.data import DataLoader, Dataset
 
 from ablate.data.collate import collate_graphs, collate_sequences  # noqa: F401 (re-exported)
-from ablate.data.shards import MANIFEST, DatasetError, read_json, read_shard
+from ablate.data.shards import MANIFEST, DatasetError, dataset_shards, read_json
 from ablate.stl import Formula, parse
 from ablate.stl.encode import graph
 
@@ -62,7 +62,8 @@ class DemoDataset(Dataset):
 
 
 def load_dataset(root: Path) -> tuple[dict, dict[str, np.ndarray], dict[str, np.ndarray]]:
-    """Manifest, specs and demos of a complete dataset, shards concatenated."""
+    """Manifest, specs and demos of a complete dataset, shards concatenated (each checked
+    against its checksum in ``dataset.json`` and the dataset's settings)."""
     root = Path(root)
     if not (root / MANIFEST).exists():
         raise DatasetError(
@@ -70,7 +71,9 @@ def load_dataset(root: Path) -> tuple[dict, dict[str, np.ndarray], dict[str, np.
             "run `ablate data ...` with the same settings to finish it"
         )
     manifest = read_json(root / MANIFEST)
-    shards = [read_shard(root / name) for name in manifest["shards"]]
+    shards = list(dataset_shards(root, manifest))
+    if not shards:
+        raise DatasetError(f"{root / MANIFEST}: lists no shards; regenerate the dataset with `ablate data`")
     specs = {k: np.concatenate([s.specs[k] for s in shards]) for k in shards[0].specs}
     demos = {k: np.concatenate([s.demos[k] for s in shards]) for k in shards[0].demos}
     return manifest, specs, demos

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import envs
 from ablate.data.generate import DataConfig, dataset_dir
-from ablate.data.shards import MANIFEST, DatasetError, read_json, read_shard
+from ablate.data.shards import MANIFEST, DatasetError, dataset_shards, read_json
 from ablate.stl import parse
 from ablate.stl.templates import TEMPLATES
 
@@ -37,8 +37,7 @@ def show(config: ShowConfig) -> Path:
     if wanted is None:
         raise ValueError(f"split must be train, val or all, got {config.split!r}")
     scenes = []
-    for name in manifest["shards"]:
-        shard = read_shard(root / name)
+    for shard in dataset_shards(root, manifest):
         for j, index in enumerate(shard.specs["spec_index"]):
             if shard.specs["split"][j] not in wanted or shard.specs["n_demos"][j] == 0:
                 continue
