@@ -14,6 +14,8 @@ from typing import Sequence, TypeVar
 from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
+from ablate import config_rules
+
 T = TypeVar("T")
 
 
@@ -112,21 +114,30 @@ def compose(overrides: Sequence[str] = ()) -> DictConfig:
             near = difflib.get_close_matches(key, [k for k in valid if not k.endswith(".name")], n=1)
             hint = f"; did you mean {near[0]!r}?" if near else ""
             raise ConfigError(f"unknown key {key!r}{hint}")
+    merged = merge_typed(cfg, dotted)
+    from backbones.networks import NETWORKS
+
+    if merged.model.net not in NETWORKS:
+        raise ConfigError(f"model.net={merged.model.net}: unknown network; choose one of {sorted(NETWORKS)}")
+    config_rules.check(merged)
+    return merged
+
+
+def merge_typed(cfg: DictConfig, dotted: Sequence[tuple[str, str]]) -> DictConfig:
+    """``cfg`` with the ``(key, text)`` overrides merged, each value type-checked against the
+    value it replaces (YAML configs carry no types). Where a key is given twice the last one
+    is used, and that is the one an error quotes."""
     try:
         merged = OmegaConf.merge(cfg, OmegaConf.from_dotlist([f"{k}={v}" for k, v in dotted]))
     except OmegaConfBaseException as exc:
         key = getattr(exc, "full_key", None)
         reason = str(exc).splitlines()[0]
         raise ConfigError(f"{key}: {reason}" if key else reason) from None
-    for key, text in dotted:  # YAML configs carry no types: check against the defaults
+    for key, text in dict(dotted).items():  # the last value of each key: the one in use
         old, new = OmegaConf.select(cfg, key), OmegaConf.select(merged, key)
         numeric = isinstance(old, float) and isinstance(new, int) and not isinstance(new, bool)
         if old is not None and type(old) is not type(new) and not numeric:  # None: any type
             raise ConfigError(f"{key}={text}: expected {type(old).__name__}, like the default {old!r}")
-    from backbones.networks import NETWORKS
-
-    if merged.model.net not in NETWORKS:
-        raise ConfigError(f"model.net={merged.model.net}: unknown network; choose one of {sorted(NETWORKS)}")
     return merged
 
 

@@ -18,10 +18,11 @@ from omegaconf import DictConfig, OmegaConf, open_dict
 import backbones
 import encoders
 import envs
-from ablate.config import compose, group_kwargs, model_name
+from ablate import config_rules, run_folder
+from ablate.config import ConfigError, compose, group_kwargs, merge_typed, model_name
 from ablate.data import generate
 from ablate.data.module import Normalizer, STLDataModule, load_dataset
-from ablate.data.shards import read_json, write_json
+from ablate.data.shards import read_json, write_json, write_text
 from ablate.evaluate import eval_specs, evaluate, summarize, write_results
 from ablate.methods.learned import Learned, LearnedConfig
 from ablate.planner import Planner
@@ -70,12 +71,10 @@ def _git_commit() -> str:
 
 
 def _loggers(cfg: DictConfig, folder: Path) -> list:
-    from lightning.pytorch.loggers import CSVLogger, WandbLogger
+    from lightning.pytorch.loggers import WandbLogger
 
-    loggers = [CSVLogger(folder, name="logs", version="")]
+    loggers = [run_folder.csv_logger(folder)]
     if cfg.logger.wandb != "disabled":
-        if cfg.logger.wandb not in ("online", "offline"):
-            raise ValueError(f"logger.wandb must be online, offline or disabled, got {cfg.logger.wandb!r}")
         loggers.append(WandbLogger(save_dir=str(folder), mode=cfg.logger.wandb, project="ablate",
                                    name=folder.name, config=OmegaConf.to_container(cfg)))
     return loggers
@@ -84,42 +83,50 @@ def _loggers(cfg: DictConfig, folder: Path) -> list:
 def fit(overrides: list[str]) -> Path | None:
     """Train as configured, evaluate, write the run folder; returns it.
 
-    With ``trainer.devices`` > 1 (DDP), Lightning starts one more process per device, each
-    running the same command: they train together, then only global rank 0 evaluates and
-    returns the folder; the others return None."""
+    Every value is checked (compose), the folder claimed (:func:`ablate.run_folder.claim`:
+    a used folder is refused unless resumed or overwritten), the data, the planner and the
+    trainer built, all before the folder is written to. With ``trainer.devices`` > 1 (DDP),
+    Lightning starts one more process per device, each running the same command: they train
+    together, then only global rank 0 evaluates and returns the folder; the others return None."""
     import lightning as L
 
     cfg = compose(overrides)
-    if cfg.trainer.val_every_n_epochs < 1:  # compose() has checked that it is an int
-        raise ValueError(f"trainer.val_every_n_epochs must be >= 1, got {cfg.trainer.val_every_n_epochs}")
     L.seed_everything(cfg.seed, workers=True)
     folder = run_dir(cfg)
-    folder.mkdir(parents=True, exist_ok=True)
+    extra = run_folder.is_extra_process()  # rank 0 alone claims and writes the folder
+    checkpoint = None if extra else run_folder.claim(folder, cfg)
+    if extra:
+        last = folder / "checkpoints" / "last.ckpt"
+        checkpoint = run_folder.load_checkpoint(last) if cfg.run.resume and last.exists() else None
     root = dataset_root(cfg)
     manifest, _, _ = load_dataset(root)
     if manifest["settings"]["env"] != cfg.env.name:
         raise ValueError(f"{root} holds {manifest['settings']['env']} data, but env={cfg.env.name}")
-    cfg = OmegaConf.merge(cfg, {"data": {"path": str(root)}})  # the run reads this folder from now on
     precision = trainer_precision(cfg.trainer.precision, _device(cfg))  # "auto" -> what this machine runs
-    cfg = OmegaConf.merge(cfg, {"trainer": {"precision": precision}})
-    OmegaConf.save(cfg, folder / "config.yaml")
-    (folder / "git.txt").write_text(_git_commit() + "\n")
-    write_json(folder / "stats.json", manifest["stats"])
+    cfg = OmegaConf.merge(cfg, {"data": {"path": str(root)}, "trainer": {"precision": precision},
+                                "run": {"dir": str(folder)}})  # what the run reads and does from now on
     planner, env = build_planner(cfg, manifest["stats"])
     if cfg.trainer.compile:
         compile_for_training(planner.backbone)
     module = STLDataModule(root, batch_size=cfg.trainer.batch_size, featurize=type(planner.encoder).featurize,
                            collate=type(planner.encoder).collate, num_workers=cfg.trainer.num_workers)
+    if not extra:
+        folder.mkdir(parents=True, exist_ok=True)
+        if checkpoint is not None:  # the rows of the epoch that was cut short are trained again
+            run_folder.keep_metrics_until(folder / "logs" / "metrics.csv", int(checkpoint["epoch"]))
     trainer = L.Trainer(
         max_epochs=cfg.trainer.max_epochs, max_time=cfg.trainer.max_time, accelerator=cfg.trainer.accelerator,
         check_val_every_n_epoch=cfg.trainer.val_every_n_epochs,
         devices=cfg.trainer.devices, precision=cfg.trainer.precision, logger=_loggers(cfg, folder),
         callbacks=checkpoint_callbacks(folder), default_root_dir=folder, log_every_n_steps=cfg.trainer.log_every_n_steps,
         deterministic=False, enable_model_summary=False)
+    if not extra:
+        run_folder.save_config(folder, cfg)
+        write_text(folder / "git.txt", _git_commit() + "\n")
+        write_json(folder / "stats.json", manifest["stats"])
     last = folder / "checkpoints" / "last.ckpt"
-    resume = cfg.run.resume and last.exists()
-    try:
-        trainer.fit(planner, module, ckpt_path=str(last) if resume else None)
+    try:  # weights_only whatever the environment says (the file was checked by load_checkpoint)
+        trainer.fit(planner, module, ckpt_path=str(last) if checkpoint is not None else None, weights_only=True)
     finally:
         _finish_wandb(trainer)
     if not trainer.is_global_zero:  # a DDP worker: rank 0 evaluates and reports
@@ -172,8 +179,12 @@ def load_run(folder: Path) -> tuple[DictConfig, Planner, object]:
         cfg.eval = OmegaConf.merge(defaults.eval, cfg.eval)
         cfg.model = OmegaConf.merge(defaults.model, cfg.model)
     planner, env = build_planner(cfg, read_json(folder / "stats.json"))
-    state = torch.load(folder / "checkpoints" / "last.ckpt", map_location="cpu", weights_only=True)
-    planner.load_state_dict(state["state_dict"])
+    state = run_folder.load_checkpoint(folder / "checkpoints" / "last.ckpt")
+    try:
+        planner.load_state_dict(state["state_dict"])
+    except RuntimeError as exc:  # e.g. a config.yaml that no longer describes these weights
+        raise run_folder.CheckpointError(f"{folder / 'checkpoints' / 'last.ckpt'}: does not fit the model that "
+                                         f"{folder / 'config.yaml'} describes: {str(exc).splitlines()[0]}") from None
     return cfg, planner.to(_device(cfg)), env
 
 
@@ -181,15 +192,19 @@ def compose_eval(cfg: DictConfig, overrides: list[str]) -> DictConfig:
     """A run's config with ``eval`` overrides (``split=val`` is short for ``splits=[val]``)."""
     dotted = []
     for item in overrides:
-        key, _, value = item.partition("=")
+        key, equals, value = item.partition("=")
+        if not equals:
+            raise ConfigError(f"expected key=value, got {item!r}")
         if key == "split":
             key, value = "splits", f"[{value}]"
         if key not in cfg.eval:
             near = difflib.get_close_matches(key, [*cfg.eval, "split"], n=1)
-            raise ValueError(f"unknown eval key {key!r}" + (f"; did you mean {near[0]!r}?" if near else
-                             f"; keys: {', '.join(cfg.eval)}"))
-        dotted.append(f"eval.{key}={value}")
-    return OmegaConf.merge(cfg, OmegaConf.from_dotlist(dotted))
+            raise ConfigError(f"unknown eval key {key!r}" + (f"; did you mean {near[0]!r}?" if near else
+                              f"; keys: {', '.join(cfg.eval)}"))
+        dotted.append((f"eval.{key}", value))
+    merged = merge_typed(cfg, dotted)  # typed like fit's overrides, ranges checked
+    config_rules.check(merged, prefix="eval.")
+    return merged
 
 
 def learned_config(section: DictConfig) -> LearnedConfig:
@@ -207,6 +222,10 @@ def evaluate_run(folder: Path, planner=None, env=None, cfg: DictConfig | None = 
         cfg, planner, env = load_run(folder)
     if overrides:
         cfg = compose_eval(cfg, overrides)
+    bad = [name for name, p in planner.named_parameters() if not torch.isfinite(p).all()]
+    if bad:
+        raise ValueError(f"{folder}: the model's weights are not finite ({len(bad)} tensors, e.g. {bad[0]}): "
+                         "nothing evaluated; retrain (e.g. with a lower optim.lr)")
     _, specs, demos = load_dataset(dataset_root(cfg))
     items = [it for split in cfg.eval.splits for it in eval_specs(specs, demos, split, cfg.eval.n_specs)]
     method = Learned(env, planner.eval(), learned_config(cfg.eval))

@@ -31,6 +31,10 @@ def adam(params, lr: float) -> torch.optim.Adam:
     return torch.optim.Adam(params, lr=lr, fused=True)
 
 
+class NonFiniteLossError(ValueError):
+    """Training produced a NaN or infinite loss (a learning rate far too high, bad data)."""
+
+
 class Planner(L.LightningModule):
     """encoder: formulas -> (B, d); backbone: ``loss(x1, cond)``, ``sample(cond, steps)``."""
 
@@ -64,7 +68,20 @@ class Planner(L.LightningModule):
             self.log(f"{stage}/auxiliary_loss", aux, **log)
             loss = loss + aux
         self.log(f"{stage}/loss", loss, prog_bar=True, **log)
+        if stage == "train":
+            self._stop_unless_finite(loss)
         return loss
+
+    def _stop_unless_finite(self, loss: Tensor) -> None:
+        """Stop training at the first non-finite training loss (in every DDP process at once):
+        the checkpoints keep the last finite epoch and nothing is evaluated."""
+        bad = not bool(torch.isfinite(loss.detach()))
+        if self._trainer is not None:
+            bad = self.trainer.strategy.reduce_boolean_decision(bad, all=False)
+        if bad:
+            raise NonFiniteLossError(
+                f"training stopped: the training loss is {float(loss)} at epoch {self.current_epoch}, step "
+                f"{self.global_step}; no results written (lower optim.lr, now {self.lr:g}, or check the data)")
 
     def training_step(self, batch: dict, batch_idx: int) -> Tensor:
         return self._loss(batch, "train")

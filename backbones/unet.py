@@ -18,6 +18,8 @@ from torch import Tensor, nn
 from backbones.conv import Conv1d
 from backbones.mish import FusedMish
 
+GROUPS = 8  # GroupNorm groups: every width dim x mult must be a multiple of them
+
 
 def sinusoidal(t: Tensor, dim: int, scale: float = 1000.0) -> Tensor:
     """t: (B,) in [0, 1] -> (B, dim): sin and cos of ``scale * t`` at geometric frequencies."""
@@ -31,7 +33,7 @@ class ConvBlock(nn.Sequential):
     """Conv1d(kernel 5, same length) -> GroupNorm(8) -> Mish: (B, cin, T) -> (B, cout, T)."""
 
     def __init__(self, cin: int, cout: int, kernel: int = 5) -> None:
-        super().__init__(Conv1d(cin, cout, kernel, padding=kernel // 2), nn.GroupNorm(8, cout), FusedMish())
+        super().__init__(Conv1d(cin, cout, kernel, padding=kernel // 2), nn.GroupNorm(GROUPS, cout), FusedMish())
 
 
 class ResBlock(nn.Module):

@@ -106,7 +106,10 @@ def read_record(results: Path) -> dict:
     """One results file with its run's description, metrics and base label (not yet told apart)."""
     folder = results.parent
     data = json.loads(results.read_text())
-    settings, metrics = data.get("eval", {}), data["metrics"]
+    problem = results_problem(data)
+    if problem:
+        raise ValueError(problem)
+    settings, metrics = data.get("eval") or {}, data["metrics"]
     config = _read_yaml(folder / "config.yaml")
     cell = json.loads((folder / "cell.json").read_text()) if (folder / "cell.json").exists() else {}
     method = settings.get("method") or config.get("method")
@@ -130,6 +133,28 @@ def read_record(results: Path) -> dict:
     }
     record["label"] = base_label(record)
     return record
+
+
+def results_problem(data) -> str | None:
+    """What makes a parsed results file unusable (None where it is fine): its ``eval`` block
+    must be a mapping (or empty), ``metrics`` a mapping of split -> mapping of numbers."""
+    if not isinstance(data, dict):
+        return "not a JSON object"
+    if not isinstance(data.get("eval") or {}, dict):
+        return "'eval' is not a mapping"
+    metrics = data.get("metrics")
+    if not isinstance(metrics, dict):
+        return "no 'metrics' mapping"
+    for split, m in metrics.items():
+        if not isinstance(m, dict):
+            return f"metrics.{split} is not a mapping"
+        for key in (*BASE_METRICS, "n_specs"):
+            value = m.get(key)
+            if value is not None and (isinstance(value, bool) or not isinstance(value, (int, float))):
+                return f"metrics.{split}.{key} is {value!r}, not a number"
+        if not isinstance(m.get("per_template", {}), dict):
+            return f"metrics.{split}.per_template is not a mapping"
+    return None
 
 
 def base_label(record: dict) -> str:
@@ -196,7 +221,9 @@ def gather(root: Path) -> Gathered:
     for path in files:
         try:
             records.append(read_record(path))
-        except (OSError, ValueError, KeyError, TypeError, AttributeError, yaml.YAMLError) as exc:
+        except ValueError as exc:  # json's decode errors too
+            problems.append(f"{path}: cannot read ({exc})")
+        except (OSError, KeyError, TypeError, AttributeError, yaml.YAMLError) as exc:
             problems.append(f"{path}: cannot read ({type(exc).__name__}: {exc})")
     disambiguate(records)
     rows = []

@@ -239,7 +239,7 @@ def test_validation_every_n_epochs_keeps_last_checkpoint_every_epoch(tiny_data, 
     read = {n: torch.load(run_dir / "checkpoints" / f"{n}.ckpt", weights_only=True) for n in ("best", "last")}
     assert read["best"]["epoch"] == 1 and read["last"]["epoch"] == 2
     capsys.readouterr()
-    for bad, message in (("0", "trainer.val_every_n_epochs must be >= 1, got 0"),
+    for bad, message in (("0", "trainer.val_every_n_epochs=0: must be >= 1"),
                          ("true", "trainer.val_every_n_epochs=true: expected int")):
         assert main([*args, f"run.dir={tmp_path / 'bad'}", f"trainer.val_every_n_epochs={bad}"]) == 2
         assert message in capsys.readouterr().err

@@ -33,7 +33,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return int(args.func(args) or 0)
-    except (CLIError, ValueError, FileNotFoundError) as exc:
+    except (CLIError, ValueError, OSError) as exc:  # OSError: FileNotFoundError, IsADirectoryError, ...
         if os.environ.get("ABLATE_DEBUG"):
             raise
         print(f"ablate {args.command}: error: {exc}", file=sys.stderr)

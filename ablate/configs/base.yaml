@@ -45,5 +45,6 @@ eval:
 logger:
   wandb: offline      # online | offline | disabled
 run:
-  dir: ""             # default: $ABLATE_HOME/runs/<encoder>-<backbone>-<env>-s<seed>
-  resume: false
+  dir: ""             # default: $ABLATE_HOME/runs/<encoder>-<backbone>[-<net>]-<env>-<scale>-s<seed>
+  resume: false       # true: continue a used run.dir from checkpoints/last.ckpt (the same model settings)
+  overwrite: false    # true: delete a used run.dir first (its checkpoints, logs and results)

@@ -17,6 +17,7 @@ from ablate.data import generate
 from ablate.data.module import load_dataset
 from ablate.evaluate import eval_specs, evaluate, summarize, write_results
 from ablate.methods.base import METHODS
+from ablate.run_folder import RunFolderError, is_used, save_config
 
 log = logging.getLogger(__name__)
 RUN_KEYS = ("env", "seed")
@@ -54,14 +55,30 @@ def evaluate_method(name: str, overrides: list[str], tag: str = "") -> tuple[Pat
     settings = apply_overrides(cls.defaults(env), rest)
     method = cls(env, settings)
     folder = Path(cfg.run.dir) if cfg.run.dir else generate.ablate_home() / "runs" / f"{name}-{cfg.env.name}-s{cfg.seed}"
+    refuse_other_method(folder, name, cfg.env.name)
     folder.mkdir(parents=True, exist_ok=True)
     root = dataset_root(cfg)
     record = {"method": {"name": name, **dataclasses.asdict(settings)}, "env": {"name": cfg.env.name},
               "data": {"path": str(root)}, "seed": cfg.seed, "eval": OmegaConf.to_container(cfg.eval)}
-    OmegaConf.save(OmegaConf.create(record), folder / "config.yaml")
+    save_config(folder, OmegaConf.create(record))
     _, specs, demos = load_dataset(root)
     items = [it for split in cfg.eval.splits for it in eval_specs(specs, demos, split, cfg.eval.n_specs)]
     rows = evaluate(method, env, items, cfg.eval.ood, cfg.seed)
     summary = summarize(rows)
     write_results(folder, rows, summary, {**OmegaConf.to_container(cfg.eval), "method": record["method"]}, tag)
     return folder, summary
+
+
+def refuse_other_method(folder: Path, name: str, env: str) -> None:
+    """A method's folder holds one method on one env (its evaluations under other settings
+    sit beside each other as tagged results): refuse to mix in another method or a trained run."""
+    saved = folder / "config.yaml"
+    if not saved.exists():
+        if folder.is_dir() and is_used(folder):
+            raise RunFolderError(f"run.dir={folder} holds a run without config.yaml; choose another run.dir")
+        return
+    old = OmegaConf.load(saved)
+    held = (OmegaConf.select(old, "method.name"), OmegaConf.select(old, "env.name"))
+    if held != (name, env):
+        what = f"{held[0]} on {held[1]}" if held[0] else "a trained run"
+        raise RunFolderError(f"run.dir={folder} holds {what}, not {name} on {env}; choose another run.dir")

@@ -1,0 +1,106 @@
+"""The values each run-config key allows, checked right after composing, before any work.
+
+A rule is ``(test, allowed)``: ``test(value)`` says whether the value is allowed, ``allowed``
+says what is, in the error (``trainer.max_epochs=0: must be >= 1``). Group keys (``encoder.*``,
+``backbone.*``) apply to whichever member has them. Types are checked before, by
+:func:`ablate.config.compose` against the defaults.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from typing import Any, Callable
+
+from omegaconf import DictConfig, ListConfig, OmegaConf
+
+from backbones.unet import GROUPS as UNET_GROUPS
+
+Rule = tuple[Callable[[Any], bool], str]
+
+PRECISIONS = ("auto", "32-true", "32", "bf16-mixed", "bf16-true", "bf16", "16-mixed", "16-true", "16",
+              "64-true", "64", "transformer-engine")
+ACCELERATORS = ("auto", "cpu", "gpu", "cuda", "mps")
+MAX_TIME = re.compile(r"\d{1,2}:\d{1,2}:\d{1,2}:\d{1,2}")
+
+
+def at_least(low: int) -> Rule:
+    return (lambda v: v >= low), f">= {low}"
+
+
+def positive() -> Rule:
+    return (lambda v: math.isfinite(v) and v > 0), "a finite number > 0"
+
+
+def non_negative() -> Rule:
+    return (lambda v: math.isfinite(v) and v >= 0), "a finite number >= 0"
+
+
+def one_of(*choices: str) -> Rule:
+    return (lambda v: v in choices), "one of " + ", ".join(choices)
+
+
+def _splits(value) -> bool:
+    return isinstance(value, (list, ListConfig)) and 0 < len(value) == len(set(value)) and set(value) <= {"train", "val"}
+
+
+COUNT = at_least(1)
+RULES: dict[str, Rule] = {
+    "seed": at_least(0),
+    "data.n_specs": COUNT, "data.demos_per_spec": COUNT, "data.seed": at_least(0), "data.workers": COUNT,
+    "model.dim": COUNT, "model.x0_dim": COUNT,
+    "optim.lr": positive(), "optim.final_lr": positive(),
+    "optim.decay_fraction": ((lambda v: 0 < v <= 1), "in (0, 1]"),
+    "trainer.max_epochs": COUNT, "trainer.batch_size": COUNT,
+    "trainer.max_time": ((lambda v: v is None or bool(MAX_TIME.fullmatch(str(v)))), "DD:HH:MM:SS (or null)"),
+    "trainer.accelerator": one_of(*ACCELERATORS),
+    "trainer.devices": ((lambda v: v >= 1 or v == -1), ">= 1 (or -1: every device)"),
+    "trainer.precision": one_of(*PRECISIONS),
+    "trainer.num_workers": at_least(0), "trainer.val_every_n_epochs": COUNT, "trainer.log_every_n_steps": COUNT,
+    "eval.n_specs": COUNT, "eval.samples": COUNT, "eval.ode_steps": COUNT, "eval.ood": at_least(0),
+    "eval.refine_steps": at_least(0), "eval.refine_keep": COUNT, "eval.refine_lr": positive(),
+    "eval.refine_stop_rho": ((lambda v: v is None or math.isfinite(v)), "a finite number (or null)"),
+    "eval.refine_check_every": COUNT, "eval.precision": one_of("auto", "bf16", "fp32"),
+    "eval.splits": (_splits, "a non-empty list of distinct splits from train, val"),
+    "logger.wandb": one_of("online", "offline", "disabled"),
+    "encoder.hidden": COUNT, "encoder.out_dim": COUNT, "encoder.layers": COUNT, "encoder.heads": COUNT,
+    "encoder.ffn": COUNT, "encoder.max_len": COUNT, "encoder.attention": one_of("eager", "sdpa"),
+    "encoder.dropout": ((lambda v: 0 <= v < 1), "in [0, 1)"),
+    "backbone.train_steps": COUNT, "backbone.steps": COUNT, "backbone.clip": positive(),
+    "backbone.guide_steps": at_least(0), "backbone.guide_iters": at_least(0), "backbone.guide_lr": positive(),
+    "backbone.guide_scale": non_negative(), "backbone.margin": non_negative(), "backbone.tau": positive(),
+    "backbone.score_hidden": COUNT, "backbone.score_layers": COUNT, "backbone.score_clip": positive(),
+    "backbone.noise_max": non_negative(), "backbone.score_weight": non_negative(),
+    "backbone.score_margin": non_negative(),
+}
+
+
+class ConfigValueError(ValueError):
+    """A config value of the right type outside what its key allows."""
+
+
+def check(cfg: DictConfig, prefix: str = "") -> None:
+    """Raise :class:`ConfigValueError` for the first key (under ``prefix``) whose value its
+    rule refuses, naming the key, the value in use and what is allowed."""
+    for key, (test, allowed) in RULES.items():
+        if not key.startswith(prefix):
+            continue
+        value = OmegaConf.select(cfg, key, default="<absent>")
+        if isinstance(value, str) and value == "<absent>":
+            continue
+        plain = OmegaConf.to_container(value) if isinstance(value, (DictConfig, ListConfig)) else value
+        try:
+            allowed_value = bool(test(value))
+        except (TypeError, ValueError):  # e.g. a string where a number is wanted (a key with a null default)
+            allowed_value = False
+        if not allowed_value:
+            raise ConfigValueError(f"{key}={plain}: must be {allowed}")
+    if not prefix and cfg.model.net == "unet" and cfg.model.dim % UNET_GROUPS:
+        raise ConfigValueError(f"model.dim={cfg.model.dim}: the U-Net (model.net=unet) needs a multiple of "
+                               f"{UNET_GROUPS} (its GroupNorm groups); or use model.net=mlp")
+    if not prefix and cfg.run.resume and cfg.run.overwrite:
+        raise ConfigValueError("run.resume=true and run.overwrite=true: choose one (continue the run, or delete it)")
+    heads = OmegaConf.select(cfg, "encoder.heads")
+    if not prefix and heads and cfg.encoder.hidden % heads:
+        raise ConfigValueError(f"encoder.hidden={cfg.encoder.hidden}: must be a multiple of "
+                               f"encoder.heads={heads}")
