@@ -23,6 +23,8 @@ from ablate.stl import (
     Until,
     parse,
 )
+from ablate.stl.formula import MAX_BOUND, MAX_NUMBER
+from ablate.stl.parser import MAX_NESTING
 
 A = Circle(0, 0, 1)
 B = Box(1, 1, 2)
@@ -197,8 +199,9 @@ def test_number_forms_accepted():
 
 # hypothesis: random trees print and parse back to themselves
 
-_coord = st.floats(allow_nan=False, allow_infinity=False)  # any finite float, subnormals too
-_size = st.floats(min_value=0.0, exclude_min=True, allow_infinity=False)
+# any float an atom takes (within float32's range, MAX_NUMBER), subnormals too
+_coord = st.floats(min_value=-MAX_NUMBER, max_value=MAX_NUMBER)
+_size = st.floats(min_value=0.0, exclude_min=True, max_value=MAX_NUMBER)
 _atoms = st.one_of(
     st.just(TrueF()),
     st.builds(Circle, _coord, _coord, _size),
@@ -252,8 +255,13 @@ def _check_error(text: str, column: int, reason: str | None = None) -> STLSyntax
     assert m and int(m.group(1)) == column + 1, msg
     # ... and shows the text with a caret under the offending character
     text_line, caret_line = msg.splitlines()[-2:]
-    assert text_line == "  " + text
-    assert caret_line.rstrip() == "  " + " " * column + "^"
+    if len(text) <= 72:
+        assert text_line == "  " + text
+        assert caret_line.rstrip() == "  " + " " * column + "^"
+    else:  # long text: an excerpt around the column, the caret still under the character
+        assert len(text_line) < 90 and caret_line.rstrip().endswith("^")
+        if column < len(text):
+            assert text_line[len(caret_line.rstrip()) - 1] == text[column]
     if reason is not None:
         assert re.search(reason, msg), msg
     return err
@@ -348,6 +356,65 @@ def test_error_missing_interval():
 def test_error_dangling_operator():
     _check_error(f"{a} &", len(a) + 2, "end of input")
     _check_error("!", 1, "end of input")
+
+
+@pytest.mark.parametrize("digit", ["٢", "２", "२", "𝟐", "৩"])
+def test_error_non_ascii_digits(digit):
+    # str.isdigit and float() accept these; the syntax takes ASCII digits only
+    _check_error(f"F[0,{digit}0] {a}", 4, f"unexpected character '{digit}'")
+    _check_error(f"circle(1, {digit}, 0.5)", 10, "unexpected character")
+    _check_error(f"circle(1, 2, 0.{digit})", 15, "unexpected character")
+
+
+def test_error_non_ascii_letters_and_spaces_in_words():
+    _check_error("circlé(0, 0, 1)", 5, "unexpected character 'é'")
+    _check_error(f"{a} \u2227 {b}", len(a) + 1, "unexpected character")  # a logical-and sign
+
+
+def test_error_numbers_beyond_float32_range():
+    _check_error("circle(1e400, 0, 1)", 7, "number 1e400 is too large")
+    _check_error("box(0, -4e38, 1)", 7, "too large")
+    _check_error("sphere(0, 0, 0, " + "9" * 500 + ")", 16, "too large")
+    assert parse(f"circle({MAX_NUMBER!r}, 0, 1)") == Circle(MAX_NUMBER, 0, 1)
+    with pytest.raises(ValueError, match="finite"):
+        Circle(1e39, 0, 1)
+    with pytest.raises(ValueError, match="positive and finite"):
+        Box(0, 0, 1e39)
+
+
+def test_error_time_bounds_too_large():
+    _check_error(f"F[0,{MAX_BOUND + 1}] {a}", 4, f"too large \\(at most {MAX_BOUND}\\)")
+    # more digits than int() converts (4300) is still a located syntax error
+    err = _check_error(f"G[0,{'9' * 5000}] {a}", 4, "too large")
+    assert len(err.reason) < 200
+    assert parse(f"F[0,{'0' * 5000}7] {a}") == Eventually(0, 7, A)
+    assert parse(f"F[0,{MAX_BOUND}] {a}") == Eventually(0, MAX_BOUND, A)
+    with pytest.raises(ValueError, match="at most"):
+        Until(0, MAX_BOUND + 1, A, B)
+
+
+def test_error_nesting_deeper_than_the_limit():
+    ok = "!(" * (MAX_NESTING // 2) + a + ")" * (MAX_NESTING // 2)
+    assert parse(ok).depth == MAX_NESTING // 2 + 1
+    text = "!" + ok
+    _check_error(text, MAX_NESTING, f"nesting deeper than {MAX_NESTING}")  # at the 101st opener
+    _check_error("F[0,1] " * MAX_NESTING + f"G[0,1] {a}", 7 * MAX_NESTING, "nesting deeper")
+
+
+def test_error_display_of_multiline_and_long_text():
+    text = f"{a} &\n\t{b} $"
+    with pytest.raises(STLSyntaxError) as info:
+        parse(text)
+    lines = str(info.value).splitlines()
+    assert len(lines) == 3 and lines[1] == "  " + text.replace("\n", " ").replace("\t", " ")
+    assert lines[2] == "  " + " " * text.index("$") + "^"
+    long = " & ".join([a] * 40) + " & circle(1, 2 3)"
+    with pytest.raises(STLSyntaxError) as info:
+        parse(long)
+    column = long.rindex("3")
+    assert info.value.column == column and f"at column {column + 1}" in str(info.value)
+    _, shown, caret = str(info.value).splitlines()
+    assert len(shown) < 90 and shown[len(caret) - 1] == "3" and shown.startswith("  ...")
 
 
 def test_parse_rejects_non_string():

@@ -14,6 +14,12 @@ import math
 from dataclasses import dataclass
 from typing import ClassVar, Iterator
 
+#: largest time bound (steps) a temporal operator takes; exact in float64, finite in float32
+MAX_BOUND = 10**15
+#: largest coordinate or size (in magnitude) an atom takes: float32's largest value, so that
+#: float32 traces and the float32 encodings of every formula stay finite
+MAX_NUMBER = 3.4028234663852886e38
+
 # Print levels: a child whose level is <= the slot's minimum gets parentheses.
 _OR, _AND, _UNTIL, _PREFIX, _ATOM = range(5)
 
@@ -38,16 +44,20 @@ def _check_interval(a: int, b: int) -> None:
         raise ValueError(f"interval [{a},{b}] has a negative bound")
     if a > b:
         raise ValueError(f"interval [{a},{b}] is empty: a > b")
+    if b > MAX_BOUND:
+        raise ValueError(f"interval [{a},{b}]: bounds must be at most {MAX_BOUND} steps")
 
 
 def _check_size(kind: str, name: str, value: float) -> None:
-    if not (math.isfinite(value) and value > 0):
-        raise ValueError(f"{kind}: {name} must be positive and finite, got {value!r}")
+    if not 0 < value <= MAX_NUMBER:  # NaN fails too
+        raise ValueError(f"{kind}: {name} must be positive and finite (at most {MAX_NUMBER:.4g}, "
+                         f"float32's largest), got {value!r}")
 
 
 def _check_coords(kind: str, coords: tuple[float, ...]) -> None:
-    if not all(math.isfinite(c) for c in coords):
-        raise ValueError(f"{kind}: coordinates must be finite, got {coords!r}")
+    if not all(abs(c) <= MAX_NUMBER for c in coords):  # NaN fails too
+        raise ValueError(f"{kind}: coordinates must be finite (within +-{MAX_NUMBER:.4g}, "
+                         f"float32's largest), got {coords!r}")
 
 
 class Formula:
