@@ -8,6 +8,7 @@ write any signal we want.
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 import pytest
@@ -398,12 +399,41 @@ def test_gradient_finite_at_exact_center(atom, tau):
     assert torch.isfinite(pos.grad).all(), pos.grad
 
 
-@pytest.mark.parametrize("tau", [0.0, -1.0, float("nan")])
-def test_non_positive_tau_raises(tau):
+@pytest.mark.parametrize("tau", [0.0, -1.0, float("nan"), float("inf")])
+def test_non_positive_or_infinite_tau_raises(tau):
     with pytest.raises(ValueError, match="positive temperature"):
         robustness(P, along_x(XS), tau=tau)
     with pytest.raises(ValueError, match="positive temperature"):
         signal(P, along_x(XS), tau=tau)
+
+
+# ----------------------------------------------------------------------------- huge windows
+
+HUGE_WINDOWS = [
+    "F[0,{b}] circle(0, 0, 1)",
+    "G[3,{b}] F[0,{b}] !box(0.5, 0, 1)",
+    "circle(0, 0, 1.5) U[2,{b}] box(1, 1, 1)",
+    "F[0,{b}] (G[1,{b}] circle(0, 0, 2) | circle(1, 1, 0.5) U[0,{b}] circle(0, 0, 1))",
+]
+
+
+@pytest.mark.parametrize("tau", [None, 2.0])
+@pytest.mark.parametrize("text", HUGE_WINDOWS)
+def test_window_bounds_past_the_trace_cost_what_the_trace_length_does(text, tau):
+    # windows are clipped to the trace before anything is allocated: a bound of 1e12 on 65
+    # steps (32 TB before) evaluates as the bound 64 does, to the bit, gradients included
+    g = torch.Generator().manual_seed(0)
+    pos = (torch.rand(4, 65, 2, generator=g, dtype=torch.float64) * 4 - 2).requires_grad_(True)
+    start = time.perf_counter()
+    outs = []
+    for b in (10**12, 2 * 10**7, 64):
+        f = parse(text.format(b=b))
+        rho, sig = robustness(f, pos, tau=tau), signal(f, pos, tau=tau)
+        (grad,) = torch.autograd.grad(rho.sum() + sig.sum(), pos)
+        outs.append((rho.detach(), sig.detach(), grad))
+    assert time.perf_counter() - start < 5
+    for rho, sig, grad in outs[:2]:
+        assert torch.equal(rho, outs[2][0]) and torch.equal(sig, outs[2][1]) and torch.equal(grad, outs[2][2])
 
 
 # ----------------------------------------------------------------------------- bad inputs

@@ -17,10 +17,10 @@ from ablate.stl.formula import (
     Until,
 )
 from ablate.stl.parser import STLSyntaxError, parse
-from ablate.stl.robustness import batch_robustness, robustness, signal
+from ablate.stl.robustness import batch_robustness, finite_or_lowest, robustness, signal
 
 __all__ = [
     "ATOMS", "Always", "And", "Atom", "Box", "Circle", "Cube", "Eventually", "Formula", "Not",
     "Or", "Sphere", "TrueF", "Until", "STLSyntaxError", "parse", "batch_robustness",
-    "robustness", "signal",
+    "finite_or_lowest", "robustness", "signal",
 ]

@@ -13,6 +13,7 @@ formula costs about as much as the parts of the trace its windows actually cover
 from __future__ import annotations
 
 import functools
+import math
 from functools import singledispatch
 from typing import Sequence
 
@@ -148,6 +149,12 @@ class _Eval:
     def full(self, n: int, value: float) -> Tensor:
         return self.like.new_full((self.like.shape[0], n), value)
 
+    def clip(self, a: int, b: int, lo: int) -> int:
+        """``b`` clipped to the trace: for t >= lo the windows [t+a, t+b] and [t+a, t+b']
+        cover the same steps, so memory and time follow the trace length, not the bound
+        (``F[0,1e12]`` on 65 steps allocates as ``F[0,64]``). Needs lo + a <= L - 1."""
+        return min(b, self.length - 1 - lo)
+
     def window(self, node: Formula, a: int, b: int, lo: int, hi: int, largest: bool) -> Tensor:
         """Max (``largest``, for F) or min (for G) of ``node`` over [t+a, t+b], clipped at the
         trace end, for t in [lo, hi): (B, hi - lo). Empty windows give -inf (max), +inf (min)."""
@@ -155,6 +162,7 @@ class _Eval:
         clo, chi = lo + a, min(hi - 1 + b, self.length - 1) + 1
         if clo >= chi:  # every window starts past the trace end
             return self.full(n, identity)
+        b = self.clip(a, b, lo)
         x = _signal(node, self, clo, chi)
         pad = (hi - 1 + b + 1) - chi
         if pad:
@@ -207,11 +215,12 @@ def _(node: Always, ev: _Eval, lo: int, hi: int) -> Tensor:
 @_signal.register
 def _(node: Until, ev: _Eval, lo: int, hi: int) -> Tensor:
     # rho(t) = max_{j < w} min(right(t+a+j), min_{s in [t, t+a+j]} left(s)), t+a+j <= L-1.
-    n, a, w = hi - lo, node.a, node.b - node.a + 1
+    n, a = hi - lo, node.a
     end = min(hi - 1 + node.b, ev.length - 1) + 1  # last needed step + 1
     if lo + a >= end:
         return ev.full(n, -INF)
-    pad = (hi - 1 + node.b + 1) - end
+    b = ev.clip(a, node.b, lo)
+    w, pad = b - a + 1, (hi - 1 + b + 1) - end
     right = _signal(node.right, ev, lo + a, end)
     right = torch.cat([right, ev.full(pad, -INF)], -1) if pad else right
     left = _signal(node.left, ev, lo, end)
@@ -230,8 +239,8 @@ CHUNK_ELEMENTS = 1 << 22
 
 def _evaluate(formulas: Sequence[Formula], pos: Tensor, tau: float | None, steps: int) -> list[Tensor]:
     """Robustness at steps 0..steps-1 of formula i on pos[i] (pos[0] if F = 1): list of (S, steps)."""
-    if tau is not None and not tau > 0:
-        raise ValueError(f"smooth robustness needs a positive temperature, got tau={tau}")
+    if tau is not None and not (tau > 0 and math.isfinite(tau)):
+        raise ValueError(f"smooth robustness needs a positive temperature (finite), got tau={tau}")
     scale = 1.0 if tau is None else float(tau)
     F, S, L = pos.shape[:3]
     # one (S, L) plane per coordinate, so margins read rows rather than strided columns
@@ -285,6 +294,14 @@ def batch_robustness(
     if not formulas:
         return pos.new_zeros(0, pos.shape[1])
     return torch.stack([out[:, 0] for out in _evaluate(formulas, pos, tau, 1)])
+
+
+def finite_or_lowest(rho: Tensor) -> Tensor:
+    """Robustness as a ranking key, for argmax / topk / sort: NaN and +-inf become -inf, so a
+    rollout that went non-finite (NaN states, a diverged trace) is never picked over a real
+    score: (...) -> (...), same dtype. On finite traces +inf (``true``, an empty ``G``
+    window) is the same for every sample of a formula, so turning it down changes no choice."""
+    return torch.where(torch.isfinite(rho), rho, -INF)
 
 
 def _check_pos(pos: Tensor) -> None:
