@@ -84,7 +84,7 @@ def evaluate(method, env, items: list[EvalSpec], ood: int = 0, seed: int = 0,
             rho_pred = robustness(formula, env.positions(plans.predicted))
             best_pred = rho_pred.max().item()
             if env.simulated:  # select by the plan (as the paper), then execute it below
-                chosen = int(rho_pred.argmax())
+                chosen = int(torch.where(rho_pred.isfinite(), rho_pred, -torch.inf).argmax())  # finite_or_lowest
             else:
                 rollout = env.rollout(x0[None].expand(len(plans.controls), -1), plans.controls)
                 best = robustness(formula, env.positions(rollout)).max().item()

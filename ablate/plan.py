@@ -2,19 +2,24 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import math
+import re
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import torch
 
-from ablate.precision import sampling_dtype
-from ablate.stl import parse, robustness
+from ablate.precision import SAMPLING, sampling_dtype
+from ablate.stl import finite_or_lowest, parse, robustness
 
 
 @dataclass
 class PlanConfig:
     run: str = ""  # a finished `ablate fit` run folder
-    x0: list[float] = field(default_factory=list)  # initial state; position only is fine
+    # initial state [x, y] or the full state. Typed Any so that a bad value (x0=abc) reaches
+    # check_config, which says what x0 must be, instead of an OmegaConf type error.
+    x0: Any = None
     samples: int = 256
     ode_steps: int = 10
     precision: str = "auto"  # sampling: auto | bf16 | fp32
@@ -23,12 +28,56 @@ class PlanConfig:
     out: str = ""  # PNG path, default <run>/plan.png
 
 
+_COUNTS = {"samples": 1, "ode_steps": 1, "show": 1}  # key -> smallest allowed value
+_NUMBER = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?|[+-]?(?:nan|inf|infinity)",
+                     re.ASCII | re.IGNORECASE)
+_SEEDS = 2**63  # torch.Generator.manual_seed takes [0, 2^63)
+
+
+def _start_state(value: Any) -> list[float]:
+    """``x0`` as a list of finite floats; ValueError saying what x0 must be."""
+    if value is None:
+        raise ValueError("ablate plan needs x0=[x,y] (the start position) or x0=[...] (the full state)")
+    if not isinstance(value, (list, tuple)):
+        raise ValueError(f"x0 must be a list of numbers like [x,y], got {value!r}")
+    out = []
+    for k, v in enumerate(value):
+        if isinstance(v, str) and _NUMBER.fullmatch(v.strip()):
+            v = float(v)  # YAML leaves nan and inf as strings
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise ValueError(f"x0 must be a list of numbers like [x,y]; x0[{k}] is {v!r}")
+        if not math.isfinite(v):
+            raise ValueError(f"x0 must be finite; x0[{k}] is {v}")
+        out.append(float(v))
+    if not out:
+        raise ValueError("x0 is empty; give the start position, e.g. x0=[x,y]")
+    return out
+
+
+def check_config(config: PlanConfig) -> list[float]:
+    """Every setting that needs no run folder, before any work; returns x0 as floats. A
+    one-line ValueError names the key, its value and what is allowed."""
+    for key, least in _COUNTS.items():
+        value = getattr(config, key)
+        if isinstance(value, bool) or not isinstance(value, int) or value < least:
+            raise ValueError(f"{key} must be an integer >= {least}, got {value!r}")
+    if not 0 <= config.seed < _SEEDS:
+        raise ValueError(f"seed must be an integer in [0, 2^63), got {config.seed}")
+    if config.precision not in SAMPLING:
+        raise ValueError(f"precision must be one of {', '.join(sorted(SAMPLING))}, got {config.precision!r}")
+    if not config.run:
+        raise ValueError("ablate plan needs run=<run folder>")
+    return _start_state(config.x0)
+
+
 def plan(text: str, config: PlanConfig) -> tuple[Path, float, str]:
     """Sample plans, roll them out, draw the best ``show``; returns the PNG, the best
     robustness and what it is of.
 
     Simulated envs (mazes): plans are ranked by their predicted states, the best is executed
     in the simulator and drawn as executed; the robustness returned is the executed one's."""
+    x0 = check_config(config)
+    formula = parse(text)
     import matplotlib
 
     matplotlib.use("Agg")
@@ -36,11 +85,7 @@ def plan(text: str, config: PlanConfig) -> tuple[Path, float, str]:
 
     from ablate.fit import load_run
 
-    formula = parse(text)
-    if not config.run:
-        raise ValueError("ablate plan needs run=<run folder>")
     _, planner, env = load_run(Path(config.run))
-    x0 = list(config.x0)
     planar = env.scene.dim == 2  # the state starts with the (x, y) the predicates read
     if len(x0) != env.state_dim and not (planar and len(x0) == 2):
         choices = [f"{env.state_dim} numbers (the full state)"]
@@ -59,7 +104,7 @@ def plan(text: str, config: PlanConfig) -> tuple[Path, float, str]:
         else:
             states = env.rollout(x0[None].expand(config.samples, -1), controls)
         rho = robustness(formula, env.positions(states))
-    order = rho.argsort(descending=True)[: config.show]
+    order = finite_or_lowest(rho).argsort(descending=True)[: config.show]  # NaN last
     best, what = rho[order[0]].item(), "best robustness"
     if env.simulated:  # the best plan as executed, drawn in place of its plan
         executed = env.execute(x0, predicted[order[0]], controls[order[0]])

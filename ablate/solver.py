@@ -19,7 +19,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from ablate.stl import Atom, batch_robustness
+from ablate.stl import Atom, batch_robustness, finite_or_lowest
 from ablate.stl.templates import sample_start
 from envs.base import Env, Task
 
@@ -150,7 +150,7 @@ def best_per_start(env: Env, formulas, x0_all: Tensor, controls: Tensor, config:
     with torch.no_grad():
         states = env.rollout(x0_all.flatten(0, 1), controls.flatten(0, 1)).view(S, P, T + 1, -1)
         rho = batch_robustness(formulas, env.positions(states)).view(S, K, config.inits)
-        best = rho.argmax(-1)  # (S, K)
+        best = finite_or_lowest(rho).argmax(-1)  # (S, K); NaN never picked over a real score
         pick = (best + torch.arange(K) * config.inits).view(S, K)
 
         def take(x: Tensor) -> Tensor:

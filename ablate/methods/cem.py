@@ -13,7 +13,7 @@ import torch
 from torch import Tensor
 
 from ablate.methods.base import Method, Plans, register
-from ablate.stl import Formula, robustness
+from ablate.stl import Formula, finite_or_lowest, robustness
 
 
 @dataclass(frozen=True)
@@ -49,9 +49,10 @@ class CEM(Method):
                 u = env.clip_controls(mean + std * torch.randn((c.population, *mean.shape), generator=generator))
                 if best_u is not None:
                     u[0] = best_u
-                rho = robustness(formula, env.positions(env.rollout(x0s, u)))
+                # NaN and +-inf rank lowest: a non-finite rollout is never an elite or the best
+                rho = finite_or_lowest(robustness(formula, env.positions(env.rollout(x0s, u))))
                 top = rho.topk(c.elites).indices
-                if rho[top[0]] > best_rho:
+                if best_u is None or rho[top[0]] > best_rho:
                     best_u, best_rho = u[top[0]].clone(), rho[top[0]].item()
                 elite = u[top]
                 mean = c.smoothing * mean + (1 - c.smoothing) * elite.mean(0)

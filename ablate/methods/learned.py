@@ -19,7 +19,7 @@ from torch import Tensor
 from ablate.methods.base import Method, Plans, register
 from ablate.precision import sampling_dtype
 from ablate.solver import SolverConfig, optimize_counted, stop_at
-from ablate.stl import Formula, robustness
+from ablate.stl import Formula, finite_or_lowest, robustness
 
 
 @dataclass(frozen=True)
@@ -67,7 +67,7 @@ def refine(env, formula: Formula, x0: Tensor, controls: Tensor,
     x0s = x0[None].expand(len(controls), -1)
     with torch.no_grad():
         rho = robustness(formula, env.positions(env.rollout(x0s, controls)))
-    keep = rho.topk(min(config.refine_keep, len(controls))).indices
+    keep = finite_or_lowest(rho).topk(min(config.refine_keep, len(controls))).indices  # NaN last
     if config.refine_stop_rho is not None and rho[keep[0]] >= config.refine_stop_rho:
         return controls[:0], env.rollout(x0s[:0], controls[:0]), 0  # nothing to refine
     limit = controls.new_tensor(env.control_limit)
