@@ -69,19 +69,55 @@ def run_show(args: argparse.Namespace) -> int:
     return 0
 
 
-def load_trajectories(path: Path) -> np.ndarray:
-    """Read a (L, d) or (B, L, d) float array; clear errors for anything else."""
+_NPY_MAGIC = b"\x93NUMPY"
+
+
+def _read_npy(path: Path) -> np.ndarray:
+    """The array stored in ``path``; ValueError naming the file for anything unreadable."""
     if not path.exists():
         raise FileNotFoundError(f"{path}: no such file")
+    if path.is_dir():
+        raise ValueError(f"{path}: is a folder, not a .npy file")
     try:
-        array = np.load(path, allow_pickle=False)
-    except ValueError as exc:
-        raise ValueError(f"{path}: not a plain .npy array ({exc})") from None
-    if array.ndim == 2:
-        array = array[None]
-    if array.ndim != 3 or not np.issubdtype(array.dtype, np.number):
+        with path.open("rb") as fh:
+            magic = fh.read(len(_NPY_MAGIC))
+            fh.seek(0)
+            array = np.load(fh, allow_pickle=False) if magic == _NPY_MAGIC else None
+    except (ValueError, OSError, EOFError) as exc:
+        raise ValueError(f"{path}: not a plain .npy array ({_first_line(exc)})") from None
+    if array is None:
+        what = "a zip archive (.npz?)" if magic.startswith(b"PK") else "not a .npy file"
+        raise ValueError(f"{path}: {what}; expected one array saved by numpy.save")
+    return array
+
+
+def _first_line(exc: BaseException) -> str:
+    text = str(exc).strip()
+    return text.splitlines()[0] if text else type(exc).__name__
+
+
+def load_trajectories(path: Path) -> np.ndarray:
+    """Read a (L, d) or (B, L, d) array of finite real numbers as float64 (B, L, d); a one-line
+    ValueError naming the file and the problem for anything else."""
+    array = _read_npy(path)
+    if array.ndim not in (2, 3):
         raise ValueError(f"{path}: expected a numeric array (L, d) or (B, L, d), got {array.shape}")
-    return array.astype(np.float64)
+    kind = array.dtype.kind
+    if kind not in "iuf" or array.dtype.fields is not None:
+        raise ValueError(f"{path}: expected real numbers (int or float), got dtype {array.dtype}")
+    if 0 in array.shape:
+        raise ValueError(f"{path}: empty array of shape {array.shape}: need at least one trajectory, "
+                         "one step and one coordinate")
+    with np.errstate(over="ignore"):  # float128 beyond float64 becomes inf, refused below
+        out = array.astype(np.float64)
+    bad = ~np.isfinite(out)
+    if bad.any():
+        first = tuple(int(i) for i in np.argwhere(bad)[0])
+        names = ("trajectory", "step", "coordinate")[3 - array.ndim:]
+        where = ", ".join(f"{n} {i}" for n, i in zip(names, first))
+        raise ValueError(f"{path}: positions must be finite, found {array[first]} at index {first} "
+                         f"({where}); {int(bad.sum())} of {bad.size} values are not finite")
+    return out if array.ndim == 3 else out[None]
 
 
 def run_rho(args: argparse.Namespace) -> int:
@@ -89,6 +125,10 @@ def run_rho(args: argparse.Namespace) -> int:
 
     formula = parse(args.formula)
     pos = torch.from_numpy(load_trajectories(args.trajectories))
+    need = max((n.dim for n in formula.walk() if isinstance(n, Atom)), default=0)
+    if pos.shape[2] < need:
+        raise ValueError(f"{args.trajectories}: the formula's {need}-D atoms need {need} coordinates "
+                         f"per step, the trajectories have {pos.shape[2]} (shape {tuple(pos.shape)})")
     if pos.shape[1] < formula.horizon:
         print(f"note: trace has {pos.shape[1]} steps, the formula looks {formula.horizon} ahead; "
               "windows are clipped at the trace end")
