@@ -26,6 +26,7 @@ from tqdm import tqdm
 
 from ablate.data.shards import write_csv, write_json
 from ablate.stl import parse, robustness
+from ablate.stl.robustness import finite_or_lowest
 from ablate.stl.augment import augment
 from ablate.stl.templates import TEMPLATES
 
@@ -82,12 +83,12 @@ def evaluate(method, env, items: list[EvalSpec], ood: int = 0, seed: int = 0,
         plans = method.plan(formula, x0, generator)
         with torch.no_grad():
             rho_pred = robustness(formula, env.positions(plans.predicted))
-            best_pred = rho_pred.max().item()
-            if env.simulated:  # select by the plan (as the paper), then execute it below
-                chosen = int(torch.where(rho_pred.isfinite(), rho_pred, -torch.inf).argmax())  # finite_or_lowest
-            else:
+            chosen = int(finite_or_lowest(rho_pred).argmax())  # a NaN sample never wins, nor hides the best
+            best_pred = rho_pred[chosen].item()
+            if not env.simulated:  # simulated: select by the plan (as the paper), execute it below
                 rollout = env.rollout(x0[None].expand(len(plans.controls), -1), plans.controls)
-                best = robustness(formula, env.positions(rollout)).max().item()
+                rho = robustness(formula, env.positions(rollout))
+                best = rho[finite_or_lowest(rho).argmax()].item()
         _sync(device)
         seconds = time.perf_counter() - start
         if env.simulated:  # not timed: the simulator, not the planner

@@ -139,7 +139,7 @@ def _finished(env: Env, formulas, x0_all: Tensor, z: Tensor, config: SolverConfi
     with torch.no_grad():
         states = env.rollout(x0_all.flatten(0, 1), env.squash(z).flatten(0, 1))
         rho = batch_robustness(formulas, env.positions(states).view(S, P, T + 1, -1))
-    best = rho.view(S, config.starts, config.inits).amax(-1)
+    best = torch.where(rho.isnan(), -torch.inf, rho).view(S, config.starts, config.inits).amax(-1)  # NaN: not done
     return (best >= config.stop_rho).sum(-1) >= config.stop_starts
 
 

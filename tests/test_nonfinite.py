@@ -137,6 +137,44 @@ def test_maze_selection_never_executes_a_nan_plan():
     assert rows[0]["best_rho"] == 1.0 and rows[0]["satisfied"]
 
 
+class _RolledOut:
+    """A non-simulated env whose 'rollout' is the planned controls as positions (K, T+1, 2)."""
+
+    simulated = False
+
+    @staticmethod
+    def positions(states):
+        return states
+
+    @staticmethod
+    def rollout(x0, controls):
+        return controls
+
+
+class _Plans:
+    """A method whose controls (rolled out as above) and predicted states are given."""
+
+    name, device = "given", torch.device("cpu")
+
+    def __init__(self, controls, predicted):
+        self.controls, self.predicted = controls, predicted
+
+    def plan(self, formula, x0, generator):
+        return Plans(self.controls, self.predicted)
+
+
+def test_one_nan_sample_neither_wins_nor_hides_the_satisfying_one():
+    far, inside, nan = torch.full((3, 2), 5.0), torch.zeros(3, 2), torch.full((3, 2), NAN)
+    item = EvalSpec(0, "F[0,2] circle(0, 0, 1)", 0, "val", np.zeros(2))
+    method = _Plans(torch.stack([nan, far, inside, nan]), torch.stack([far, nan, inside, far]))
+    row = evaluate(method, _RolledOut(), [item], progress=False)[0]
+    assert row["best_rho"] == 1.0 and row["satisfied"]
+    assert row["best_rho_predicted"] == 1.0 and row["satisfied_predicted"]
+    all_nan = _Plans(torch.stack([nan, nan]), torch.stack([nan, nan]))
+    row = evaluate(all_nan, _RolledOut(), [item], progress=False)[0]
+    assert not row["satisfied"] and not row["satisfied_predicted"]  # nothing real: not satisfied
+
+
 # ----------------------------------------------------------------------------- ablate plan
 
 
