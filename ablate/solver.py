@@ -21,7 +21,7 @@ from torch import Tensor
 
 from ablate.stl import Atom, batch_robustness, finite_or_lowest
 from ablate.stl.templates import sample_start
-from envs.base import Env, Task
+from envs.base import Env, Solution, Task
 
 
 @dataclass(frozen=True)
@@ -51,19 +51,6 @@ def stop_at(stop_rho: float | None, check_every: int) -> dict:
     if stop_rho is None:
         return {}
     return {"stop_starts": 1, "stop_rho": float(stop_rho), "check_every": int(check_every)}
-
-
-@dataclass
-class Solution:
-    """Best trajectory per start state of each of S tasks (K = ``starts``).
-
-    x0: (S, K, n); controls: (S, K, T, m); states: (S, K, T + 1, n); robustness: (S, K),
-    exact, of the rollout of ``controls`` in float64."""
-
-    x0: Tensor
-    controls: Tensor
-    states: Tensor
-    robustness: Tensor
 
 
 def start_states(env: Env, task: Task, count: int, rng: np.random.Generator) -> np.ndarray:

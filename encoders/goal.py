@@ -3,7 +3,7 @@
 For the goal-conditioned baselines (CTG, LTLDoG), which see where the goals and obstacles are
 but not the formula. Each distinct atom becomes a row ``[x, y, z, size, is_obstacle]`` (z = -1
 for 2-D atoms; an obstacle is an atom that only appears under negation, as in
-:func:`envs.base.atom_polarity`); a DeepSets network encodes the set.
+:func:`ablate.stl.polarity.atom_polarity`); a DeepSets network encodes the set.
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ from torch import Tensor, nn
 
 from ablate.stl import Formula
 from encoders.base import Encoder, register
-from envs.base import atom_polarity
+from ablate.stl.polarity import atom_polarity
 
 OBJECT_DIM = 5
 

@@ -13,7 +13,8 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from ablate.stl import Atom, Formula, Not
+from ablate.stl import Formula
+from ablate.stl.polarity import atom_polarity
 from ablate.stl.templates import SceneConfig, sample_template
 
 ENVS: dict[str, type["Env"]] = {}
@@ -30,6 +31,19 @@ def make(name: str, **overrides) -> "Env":
     if name not in ENVS:
         raise ValueError(f"unknown env {name!r}; choose one of {sorted(ENVS)}")
     return ENVS[name](**overrides)
+
+
+@dataclass
+class Solution:
+    """Best trajectory per start state of each of S tasks (K = ``starts``).
+
+    x0: (S, K, n); controls: (S, K, T, m); states: (S, K, T + 1, n); robustness: (S, K),
+    exact, of the rollout of ``controls`` in float64."""
+
+    x0: Tensor
+    controls: Tensor
+    states: Tensor
+    robustness: Tensor
 
 
 @dataclass(frozen=True)
@@ -114,12 +128,12 @@ class Env:
         s = sample_template(template, self.scene, rng)
         return Task(s.formula, template, self.start_state(s.start, rng))
 
-    def demonstrate(self, tasks: list[Task], rngs: list[np.random.Generator], config):
-        """Demonstrations for a batch of tasks -> (tasks, :class:`ablate.solver.Solution`).
-        Default: the gradient solver. Envs whose formulas are finished after the
-        demonstration (mazes calibrate time windows) return the finished tasks."""
-        from ablate.solver import solve
-
+    def demonstrate(self, tasks: list[Task], rngs: list[np.random.Generator], config, solve):
+        """Demonstrations for a batch of tasks -> (tasks, a ``Solution``). Default: ``solve(env,
+        tasks, rngs, config)``, the gradient solver handed in by the data generator
+        (:func:`ablate.solver.solve`: envs do not import it, it imports them). Envs whose formulas
+        are finished after the demonstration (mazes calibrate time windows) return the
+        finished tasks."""
         return tasks, solve(self, tasks, rngs, config)
 
     # -- drawing
@@ -159,20 +173,3 @@ def draw_paths(ax, trajectories, x0, lower, upper, title: str | None = None, lw:
     ax.set_yticks([])
     if title:
         ax.set_title(title, fontsize=7)
-
-
-def atom_polarity(formula: Formula) -> dict[Atom, bool]:
-    """Each atom -> True if it only ever appears under an odd number of negations (an
-    obstacle), False if it appears positively somewhere (a goal)."""
-    seen: dict[Atom, bool] = {}
-
-    def visit(node: Formula, negated: bool) -> None:
-        if isinstance(node, Atom):
-            seen[node] = seen.get(node, True) and negated
-        for child in node.children:
-            visit(child, negated != isinstance(node, Not))
-
-    visit(formula, False)
-    return seen
-
-

@@ -38,7 +38,7 @@ from ablate.stl import (
     batch_robustness,
 )
 from ablate.stl.templates import SceneConfig
-from envs.base import Env, Task, draw_paths
+from envs.base import Env, Solution, Task, draw_paths
 from envs.maze import Cell, MazeGrid, corner_waypoints
 
 CELL_GRID = MazeGrid()  # the large maze in cell units
@@ -278,12 +278,11 @@ class MazeEnv(Env):
         raise RuntimeError(f"no {template} maze task with a tour of <= {self.maze.max_tour} cells "
                            f"in {self.maze.max_tries} tries")
 
-    def demonstrate(self, tasks: list[MazeTask], rngs: list[np.random.Generator], config):
+    def demonstrate(self, tasks: list[MazeTask], rngs: list[np.random.Generator], config, solve=None):
         """``config.stop_starts`` (the dataset's demos per spec; else ``config.starts``) runs
         per task, the task's own start first, every run's windows calibrated jointly, each run
-        scored by exact robustness of its executed xy -> (calibrated tasks, Solution)."""
-        from ablate.solver import Solution
-
+        scored by exact robustness of its executed xy -> (calibrated tasks, Solution). The
+        gradient solver (``solve``) is not used: A* and the simulator make the paths."""
         count = config.stop_starts or config.starts
         done, parts = [], []
         for task, rng in zip(tasks, rngs):

@@ -43,8 +43,9 @@ from torch import Tensor
 
 from ablate.stl import Atom, Formula
 from ablate.stl.formula import Cube, Sphere
+from ablate.stl.polarity import atom_polarity
 from ablate.stl.templates import SceneConfig, build_formula, check_template
-from envs.base import Env, Task, atom_polarity, register
+from envs.base import Env, Task, register
 
 UNIT = 0.1  # metres per STL length unit
 BASE = (0.0, 0.0, 0.6)  # robot base in the world (m)

@@ -14,7 +14,7 @@ import math
 import numpy as np
 import torch
 
-from envs.base import atom_polarity
+from ablate.stl.polarity import atom_polarity
 from envs.panda import BASE, INSTALL, Q_START, UNIT, frame_positions, urdf_path
 
 ARMS = 4  # arm bodies in the scene: the first trajectory at this many steps

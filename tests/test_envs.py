@@ -14,7 +14,7 @@ import torch
 import envs
 from ablate.stl import Atom, parse
 from ablate.stl.templates import TEMPLATES
-from envs.base import atom_polarity
+from ablate.stl.polarity import atom_polarity
 
 ENV_NAMES = ["dubins", "linear"]  # the planar envs with torch dynamics
 

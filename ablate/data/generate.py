@@ -43,7 +43,7 @@ from ablate.data.shards import (
     write_json,
     write_shard,
 )
-from ablate.solver import SolverConfig
+from ablate.solver import SolverConfig, solve
 from ablate.stl.templates import TEMPLATES
 
 log = logging.getLogger(__name__)
@@ -134,7 +134,7 @@ def generate_shard(config: DataConfig, index: int) -> Shard:
     ids = list(range(first, min(first + config.shard_size, config.n_specs)))
     rngs = [np.random.default_rng([config.seed, i]) for i in ids]
     tasks = [env.sample_task(TEMPLATES[i % len(TEMPLATES)], r) for i, r in zip(ids, rngs)]
-    tasks, sol = env.demonstrate(tasks, rngs, config.solver_config())
+    tasks, sol = env.demonstrate(tasks, rngs, config.solver_config(), solve)
     S, K = sol.robustness.shape
     feasible = env.feasible(sol.states.flatten(0, 1), sol.controls.flatten(0, 1)).view(S, K).numpy()
     rho = np.where(feasible, sol.robustness.numpy(), -np.inf)
