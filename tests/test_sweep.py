@@ -194,3 +194,66 @@ def test_the_smoke_sweep_and_the_report_run_end_to_end(tmp_path, monkeypatch, ca
         rows = list(csv.DictReader(f))
     steps = {r["ode_steps"] for r in rows if r["sweep"] == "smoke" and r["method"] == "flow"}
     assert {"2", "10"} <= steps
+
+
+# ----------------------------------------------------------------------------- folders stay apart
+
+
+@pytest.mark.parametrize("name", ["../../escape", "a/b", "..", ".hidden", "a\\b", 5])
+def test_a_sweep_name_must_be_one_folder_under_the_root(tmp_path, capsys, name) -> None:
+    path = write(tmp_path, {"name": name, "grid": {"method": {"cem": ["method=cem"]}}})
+    root = tmp_path / "a" / "runs"
+    for flags in (["--dry-run"], []):
+        assert main(["sweep", str(path), "--root", str(root), *flags]) == 2
+        err = capsys.readouterr().err
+        assert err.startswith("ablate sweep: error:") and f"{path}: name:" in err and repr(name) in err, err
+    assert sorted(p.name for p in tmp_path.rglob("*")) == ["s.yaml"]  # nothing made, inside the root or out
+
+
+def test_a_cell_folder_outside_the_root_is_refused(tmp_path) -> None:
+    from ablate.config import ConfigError
+    from ablate.sweep.run import cell_folder
+    from ablate.sweep.spec import Sweep
+
+    sweep = load(write(tmp_path, {"name": "x", "grid": {"encoder": ["gcn"]}}))
+    assert cell_folder(tmp_path, sweep, sweep.cells[0]) == tmp_path / "x" / sweep.cells[0].id
+    for name in ("../escape", ".", "a/b"):  # a Sweep made in code, past load()'s checks
+        with pytest.raises(ConfigError, match="not inside the runs root"):
+            cell_folder(tmp_path, Sweep(name, sweep.cells, {}, sweep.path), sweep.cells[0])
+
+
+@pytest.mark.parametrize("spec", [{"seeds": [0, 0]}, {"grid": {"encoder": ["gcn", "gcn"]}},
+                                  {"grid": {"ood": [1, "1"]}}])
+def test_cells_that_would_share_a_folder_are_refused(tmp_path, spec) -> None:
+    from ablate.config import ConfigError
+
+    with pytest.raises(ConfigError, match="have the same settings"):
+        load(write(tmp_path, {"name": "x", "grid": {"encoder": ["gcn"]}, **spec}))
+
+
+def test_the_id_follows_the_settings_that_take_effect() -> None:
+    """The last value of a key wins, so its order matters; the order of different keys does not."""
+    assert cell_id("c", ["k=1", "k=2"], [[]]) != cell_id("c", ["k=2", "k=1"], [[]])
+    assert cell_id("c", ["k=1", "k=2"], [[]]) == cell_id("c", ["k=2"], [[]])
+    assert cell_id("c", ["a=1", "b=2"], [["x=1", "y=2"]]) == cell_id("c", ["b=2", "a=1"], [["y=2", "x=1"]])
+    assert cell_id("c", [], [["split=val", "splits=[train]"]]) != cell_id("c", [], [["splits=[train]", "split=val"]])
+    assert cell_id("gcn-s0", ["encoder=gcn", "seed=0"], [[]]) == "gcn-s0-554a7be6"  # unchanged
+
+
+def test_a_folder_holding_another_cells_record_is_refused(tmp_path, capsys) -> None:
+    path = write(tmp_path, {"name": "x", "grid": {"method": {"cem": ["method=cem", "iterations=2"]}},
+                            "eval": {"fixed": ["split=val"]}})
+    root = tmp_path / "runs"
+    (cell,) = load(path).cells
+    folder = root / "x" / cell.id
+    folder.mkdir(parents=True)
+    other = {**cell.to_json(), "overrides": [*cell.overrides[:-1], "iterations=3", cell.overrides[-1]]}
+    (folder / CELL_FILE).write_text(json.dumps(other))
+    (folder / "results-splitval.json").write_text(json.dumps({"metrics": {}}))  # the other cell's, "done"
+    assert is_done(cell, folder)
+    for flags in (["--dry-run"], []):
+        assert main(["sweep", str(path), "--root", str(root), *flags]) == 2
+        err = capsys.readouterr().err
+        assert f"{folder / CELL_FILE}: the folder holds cell" in err and "other settings" in err, err
+    (folder / CELL_FILE).write_text(json.dumps(cell.to_json()))  # its own record: done, skipped
+    assert main(["sweep", str(path), "--root", str(root), "--dry-run"]) == 0

@@ -3,17 +3,39 @@
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
+from ablate.config import ConfigError
 from ablate.data import generate
 from ablate.data.shards import write_json
 from ablate.sweep.cell import CELL_FILE, is_done, result_files
 from ablate.sweep.executors import run_local, run_submitit
-from ablate.sweep.spec import Cell, Sweep, load
+from ablate.sweep.spec import Cell, Sweep, load, settings_key
 
 
 def cell_folder(root: Path, sweep: Sweep, cell: Cell) -> Path:
-    return root / sweep.name / cell.id
+    """``<root>/<sweep name>/<cell id>``, refused unless that is two folders below ``root``
+    once ``..`` and ``.`` are normalised away (symlinks the user made there are followed)."""
+    folder = Path(root) / sweep.name / cell.id
+    if os.path.dirname(os.path.dirname(os.path.abspath(folder))) != os.path.abspath(root):
+        raise ConfigError(f"{sweep.path}: cell {cell.id}: its folder {folder} is not inside the runs root {root}")
+    return folder
+
+
+def check_owner(cell: Cell, folder: Path) -> None:
+    """Refuse a folder whose ``cell.json`` is another cell's (other settings): one folder, one cell."""
+    path = folder / CELL_FILE
+    if not path.exists():
+        return
+    try:
+        record = json.loads(path.read_text())
+        theirs = (settings_key(record["overrides"], record["evals"]), record["method"])
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise ConfigError(f"{path}: cannot read the cell record ({exc}); move the folder away and rerun") from None
+    if theirs != (settings_key(cell.overrides, cell.evals), cell.method):
+        raise ConfigError(f"{path}: the folder holds cell {record.get('label')!r} with other settings than "
+                          f"cell {cell.label!r} ({cell.id}); move the folder away or rename the sweep")
 
 
 def _status(cell: Cell, folder: Path) -> str:
@@ -41,8 +63,10 @@ def dry_run(path: str | Path, root: str | Path | None = None, extra: list[str] =
     """The cells of a sweep file and their status, as a table."""
     sweep = load(path, extra)
     root = Path(root) if root else generate.ablate_home() / "runs"
-    rows = [(c.id, c.method, _status(c, cell_folder(root, sweep, c)), len(c.evals), " ".join(c.overrides))
-            for c in sweep.cells]
+    folders = {c.id: cell_folder(root, sweep, c) for c in sweep.cells}
+    for c in sweep.cells:
+        check_owner(c, folders[c.id])
+    rows = [(c.id, c.method, _status(c, folders[c.id]), len(c.evals), " ".join(c.overrides)) for c in sweep.cells]
     return f"{sweep.name}: {len(sweep.cells)} cells under {root / sweep.name}\n" + table(
         rows, ("cell", "method", "status", "evals", "overrides"))
 
@@ -53,7 +77,7 @@ def prepare_data(cells: list[Cell]) -> None:
     compose is left to fail on its own, with its log."""
     from ablate.config import compose
     from ablate.fit import dataset_root
-    from ablate.methods.run import RUN_KEYS
+    from ablate.method_eval import RUN_KEYS
 
     seen = set()
     for c in cells:
@@ -81,6 +105,8 @@ def run_sweep(path: str | Path, root: str | Path | None = None, executor: str | 
     if cluster is not None:
         options["cluster"] = cluster
     folders = {c.id: cell_folder(root, sweep, c) for c in sweep.cells}
+    for c in sweep.cells:  # before a done cell is skipped: its results must be its own
+        check_owner(c, folders[c.id])
     todo = [c for c in sweep.cells if not is_done(c, folders[c.id])]
     for c in todo:
         folders[c.id].mkdir(parents=True, exist_ok=True)

@@ -16,9 +16,10 @@
       fixed: [split=val, n_specs=64]
       grid: {ood: [0, 1, 3, 5, 8]}
 
-A cell's id is its readable label plus a hash of its resolved overrides (sorted), so it is
-stable across runs, machines and reorderings of the file; its folder is
-``<runs root>/<name>/<id>``.
+A cell's id is its readable label plus a hash of its resolved overrides (the last one of each
+key, as the config takes them; sorted), so it is stable across runs, machines and reorderings
+of the file; its folder is ``<runs root>/<name>/<id>``. ``name`` must be one folder name (no
+path separator or ``..``, not hidden), and no two cells may share an id.
 """
 
 from __future__ import annotations
@@ -39,6 +40,7 @@ LEARNED_ONLY_EVAL_KEYS = ("samples", "ode_steps", "refine_steps", "refine_keep",
                           "refine_check_every", "precision")
 TOP_KEYS = {"name", "fixed", "grid", "zip", "exclude", "seeds", "eval", "executor"}
 EVAL_KEYS = {"fixed", "grid"}
+EVAL_ALIASES = {"split": "splits"}  # ablate eval's short form: split=val is splits=[val]
 
 
 @dataclass
@@ -144,10 +146,45 @@ def slug(text: str) -> str:
     return re.sub(r"[^A-Za-z0-9._]+", "-", text).strip("-") or "cell"
 
 
+def resolved(overrides: list[str], aliases: dict[str, str] | None = None) -> list[str]:
+    """The overrides that take effect, sorted: the last one of each key (as ``compose``,
+    ``ablate eval`` and ``method=`` take them), so ``[k=1, k=2]`` and ``[k=2, k=1]`` differ."""
+    last = {}
+    for item in overrides:
+        key = item.split("=", 1)[0]
+        last[(aliases or {}).get(key, key)] = item
+    return sorted(last.values())
+
+
+def settings_key(overrides: list[str], evals: list[list[str]]) -> str:
+    """What a cell's id hashes: its resolved overrides and evaluations (the same as the sorted
+    lists for lists that set each key once, so those ids never change)."""
+    return json.dumps({"overrides": resolved(overrides),
+                       "evals": sorted(resolved(e, EVAL_ALIASES) for e in evals)})
+
+
 def cell_id(label: str, overrides: list[str], evals: list[list[str]]) -> str:
-    """``<label>-<8 hex>``: the hash of the sorted overrides and evaluations."""
-    key = json.dumps({"overrides": sorted(overrides), "evals": sorted(sorted(e) for e in evals)})
-    return f"{slug(label)}-{hashlib.sha1(key.encode()).hexdigest()[:8]}"
+    """``<label>-<8 hex>``: the hash of the resolved overrides and evaluations."""
+    return f"{slug(label)}-{hashlib.sha1(settings_key(overrides, evals).encode()).hexdigest()[:8]}"
+
+
+def _check_name(path: Path, name) -> str:
+    """The sweep's folder name: one plain folder under the runs root."""
+    plain = isinstance(name, str) and name and not name.startswith(".") and ".." not in name
+    if not plain or set(name) & {"/", "\\", "\0"}:
+        raise _err(path, "name", f"expected one folder name (no '/', '\\' or '..', not starting with '.'), "
+                                 f"got {name!r}")
+    return name
+
+
+def _check_unique(path: Path, cells: list[Cell]) -> None:
+    """Two cells with one id would share a folder: refuse (a repeated value, seed or label)."""
+    seen: dict[str, Cell] = {}
+    for cell in cells:
+        if cell.id in seen:
+            raise _err(path, "grid", f"cells {seen[cell.id].label!r} and {cell.label!r} have the same settings "
+                                     f"(cell id {cell.id}); remove the repeated value")
+        seen[cell.id] = cell
 
 
 def _method_of(path: Path, where: str, overrides: list[str]) -> str:
@@ -186,7 +223,7 @@ def load(path: str | Path, extra: list[str] = ()) -> Sweep:
     unknown = set(spec) - TOP_KEYS
     if unknown:
         raise _err(path, "", f"unknown key(s) {sorted(unknown)}; keys: {sorted(TOP_KEYS)}")
-    name = spec.get("name") or path.stem
+    name = _check_name(path, spec.get("name") or path.stem)
     fixed = _overrides(path, "fixed", spec.get("fixed", [])) + list(extra)
     grid = spec.get("grid") or {}
     if not isinstance(grid, dict):
@@ -221,4 +258,5 @@ def load(path: str | Path, extra: list[str] = ()) -> Sweep:
                               {k: v[0] for k, v in choice.items()}))
     if not cells:
         raise _err(path, "", "the grid has no cells (everything excluded?)")
+    _check_unique(path, cells)
     return Sweep(name, cells, executor, path)
