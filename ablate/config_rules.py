@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import re
+from pathlib import Path
 from typing import Any, Callable
 
 from omegaconf import DictConfig, ListConfig, OmegaConf
@@ -22,6 +23,8 @@ PRECISIONS = ("auto", "32-true", "32", "bf16-mixed", "bf16-true", "bf16", "16-mi
               "64-true", "64", "transformer-engine")
 ACCELERATORS = ("auto", "cpu", "gpu", "cuda", "mps")
 MAX_TIME = re.compile(r"\d{1,2}:\d{1,2}:\d{1,2}:\d{1,2}")
+# the registered encoders, by their config files (config name = registry key), without importing them
+ENCODER_NAMES = tuple(sorted(p.stem for p in (Path(__file__).parent / "configs" / "encoder").glob("*.yaml")))
 
 
 def at_least(low: int) -> Rule:
@@ -69,6 +72,7 @@ RULES: dict[str, Rule] = {
     "backbone.train_steps": COUNT, "backbone.steps": COUNT, "backbone.clip": positive(),
     "backbone.guide_steps": at_least(0), "backbone.guide_iters": at_least(0), "backbone.guide_lr": positive(),
     "backbone.guide_scale": non_negative(), "backbone.margin": non_negative(), "backbone.tau": positive(),
+    "backbone.score_encoder": one_of(*ENCODER_NAMES),
     "backbone.score_hidden": COUNT, "backbone.score_layers": COUNT, "backbone.score_clip": positive(),
     "backbone.noise_max": non_negative(), "backbone.score_weight": non_negative(),
     "backbone.score_margin": non_negative(),

@@ -8,6 +8,7 @@ best by val loss), ``results.json`` and ``eval.csv``; wandb writes under ``wandb
 from __future__ import annotations
 
 import difflib
+import inspect
 import logging
 import subprocess
 from pathlib import Path
@@ -19,7 +20,7 @@ import backbones
 import encoders
 import envs
 from ablate import config_rules, run_folder
-from ablate.config import ConfigError, compose, group_kwargs, merge_typed, model_name
+from ablate.config import CONFIG_DIR, ConfigError, compose, group_kwargs, merge_typed, model_name
 from ablate.data import generate
 from ablate.data.module import Normalizer, STLDataModule, load_dataset
 from ablate.data.shards import read_json, write_json, write_text
@@ -49,12 +50,25 @@ def dataset_root(cfg: DictConfig) -> Path:
 
 
 def build_planner(cfg: DictConfig, stats: dict) -> tuple[Planner, object]:
+    """The planner a config describes (the one factory that composes an encoder, a backbone
+    and an env's dimensions) and its env.
+
+    Backbone keys added since a run was made get their group file's defaults (an old run's
+    ``config.yaml`` builds the model its weights fit). A backbone with a ``score_encoder`` key
+    (ltldog) gets that encoder built here, ``hidden`` = ``out_dim`` = ``score_hidden`` and
+    ``layers`` = ``score_layers`` where the encoder takes layers, and the env's ``positions``."""
     env = envs.make(cfg.env.name)
     encoder = encoders.make(cfg.encoder.name, **group_kwargs(cfg.encoder))
+    defaults = OmegaConf.load(CONFIG_DIR / "backbone" / f"{cfg.backbone.name}.yaml")
+    kwargs = group_kwargs(OmegaConf.merge(defaults, cfg.backbone))
+    if "score_encoder" in kwargs:
+        name, layers, width = kwargs.pop("score_encoder"), kwargs.pop("score_layers"), kwargs["score_hidden"]
+        takes = inspect.signature(encoders.ENCODERS[name]).parameters if name in encoders.ENCODERS else {}
+        sizes = {"hidden": width, "out_dim": width, **({"layers": layers} if "layers" in takes else {})}
+        kwargs.update(score_encoder=encoders.make(name, **sizes), positions=env.positions)
     backbone = backbones.make(
         cfg.backbone.name, channels=env.state_dim + env.control_dim, horizon=env.horizon,
-        cond_dim=encoder.out_dim + cfg.model.x0_dim, dim=cfg.model.dim, net=cfg.model.net,
-        **group_kwargs(cfg.backbone))
+        cond_dim=encoder.out_dim + cfg.model.x0_dim, dim=cfg.model.dim, net=cfg.model.net, **kwargs)
     planner = Planner(encoder, backbone, Normalizer(stats), env.state_dim, env.control_dim,
                       x0_dim=cfg.model.x0_dim, lr=cfg.optim.lr, final_lr=cfg.optim.final_lr,
                       decay_fraction=cfg.optim.decay_fraction)

@@ -13,10 +13,10 @@ from torch import Tensor, nn
 from torch_geometric.data import Batch, Data
 from torch_geometric.nn import GCNConv, global_mean_pool
 
-from ablate.data.collate import collate_graphs
 from ablate.stl import Formula
 from ablate.stl.encode import NODE_DIM, graph
 from encoders.base import Encoder, register
+from encoders.collate import collate_graphs
 
 
 @register

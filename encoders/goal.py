@@ -14,8 +14,8 @@ import torch
 from torch import Tensor, nn
 
 from ablate.stl import Formula
-from encoders.base import Encoder, register
 from ablate.stl.polarity import atom_polarity
+from encoders.base import Encoder, register
 
 OBJECT_DIM = 5
 

@@ -6,10 +6,10 @@ import torch
 from torch import Tensor, nn
 from torch.nn.utils.rnn import pack_padded_sequence
 
-from ablate.data.collate import collate_sequences
 from ablate.stl import Formula
 from ablate.stl.encode import TOKEN_DIM, sequence
 from encoders.base import Encoder, register
+from encoders.collate import collate_sequences
 
 
 @register

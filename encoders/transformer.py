@@ -18,10 +18,10 @@ from __future__ import annotations
 import torch
 from torch import Tensor, nn
 
-from ablate.data.collate import collate_sequences
 from ablate.stl import Formula
 from ablate.stl.encode import TOKEN_DIM, sequence
 from encoders.base import Encoder, register
+from encoders.collate import collate_sequences
 
 
 @register

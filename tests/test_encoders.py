@@ -287,3 +287,47 @@ def test_gru_padded_run_is_the_packed_run():
     with torch.autocast("cpu", torch.bfloat16):
         assert torch.equal(enc((tokens, lengths)), enc.readout(enc.last_padded(tokens, lengths)))
     assert torch.equal(enc((tokens, lengths)), enc.readout(enc.last_packed(tokens, lengths)))
+
+
+def imported_modules(folder: str) -> dict[str, set[str]]:
+    """File -> the modules its import statements name (``from a.b import c`` -> ``a.b``)."""
+    import ast
+    from pathlib import Path
+
+    out = {}
+    for path in sorted((Path(__file__).parents[1] / folder).glob("*.py")):
+        names = set()
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                names |= {a.name for a in node.names}
+            elif isinstance(node, ast.ImportFrom) and node.level == 0:
+                names.add(node.module)
+        out[path.name] = names
+    return out
+
+
+def test_encoders_import_nothing_of_ablate_but_stl_and_no_backbones() -> None:
+    """House rule (#21): encoders sit below the planner; they may read ``ablate.stl`` only
+    (their batching helpers live in :mod:`encoders.collate`), and never ``backbones``."""
+    for name, modules in imported_modules("encoders").items():
+        for module in modules:
+            top = module.split(".")[0]
+            assert top != "backbones", f"encoders/{name} imports {module}"
+            if top == "ablate":
+                assert module == "ablate.stl" or module.startswith("ablate.stl."), f"encoders/{name} imports {module}"
+
+
+def test_the_collate_helpers_live_in_encoders() -> None:
+    from ablate.data import module
+    from encoders.collate import collate_graphs, collate_sequences
+
+    assert module.collate_graphs is collate_graphs and module.collate_sequences is collate_sequences
+    with pytest.raises(ImportError):
+        import ablate.data.collate  # noqa: F401
+
+
+def test_every_registered_encoder_is_a_config_name() -> None:
+    """``backbone.score_encoder`` allows the encoder config names: those are the registry's."""
+    from ablate.config_rules import ENCODER_NAMES
+
+    assert list(ENCODER_NAMES) == NAMES

@@ -1,10 +1,14 @@
 """LTLDoG: a training step of a real Planner reaches the score predictor; labels are the exact
-clipped robustness of the rows' states; the guide is exact at scale 0 and raises the score
-otherwise; the score predictor learns robustness; the config composes and builds."""
+clipped robustness of the env's positions of the rows' states; the guide is exact at scale 0
+and raises the score otherwise; the score predictor learns robustness; the config composes and
+builds (any encoder as the score encoder, old runs' GCN state-dict keys); backbones import no
+encoder; a tiny run fits and evaluates on Panda (3-D positions) end to end."""
 
 from __future__ import annotations
 
+import importlib.util
 import inspect
+import json
 
 import pytest
 import torch
@@ -13,11 +17,13 @@ import backbones
 import encoders
 import envs
 from ablate.config import compose, group_kwargs
+from ablate.config_rules import ENCODER_NAMES
 from ablate.data.module import Normalizer
 from ablate.fit import build_planner
 from ablate.planner import Planner
 from ablate.stl import parse, robustness
 from backbones.ltldog import LTLDoG
+from encoders.gcn import GCNEncoder
 
 STATS = {"states": {"mean": [0.5, -0.5], "std": [2.0, 1.5]},  # like a dataset manifest's "stats"
          "controls": {"mean": [0.0, 0.1], "std": [0.5, 0.6]}}
@@ -27,6 +33,9 @@ FORMULAS = [
     "F[2,30] (circle(3, -3, 0.5) & F[0,10] circle(-3, -3, 0.5))",
 ]
 TINY = {"channels": 4, "horizon": 64, "dim": 8, "score_hidden": 16}  # linear env: 2 controls + 2 states
+LINEAR = envs.make("linear")
+HAVE_PANDA = all(importlib.util.find_spec(m) for m in ("pybullet", "pybullet_data", "pytorch_kinematics"))
+needs_panda = pytest.mark.skipif(not HAVE_PANDA, reason='needs pip install -e ".[panda]"')
 
 
 @pytest.fixture(autouse=True)
@@ -43,10 +52,14 @@ def seeded(seed: int = 1) -> torch.Generator:
     return torch.Generator().manual_seed(seed)
 
 
-def tiny_planner(**backbone_kwargs) -> Planner:
-    """A real Planner: goal encoder (width 8) + LTLDoG at tiny widths, linear env dimensions."""
+def tiny_planner(positions=LINEAR.positions, **backbone_kwargs) -> Planner:
+    """A real Planner: goal encoder (width 8) + LTLDoG at tiny widths with a 3-layer GCN score
+    encoder (as build_planner makes them), linear env dimensions and positions."""
+    kwargs = {**TINY, **backbone_kwargs}
     encoder = encoders.make("goal", hidden=8, out_dim=8, layers=1)
-    backbone = backbones.make("ltldog", cond_dim=8 + 8, **{**TINY, **backbone_kwargs})
+    width = kwargs["score_hidden"]
+    scorer = encoders.make("gcn", hidden=width, out_dim=width, layers=3)
+    backbone = backbones.make("ltldog", cond_dim=8 + 8, score_encoder=scorer, positions=positions, **kwargs)
     return Planner(encoder, backbone, Normalizer(STATS), state_dim=2, control_dim=2, x0_dim=8)
 
 
@@ -87,8 +100,8 @@ def test_a_planner_training_step_trains_the_score_predictor() -> None:
     torch.optim.Adam(planner.parameters(), lr=1e-3).step()
     assert all(not torch.equal(before[k], p) for k, p in scorer.items())
     assert set(planner.backbone._parsed) == set(FORMULAS)  # parsed once per string, cached
-    assert len(planner.backbone._graphs) == 3
-    assert not any("_parsed" in k or "_graphs" in k for k in planner.state_dict())
+    assert len(planner.backbone._features) == 3
+    assert not any("_parsed" in k or "_features" in k for k in planner.state_dict())
 
 
 @pytest.mark.parametrize("clip", [1.0, 0.3])
@@ -101,6 +114,40 @@ def test_labels_are_the_exact_clipped_robustness_of_the_row_states(clip: float) 
     assert got.abs().max() <= clip
     if clip < 1:
         assert (got.abs() == clip).any()  # the clip is exercised
+
+
+def test_the_labels_score_the_positions_they_are_handed() -> None:
+    """The predicates read ``positions(states)`` (the env's, handed in by build_planner), not
+    ``states[..., :2]``: a stand-in positions function is called with the world-unit states
+    1..T and its output is what the labels score."""
+    seen = []
+
+    def positions(states: torch.Tensor) -> torch.Tensor:
+        seen.append(states)
+        return 0.5 * states.flip(-1) + 1.0  # not the first two coordinates
+
+    planner = tiny_planner(positions=positions)
+    rows, formulas = torch.randn(3, 64, 4), [parse(t) for t in FORMULAS]
+    got = planner.backbone.labels(rows, formulas, planner)
+    states = rows[..., 2:] * torch.tensor(STATS["states"]["std"]) + torch.tensor(STATS["states"]["mean"])
+    assert len(seen) == 1 and torch.allclose(seen[0], states)
+    want = torch.stack([robustness(f, positions(states[i : i + 1]))[0].clamp(-1, 1) for i, f in enumerate(formulas)])
+    assert torch.allclose(got, want, atol=1e-6)
+    assert not torch.allclose(got, exact_labels(planner, rows, FORMULAS, 1.0))  # states[..., :2] would differ
+    seen.clear()
+    planner.backbone.auxiliary_loss(rows, FORMULAS, planner)  # training reads them too
+    assert len(seen) == 1 and seen[0].shape == (6, 64, 2)
+
+
+def test_without_a_score_encoder_or_positions_the_score_predictor_says_so() -> None:
+    model = backbones.make("ltldog", **TINY)  # e.g. tests/test_backbones.py: loss and sample only
+    with pytest.raises(ValueError, match="ltldog: no score_encoder"):
+        model.embed([parse(FORMULAS[0])])
+    planner = tiny_planner(positions=None)
+    with pytest.raises(ValueError, match="ltldog: no positions"):
+        planner.backbone.labels(torch.randn(1, 64, 4), [parse(FORMULAS[0])], planner)
+    with pytest.raises(ValueError, match=r"out_dim \(8\) must be score_hidden \(16\)"):
+        backbones.make("ltldog", **TINY, score_encoder=encoders.make("gcn", hidden=8, out_dim=8))
 
 
 def test_the_auxiliary_loss_is_the_weighted_mse_on_demonstrations_and_noised_copies() -> None:
@@ -195,13 +242,74 @@ def test_the_config_composes_and_builds() -> None:
     planner, env = build_planner(cfg, STATS)
     model = planner.backbone
     assert isinstance(model, LTLDoG) and env.name == "linear"
-    assert (model.channels, model.horizon, model.scorer.gnn.out_dim) == (4, 64, 16)
-    # every config key is a constructor argument with the same default, and vice versa
+    assert (model.channels, model.horizon, model.score_encoder.out_dim) == (4, 64, 16)
+    assert isinstance(model.score_encoder, GCNEncoder) and len(model.score_encoder.convs) == 3
+    assert model.positions == env.positions  # the env's, handed in
+    # every config key is a constructor argument with the same default, and vice versa, but
+    # score_encoder (a name here, the encoder built from it there) and score_layers (its layers)
     keys = group_kwargs(compose(["backbone=ltldog"]).backbone)
     params = inspect.signature(LTLDoG).parameters
-    passed = {"channels", "horizon", "cond_dim", "dim", "net"}  # from the env, the encoder and model.*
-    assert set(keys) == set(params) - passed
-    assert all(keys[k] == params[k].default for k in keys), keys
+    passed = {"channels", "horizon", "cond_dim", "dim", "net", "positions"}  # the env, the encoder, model.*
+    assert set(keys) - {"score_layers"} == set(params) - passed
+    built = {"score_encoder", "score_layers"}
+    assert all(keys[k] == params[k].default for k in keys if k not in built), keys
+    assert (keys["score_encoder"], keys["score_layers"]) == ("gcn", 3)
+
+
+TINY_LTLDOG = ["encoder=goal", "backbone=ltldog", "encoder.hidden=8", "encoder.out_dim=8", "model.dim=8",
+               "model.x0_dim=8", "backbone.score_hidden=8", "backbone.score_layers=2"]
+
+
+@pytest.mark.parametrize("name", ENCODER_NAMES)
+def test_any_encoder_is_a_score_encoder_with_its_own_features(name: str) -> None:
+    """``backbone.score_encoder`` picks the score encoder (width score_hidden, score_layers
+    layers where it takes layers); formulas reach it through its own featurize and collate."""
+    planner, _ = build_planner(compose([*TINY_LTLDOG, f"backbone.score_encoder={name}"]), STATS)
+    model = planner.backbone
+    scorer = model.score_encoder
+    assert type(scorer) is encoders.ENCODERS[name] and scorer.out_dim == 8
+    takes_layers = "layers" in inspect.signature(type(scorer)).parameters
+    like = encoders.make(name, hidden=8, out_dim=8, **({"layers": 2} if takes_layers else {}))
+    assert {k: v.shape for k, v in scorer.state_dict().items()} == {k: v.shape for k, v in like.state_dict().items()}
+    loss = model.auxiliary_loss(torch.randn(3, 64, 4), FORMULAS, planner)
+    loss.backward()
+    assert torch.isfinite(loss) and all(p.grad is not None for p in scorer.parameters() if p.requires_grad)
+    feature = model._features[str(parse(FORMULAS[0]))]
+    want = type(scorer).featurize(parse(FORMULAS[0]))
+    assert type(feature) is type(want)
+
+
+def test_an_unknown_score_encoder_is_refused_before_any_work() -> None:
+    from ablate.config_rules import ConfigValueError
+
+    with pytest.raises(ConfigValueError, match="backbone.score_encoder=nope: must be one of gcn, goal"):
+        compose([*TINY_LTLDOG, "backbone.score_encoder=nope"])
+
+
+def test_the_default_score_encoder_keeps_the_old_state_dict_keys() -> None:
+    """ltldog runs made before ``backbone.score_encoder`` (a config.yaml without the key, a GCN
+    built inside the backbone) load: the key defaults to gcn and the GCN's weights keep their
+    names ``backbone.scorer.gnn.*``."""
+    from omegaconf import open_dict
+
+    cfg = compose(TINY_LTLDOG)
+    keys = set(build_planner(cfg, STATS)[0].state_dict())
+    gcn = {f"backbone.scorer.gnn.{k}" for k in GCNEncoder(hidden=8, out_dim=8, layers=2).state_dict()}
+    assert gcn == {k for k in keys if k.startswith("backbone.scorer.gnn.")}
+    assert {"backbone.scorer.gnn.convs.1.lin.weight", "backbone.scorer.gnn.readout.weight"} <= keys
+    with open_dict(cfg):
+        del cfg.backbone.score_encoder  # an old run's config.yaml
+    old = build_planner(cfg, STATS)[0]
+    assert isinstance(old.backbone.score_encoder, GCNEncoder) and set(old.state_dict()) == keys
+
+
+def test_backbones_import_no_encoder() -> None:
+    """House rule (#21): the planner's factory composes encoders and backbones; backbones get
+    their score encoder handed in."""
+    from test_encoders import imported_modules
+
+    for name, modules in imported_modules("backbones").items():
+        assert not any(m.split(".")[0] == "encoders" for m in modules), f"backbones/{name}: {sorted(modules)}"
 
 
 STEPS = 400
@@ -253,3 +361,60 @@ def test_the_score_predictor_ranks_held_out_noised_demonstrations(tiny_data) -> 
     corr = torch.corrcoef(torch.stack([pred, want]))[0, 1].item()
     print(f"held-out noised demonstrations: Pearson {corr:.3f}")
     assert corr >= 0.6, f"Pearson correlation {corr:.3f} < 0.6"
+
+
+# -- Panda end to end (3-D positions: the end effector)
+
+
+@pytest.fixture(scope="module")
+def panda_data(tmp_path_factory):
+    """A 5-specification Panda dataset: specs 0-3 train, 4 val (as tests/test_panda.py's, smaller)."""
+    from ablate.data.generate import DataConfig, run
+    from ablate.solver import SolverConfig
+
+    out = tmp_path_factory.mktemp("data") / "panda"
+    config = DataConfig(env="panda", n_specs=5, shard_size=8, workers=1, out=str(out),
+                        solver=SolverConfig(starts=2, inits=4, iterations=60))
+    return run(config, progress=False)
+
+
+@needs_panda
+def test_build_planner_hands_ltldog_the_panda_positions() -> None:
+    """On Panda the labels score the end effector's xyz (env.positions), which the 3-D cubes and
+    spheres need; ``states[..., :2]`` (two joint angles) could not score them."""
+    stats = {"states": {"mean": [0.0] * 7, "std": [1.0] * 7}, "controls": {"mean": [0.0] * 7, "std": [1.0] * 7}}
+    planner, env = build_planner(compose(["env=panda", *TINY_LTLDOG]), stats)
+    model = planner.backbone
+    assert model.positions == env.positions
+    formula = parse("F[0,63] cube(5, 2, 7, 0.8) & G[0,63] !sphere(4, -3, 8, 0.8)")
+    rows = 0.1 * torch.randn(2, 64, 14)
+    got = model.labels(rows, [formula, formula], planner)
+    states = rows[..., 7:].double()
+    want = robustness(formula, env.positions(states)).clamp(-1, 1)
+    assert torch.allclose(got.double(), want, atol=1e-5)
+
+
+@needs_panda
+def test_a_tiny_ltldog_fits_and_evaluates_on_panda(panda_data, tmp_path, capsys) -> None:
+    from ablate.cli import main
+    from ablate.fit import load_run
+
+    run_dir = tmp_path / "run"
+    args = ["fit", "env=panda", "backbone=ltldog", "encoder=goal", f"data.path={panda_data}", f"run.dir={run_dir}",
+            "trainer.max_epochs=1", "trainer.batch_size=8", "trainer.log_every_n_steps=1", "logger.wandb=disabled",
+            "eval.n_specs=1", "eval.samples=2", "eval.ode_steps=2", "encoder.hidden=16", "encoder.out_dim=16",
+            "model.dim=8", "model.x0_dim=8", "backbone.score_hidden=8", "backbone.score_layers=1",
+            "backbone.guide_steps=2", "backbone.guide_iters=1"]  # eval samples guided by the score predictor
+    assert main(args) == 0
+    assert "val: satisfaction" in capsys.readouterr().out
+    results = json.loads((run_dir / "results.json").read_text())
+    assert set(results["metrics"]) == {"train", "val"}
+    for m in results["metrics"].values():
+        assert m["n_specs"] == 1 and 0 <= m["satisfaction"] <= 1 and m["seconds_median"] > 0
+    logged = (run_dir / "logs" / "metrics.csv").read_text().splitlines()
+    header, rows = logged[0].split(","), [line.split(",") for line in logged[1:]]
+    for key in ("train/auxiliary_loss", "val/auxiliary_loss"):
+        values = [float(r[header.index(key)]) for r in rows if r[header.index(key)]]
+        assert values and all(torch.isfinite(torch.tensor(values))), key
+    _, planner, env = load_run(run_dir)  # and the run loads, its score predictor on the arm
+    assert planner.backbone.positions == env.positions and env.name == "panda"

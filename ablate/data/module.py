@@ -13,10 +13,10 @@ import torch
 from torch import Tensor
 from torch.utils.data import DataLoader, Dataset
 
-from ablate.data.collate import collate_graphs, collate_sequences  # noqa: F401 (re-exported)
 from ablate.data.shards import MANIFEST, DatasetError, dataset_shards, read_json
 from ablate.stl import Formula, parse
 from ablate.stl.encode import graph
+from encoders.collate import collate_graphs, collate_sequences  # noqa: F401 (re-exported)
 
 Featurize = Callable[[Formula], Any]
 Collate = Callable[[list], Any]

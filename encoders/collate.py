@@ -1,4 +1,6 @@
-"""Batching of featurised formulas (light: no Lightning import, so encoders can use it)."""
+"""Batching helpers shared by the encoders' ``collate`` (PyG graphs, padded token sequences).
+
+Light: torch only at import (PyG when graphs are batched), no Lightning."""
 
 from __future__ import annotations
 
