@@ -79,7 +79,7 @@ def _shared_data(fit: list[str]) -> list[str]:
 def run_entry(name: str, body: dict, spec: dict, out: Path) -> Path:
     """Evaluate one entry (fitting its run first if needed); returns its results file."""
     from ablate.fit import evaluate_run, fit, run_dir
-    from ablate.methods.run import evaluate_method
+    from ablate.method_eval import evaluate_method
 
     evals = [*spec["eval"], *body["eval"]]
     if "method" in body:

@@ -23,7 +23,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from ablate.data.shards import write_text
 
-USED = ("config.yaml", "checkpoints", "results.json", "logs", "eval.csv")
+USED = ("config.yaml", "checkpoints", "results.json", "logs", "eval.csv", "cell.json")  # cell.json: a sweep cell
 SAME_MODEL = ("encoder", "backbone", "model", "env", "data.n_specs", "data.demos_per_spec", "data.seed")
 RANK_VARIABLES = ("RANK", "LOCAL_RANK", "SLURM_PROCID", "NODE_RANK")
 

@@ -218,3 +218,20 @@ def test_two_calls_in_one_process_exclude_each_other(tmp_path) -> None:
     with dataset_lock(out):  # released and removed on the way out, so it can be taken again
         assert (out / LOCK).exists()
     assert not (out / LOCK).exists()
+
+
+def test_a_waiting_run_waits_for_the_lock_then_finds_the_dataset(tmp_path) -> None:
+    """``ablate fit`` (two sweep cells needing one dataset) waits instead of failing."""
+    import threading
+
+    out = tmp_path / "d"
+    out.mkdir()
+    done: list[Path] = []
+    with dataset_lock(out):
+        waiter = threading.Thread(target=lambda: done.append(run(small(out), progress=False, wait=True)))
+        waiter.start()
+        waiter.join(timeout=1.0)
+        assert waiter.is_alive() and not done  # blocked on the lock, nothing written
+        assert not (out / "config.json").exists()
+    waiter.join(timeout=120)
+    assert done == [out] and (out / "dataset.json").exists() and not (out / LOCK).exists()

@@ -195,21 +195,26 @@ def _work(job: tuple[DataConfig, Path, int]) -> int:
 
 
 @contextlib.contextmanager
-def dataset_lock(root: Path) -> Iterator[Path]:
-    """Hold the folder's lock file (an exclusive, non-blocking ``flock``) or refuse; the lock
-    file is removed on the way out, and the kernel releases the lock if the process dies."""
+def dataset_lock(root: Path, wait: bool = False) -> Iterator[Path]:
+    """Hold the folder's lock file (an exclusive ``flock``): refuse if another process holds
+    it, or with ``wait`` wait for it (``ablate fit``: two sweep cells needing one dataset). The
+    lock file is removed on the way out, and the kernel releases the lock if the process dies."""
     path = Path(root) / LOCK
     while True:
         fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
-            os.close(fd)
-            raise DatasetError(
-                f"{root}: another `ablate data` run is writing this dataset: a live process holds the lock "
-                f"{path}; wait for it to end (or stop it), then rerun (the lock is released when that "
-                "process exits, even if it is killed, so a leftover lock file never blocks)"
-            ) from None
+            if wait:
+                log.info("waiting for another process to finish the dataset %s", root)
+                fcntl.flock(fd, fcntl.LOCK_EX)
+            else:
+                os.close(fd)
+                raise DatasetError(
+                    f"{root}: another `ablate data` run is writing this dataset: a live process holds the "
+                    f"lock {path}; wait for it to end (or stop it), then rerun (the lock is released when "
+                    "that process exits, even if it is killed, so a leftover lock file never blocks)"
+                ) from None
         try:  # the last holder may have removed the file between our open and our lock
             same = os.path.samestat(os.fstat(fd), os.stat(path))
         except FileNotFoundError:
@@ -257,8 +262,9 @@ def _is_complete(root: Path, config: DataConfig) -> bool:
     return True
 
 
-def run(config: DataConfig, progress: bool = True) -> Path:
-    """Generate (or finish) the dataset; returns its folder. Idempotent."""
+def run(config: DataConfig, progress: bool = True, wait: bool = False) -> Path:
+    """Generate (or finish) the dataset; returns its folder. Idempotent. Another process
+    generating the same folder: refused, or with ``wait`` waited for."""
     check_config(config)
     envs.make(config.env)  # fail fast on an unknown env, listing the choices
     root = dataset_dir(config)
@@ -266,7 +272,7 @@ def run(config: DataConfig, progress: bool = True) -> Path:
         log.info("dataset already complete: %s", root)
         return root
     root.mkdir(parents=True, exist_ok=True)
-    with dataset_lock(root):
+    with dataset_lock(root, wait):
         _check_settings(root, config)
         settings = content_settings(config)
         if (root / MANIFEST).exists():  # finished; only its config.json was gone

@@ -12,7 +12,7 @@ from pathlib import Path
 
 from ablate.evaluate import result_tag
 from ablate.methods.base import METHODS
-from ablate.methods.run import RUN_KEYS, RUN_PREFIXES
+from ablate.method_eval import RUN_KEYS, RUN_PREFIXES
 from ablate.sweep.spec import Cell
 
 CELL_FILE = "cell.json"
@@ -45,7 +45,7 @@ def run_cell(cell: Cell, folder: Path) -> Path:
     """Run what is left of ``cell`` in ``folder`` (which holds its ``cell.json``, written by
     :func:`ablate.sweep.run.run_sweep`); returns the folder."""
     from ablate.fit import evaluate_run, fit
-    from ablate.methods.run import evaluate_method
+    from ablate.method_eval import evaluate_method
 
     if cell.method == "learned":
         if not (folder / "results.json").exists():

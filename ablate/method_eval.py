@@ -17,7 +17,7 @@ from ablate.data import generate
 from ablate.data.module import load_dataset
 from ablate.evaluate import eval_specs, evaluate, summarize, write_results
 from ablate.methods.base import METHODS
-from ablate.run_folder import RunFolderError, is_used, save_config
+from ablate.run_folder import RunFolderError, save_config
 
 log = logging.getLogger(__name__)
 RUN_KEYS = ("env", "seed")
@@ -74,7 +74,7 @@ def refuse_other_method(folder: Path, name: str, env: str) -> None:
     sit beside each other as tagged results): refuse to mix in another method or a trained run."""
     saved = folder / "config.yaml"
     if not saved.exists():
-        if folder.is_dir() and is_used(folder):
+        if any((folder / name).exists() for name in ("checkpoints", "logs", "results.json")):
             raise RunFolderError(f"run.dir={folder} holds a run without config.yaml; choose another run.dir")
         return
     old = OmegaConf.load(saved)
