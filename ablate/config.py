@@ -15,6 +15,7 @@ from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
 from ablate import config_rules
+from ablate.naming import model_name  # noqa: F401  (re-exported: it lives where reports can import it)
 
 T = TypeVar("T")
 
@@ -79,12 +80,6 @@ def _all_keys(cfg, prefix: str = "") -> list[str]:
         name = f"{prefix}{key}"
         out += _all_keys(value, name + ".") if isinstance(value, DictConfig) else [name]
     return out
-
-
-def model_name(backbone: str, net: str = "unet") -> str:
-    """A trained model's name in run folders and reports: the backbone, with ``-<net>`` where
-    its network is not the paper's U-Net (``flow``, ``flow-mlp``)."""
-    return backbone if net == "unet" else f"{backbone}-{net}"
 
 
 def compose(overrides: Sequence[str] = ()) -> DictConfig:

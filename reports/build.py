@@ -13,6 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from ablate.naming import ablate_home
 from reports import figures, tables
 from reports.figures import Drawn
 from reports.gather import gather, write_table
@@ -30,8 +31,10 @@ SECTIONS = {  # figure -> (title, what it shows, table of its records)
                   tables.ode_table),
     "ood": ("Out-of-distribution specifications", ("Val satisfaction against the mean number of nodes per "
             "specification; points are OOD k values (k deep copies of random and/or children)."), tables.ood_table),
-    "scenes": ("Example scenes", ("Val specifications of one trained run with their best planned rollouts "
-               "(goals green, obstacles red)."), tables.scenes_table),
+    "scenes": ("Example scenes", ("Val specifications of one trained run with their best planned trajectories "
+               "(goals green, obstacles red; mazes: the executed path dashed black), from the run's "
+               "`scenes*.json` (made by `ablate eval run=DIR scenes=8`; the report plans nothing)."),
+               tables.scenes_table),
 }
 
 
@@ -47,25 +50,24 @@ class Built:
 
 
 def default_root() -> Path:
-    from ablate.data.generate import ablate_home
-
     return ablate_home() / "runs"
 
 
-def build(root: Path | None = None, out: Path | None = None, scenes_run: Path | None = None,
-          scenes: bool = True, scene_options: dict | None = None) -> Built:
-    """Everything under ``root`` (default ``$ABLATE_HOME/runs``) into ``out``. ``scene_options``:
-    keyword arguments of :func:`reports.figures.scenes` (n, show, samples, ode_steps)."""
+def build(root: Path | None = None, out: Path | None = None, scenes_file: Path | None = None,
+          scenes: bool = True) -> Built:
+    """Everything under ``root`` (default ``$ABLATE_HOME/runs``) into ``out``. The example
+    scenes are drawn from ``scenes_file`` (a scenes file or a run folder), else from the newest
+    ``scenes*.json`` under ``root`` (:func:`reports.figures.scenes`); ``scenes=False`` skips them."""
     root = Path(root) if root else default_root()
     gathered = gather(root)
     out = Path(out) if out else root.resolve().parent / "report"
-    if scenes_run and not Path(scenes_run).is_dir():
-        raise FileNotFoundError(f"{scenes_run}: no such run folder (--scenes-run)")
+    if scenes_file and not Path(scenes_file).exists():
+        raise FileNotFoundError(f"{scenes_file}: no such scenes file or run folder (--scenes)")
     table = write_table(gathered.rows, out)
     folder = out / "figures"
     drawn = [draw(gathered.rows, folder) for draw in figures.FIGURES.values()]
     if scenes:
-        drawn.append(figures.scenes(gathered.rows, folder, run=scenes_run, **(scene_options or {})))
+        drawn.append(figures.scenes(root, folder, scenes_file))
     else:
         drawn.append(Drawn("scenes", None, "not drawn (--no-scenes)"))
     built = Built(root, out, table, out / "report.md", drawn, len(gathered.files), gathered.problems)

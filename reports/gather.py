@@ -32,7 +32,7 @@ from pathlib import Path
 
 import yaml
 
-from ablate.config import model_name
+from ablate.naming import model_name
 from reports.io import write_csv, write_parquet
 
 COLUMNS = ["sweep", "cell", "label", "run_dir", "results_file", "method", "encoder", "backbone", "env",

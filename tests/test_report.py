@@ -1,6 +1,6 @@
-"""``ablate report``: the tidy table of a synthetic runs root, every figure, report.md with the
-paper's numbers and the cells not run yet, a classical-only root, the CLI, and example scenes
-planned by a real tiny trained run."""
+"""``ablate report``: the tidy table of a synthetic runs root, every figure (the example scenes
+from a scenes file, as ``ablate eval run=DIR scenes=N`` writes it), report.md with the paper's
+numbers and the cells not run yet, a classical-only root, and the CLI."""
 
 from __future__ import annotations
 
@@ -23,7 +23,6 @@ matplotlib.use("Agg")
 
 NODES = [10, 12, 14, 16]  # nodes of the 4 specs of every synthetic split, before OOD copies
 FIGURES = ["main_comparison", "encoders", "templates", "ode_steps", "ood", "scenes"]
-SMALL = ["encoder.hidden=16", "encoder.out_dim=16", "model.dim=8", "model.x0_dim=8"]
 
 
 def split_metrics(sat: float, seconds: float) -> dict:
@@ -61,6 +60,23 @@ def learned_run(root, name, env, encoder, backbone, seed=0, evals=()) -> None:
     for tag, steps, ood, splits in evals:
         write_results(folder, tag, {"n_specs": 4, "samples": 16, "ode_steps": steps, "ood": ood,
                                     "refine_steps": 0}, splits)
+
+
+def write_scenes(folder, name: str = "scenes.json", n: int = 2) -> None:
+    """A Linear scenes file as ``ablate eval run=DIR scenes=N`` writes it: straight paths from
+    x0 towards (2, 2), the first two per scene, best first."""
+    scenes = []
+    for i in range(n):
+        x0 = [-3.0 + i, -3.0]
+        paths = [[[x0[0] + (2.0 - x0[0]) * f * t / 64, x0[1] + (2.0 - x0[1]) * f * t / 64] for t in range(65)]
+                 for f in (1.0, 0.5)]
+        scenes.append({"spec": 10 + i, "split": "val", "template": "single", "formula": "F[0,64] circle(2, 2, 0.6)",
+                       "x0": x0, "planned": paths, "planned_rho": [0.6, -1.2], "planned_satisfied": [True, False],
+                       "executed": None, "executed_rho": None, "executed_satisfied": None,
+                       "best_rho": 0.6, "satisfied": True})
+    body = {"run": str(folder), "env": "linear", "seed": 0, "eval": {"samples": 16, "ode_steps": 10},
+            "overrides": [], "planned_states": "rollout", "scenes": scenes}
+    (folder / name).write_text(json.dumps(body))
 
 
 def classical_run(root, name, env, method, sat, seconds, cell=None) -> None:
@@ -106,6 +122,7 @@ def synthetic(tmp_path_factory):
                 [("", 10, 0, {"train": (0.4, 1.2), "val": (0.35, 1.2)})])
     learned_run(root, "gcn-flow-dubins-cpu-s0", "dubins", "gcn", "flow", 0,
                 [(f"-ode_steps{n}", n, 0, {"train": (0.9, 0.1 * n), "val": (0.4, 0.1 * n)}) for n in (2, 100)])
+    write_scenes(root / "runs" / "gcn-flow-linear-cpu-s0")
     (root / "runs" / "broken").mkdir()
     (root / "runs" / "broken" / "results.json").write_text("{not json")
     return root
@@ -113,10 +130,10 @@ def synthetic(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def reported(synthetic, tmp_path_factory):
-    """``ablate report ROOT --out OUT --no-scenes`` on the synthetic root: (out, stdout, return code)."""
+    """``ablate report ROOT --out OUT`` on the synthetic root: (out, stdout, return code)."""
     out, stdout = tmp_path_factory.mktemp("report"), io.StringIO()
     with contextlib.redirect_stdout(stdout):
-        code = main(["report", str(synthetic), "--out", str(out), "--no-scenes"])
+        code = main(["report", str(synthetic), "--out", str(out)])
     return out, stdout.getvalue(), code
 
 
@@ -170,7 +187,7 @@ def test_table_csv_reads_back_as_the_gathered_rows(synthetic, reported) -> None:
 
 def test_every_figure_is_written_as_pdf_and_png(reported, synthetic, tmp_path) -> None:
     out, _, _ = reported
-    for name in FIGURES[:-1]:
+    for name in FIGURES:
         pdf, png = out / "figures" / f"{name}.pdf", out / "figures" / f"{name}.png"
         assert pdf.read_bytes()[:4] == b"%PDF" and png.read_bytes()[:4] == b"\x89PNG", name
     rows = gather(synthetic).rows
@@ -195,18 +212,21 @@ def test_report_puts_paper_numbers_beside_ours_and_names_missing_cells(reported)
     assert "- Panda: CTG (paper 0.45 / 5 s)" in missing and "- Dubins: LTLDoG" in missing
     assert "Linear: Grad " not in missing and "Linear: TeLoGraF" not in missing
     assert "| dubins | gcn+flow | 100 | 0.900 | 0.400 | 0.97 / 0.45 |" in text  # paper's ODE-step numbers
-    assert "- scenes: not drawn (--no-scenes)" in missing and "broken" in missing
-    for name in FIGURES[:-1]:
+    assert "Figures not drawn:\n\n- none" in missing and "broken" in missing
+    for name in FIGURES:
         assert f"](figures/{name}.png)" in text
+    scenes = text.split("## Example scenes")[1].split("##")[0]
+    assert "`ablate eval run=DIR scenes=8`" in scenes and "gcn-flow-linear-cpu-s0" in scenes
+    assert "| 10 | single | 0.600 | yes | `F[0,64] circle(2, 2, 0.6)` |" in scenes
 
 
 def test_cli_end_to_end_prints_what_it_wrote(reported) -> None:
     out, stdout, code = reported
     assert code == 0
     assert f"table: {out / 'table.csv'}" in stdout and f"report: {out / 'report.md'}" in stdout
-    for name in FIGURES[:-1]:
+    for name in FIGURES:
         assert f"figure: {out / 'figures' / name}.png" in stdout and f"figure: {out / 'figures' / name}.pdf" in stdout
-    assert "skipped figure scenes: not drawn (--no-scenes)" in stdout and "unreadable: " in stdout
+    assert "skipped figure" not in stdout and "unreadable: " in stdout
 
 
 def test_classical_only_root_builds_with_figures_skipped(tmp_path, monkeypatch, capsys) -> None:
@@ -219,7 +239,8 @@ def test_classical_only_root_builds_with_figures_skipped(tmp_path, monkeypatch, 
     assert f"report: {report}" in stdout
     for name in ("encoders", "ode_steps", "ood", "scenes"):
         assert f"skipped figure {name}: " in stdout
-    assert "skipped figure scenes: no trained run" in stdout
+    assert "skipped figure scenes: no scenes file (scenes*.json) under " in stdout
+    assert "run `ablate eval run=DIR scenes=8` on a trained run to make one" in stdout
     assert (home / "report" / "figures" / "main_comparison.png").exists()
     text = report.read_text()
     assert "*Not drawn: no trained run evaluated at two or more ODE step counts.*" in text
@@ -264,33 +285,21 @@ def test_missing_or_empty_root_is_one_clear_error(tmp_path, capsys, make) -> Non
     assert str(root) in err and ("no such runs folder" if make == "missing" else "no results*.json") in err
 
 
-@pytest.fixture
-def one_thread():
-    """Tiny models train and sample several times faster on one thread of a busy machine."""
-    import torch
+def test_scenes_choice_newest_file_no_scenes_and_a_missing_choice(tmp_path, capsys) -> None:
+    import os
 
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
-
-
-def test_scenes_from_a_real_tiny_run_and_a_broken_one(tmp_path, one_thread) -> None:
-    from ablate.data.generate import DataConfig, run
-    from ablate.solver import SolverConfig
-
-    data = run(DataConfig(env="linear", n_specs=10, shard_size=10, workers=1, out=str(tmp_path / "data"),
-                          solver=SolverConfig(starts=2, inits=2, iterations=40)), progress=False)
-    root, folder = tmp_path / "runs", tmp_path / "runs" / "tiny"
-    assert main(["fit", f"data.path={data}", f"run.dir={folder}", "trainer.max_epochs=1", "logger.wandb=disabled",
-                 "eval.n_specs=1", "eval.samples=4", "eval.ode_steps=2", "eval.splits=[val]",
-                 "trainer.batch_size=32", *SMALL]) == 0
-    rows = gather(root).rows
-    drawn = figures.scenes(rows, tmp_path / "out", n=2, show=2, samples=8, ode_steps=2)  # picks the tiny run
-    assert drawn.paths is not None, drawn.reason
-    assert all(p.stat().st_size > 0 for p in drawn.paths) and [p.suffix for p in drawn.paths] == [".pdf", ".png"]
-    assert 1 <= len(drawn.records) <= 2 and all(r["run"] == str(folder.resolve()) for r in drawn.records)
-    (folder / "checkpoints" / "last.ckpt").unlink()
-    assert figures.scenes(rows, tmp_path / "out").reason.startswith("no trained run with checkpoints")
-    broken = figures.scenes(rows, tmp_path / "out", run=folder)
-    assert broken.paths is None and "could not plan" in broken.reason and "last.ckpt" in broken.reason
+    root = tmp_path / "runs"
+    learned_run(tmp_path, "a", "linear", "gcn", "flow", evals=[("", 10, 0, {"val": (0.5, 0.1)})])
+    learned_run(tmp_path, "b", "linear", "gcn", "flow", evals=[("", 10, 0, {"val": (0.5, 0.1)})])
+    write_scenes(root / "a", n=1)
+    write_scenes(root / "b", "scenes-samples64.json", n=3)
+    os.utime(root / "a" / "scenes.json", (1, 1))  # b's file is the newest
+    assert [len(figures.scenes(root, tmp_path / "o", choice).records) for choice in
+            (None, root / "a", root / "a" / "scenes.json", root / "b")] == [3, 1, 1, 3]
+    out = tmp_path / "report"
+    assert main(["report", str(root), "--out", str(out), "--scenes", str(root / "a")]) == 0
+    assert f"figure: {out / 'figures' / 'scenes.png'}" in capsys.readouterr().out
+    assert main(["report", str(root), "--out", str(out), "--no-scenes"]) == 0
+    assert "skipped figure scenes: not drawn (--no-scenes)" in capsys.readouterr().out
+    assert main(["report", str(root), "--out", str(out), "--scenes", str(root / "nowhere")]) == 2
+    assert "no such scenes file or run folder (--scenes)" in capsys.readouterr().err

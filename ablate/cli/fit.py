@@ -12,8 +12,11 @@ def register(subs) -> None:
     p.set_defaults(func=run_fit)
     e = subs.add_parser("eval", help="evaluate a trained run "
                         "(ablate eval run=DIR split=val n_specs=256 samples=1024 ode_steps=10 ood=0) "
-                        "or a classical method (ablate eval method=grad env=linear split=val iterations=50)")
-    e.add_argument("overrides", nargs="*", help="run=DIR or method=NAME, then settings as key=value")
+                        "or a classical method (ablate eval method=grad env=linear split=val iterations=50); "
+                        "with scenes=N, plan N example val specifications of a run instead and write "
+                        "scenes.json for ablate report (ablate eval run=DIR scenes=8)")
+    e.add_argument("overrides", nargs="*", help="run=DIR or method=NAME, then settings as key=value "
+                   "(scenes=N: only the example scenes, no results file)")
     e.set_defaults(func=run_eval)
 
 
@@ -35,14 +38,17 @@ def run_fit(args: argparse.Namespace) -> int:
 def run_eval(args: argparse.Namespace) -> int:
     from ablate.evaluate import result_tag
     from ablate.fit import evaluate_run
-    from ablate.methods.run import evaluate_method
+    from ablate.method_eval import evaluate_method
 
     picks = [o for o in args.overrides if o.startswith(("run=", "method="))]
     if len(picks) != 1:
         raise ValueError("ablate eval needs exactly one of run=<run folder> or method=<name>")
     rest = [o for o in args.overrides if o != picks[0]]
-    tag = result_tag(rest)
     key, value = picks[0].split("=", 1)
+    scenes = [o for o in rest if o.startswith("scenes=")]
+    if scenes:  # not an eval key: parsed off here, before the eval settings are checked
+        return _run_scenes(key, value, scenes[-1].split("=", 1)[1], [o for o in rest if o not in scenes])
+    tag = result_tag(rest)
     if key == "run":
         folder, summary = value, evaluate_run(value, overrides=rest, tag=tag)
     else:
@@ -51,6 +57,17 @@ def run_eval(args: argparse.Namespace) -> int:
         print(f"{split}: satisfaction {m['satisfaction']:.3f} over {m['n_specs']} specs, "
               f"{m['seconds_median']:.3f} s/spec median")
     print(f"results: {folder}")
+    return 0
+
+
+def _run_scenes(key: str, value: str, count: str, rest: list[str]) -> int:
+    """``ablate eval run=DIR scenes=N [key=value ...]``: the example scenes file only."""
+    from ablate.scenes import parse_count, write_scenes
+
+    if key != "run":
+        raise ValueError("scenes=N plans example scenes of a trained run: ablate eval run=DIR scenes=8")
+    path = write_scenes(value, parse_count(count), rest)
+    print(f"scenes: {path}")
     return 0
 
 

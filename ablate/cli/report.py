@@ -11,16 +11,18 @@ def register(subs) -> None:
     p.add_argument("root", nargs="?", default=None,
                    help="runs root, searched recursively for results*.json (default: $ABLATE_HOME/runs)")
     p.add_argument("--out", default=None, help="output folder (default: <runs root>/../report)")
-    p.add_argument("--scenes-run", default=None,
-                   help="trained run folder for the example scenes (default: the first one found)")
-    p.add_argument("--no-scenes", action="store_true", help="skip the example scenes (they load a model and plan)")
+    p.add_argument("--scenes", default=None, metavar="PATH",
+                   help="scenes file (or a run folder holding one) for the example scenes figure "
+                   "(default: the newest scenes*.json under the runs root; make one with "
+                   "ablate eval run=DIR scenes=8)")
+    p.add_argument("--no-scenes", action="store_true", help="skip the example scenes figure")
     p.set_defaults(func=run_report)
 
 
 def run_report(args: argparse.Namespace) -> int:
     from reports.build import build
 
-    built = build(args.root, args.out, scenes_run=args.scenes_run, scenes=not args.no_scenes)
+    built = build(args.root, args.out, scenes_file=args.scenes, scenes=not args.no_scenes)
     for path in built.table:
         print(f"table: {path}")
     for d in built.figures:
