@@ -6,14 +6,13 @@ import torch
 from torch import Tensor, nn
 from torch.nn.utils.rnn import pack_padded_sequence
 
-from ablate.stl import Formula
-from ablate.stl.encode import TOKEN_DIM, sequence
-from encoders.base import Encoder, register
-from encoders.collate import collate_sequences
+from ablate.stl.encode import TOKEN_DIM
+from encoders.base import register
+from encoders.sequence import SequenceEncoder
 
 
 @register
-class GRUEncoder(Encoder):
+class GRUEncoder(SequenceEncoder):
     """Multi-layer GRU; the top layer's hidden state at each sequence's last token ->
     Linear(hidden, out_dim). Padding never reaches that state: in fp32 the GRU runs over
     packed sequences; under autocast it runs over the padded batch (the recurrence is causal,
@@ -29,16 +28,6 @@ class GRUEncoder(Encoder):
         self.out_dim = out_dim
         self.gru = nn.GRU(TOKEN_DIM, hidden, num_layers=layers, batch_first=True)
         self.readout = nn.Linear(hidden, out_dim)
-
-    @staticmethod
-    def featurize(formula: Formula) -> Tensor:
-        """Formula -> tokens (L, 14), in the order of ``str(formula)``."""
-        return sequence(formula)
-
-    @staticmethod
-    def collate(items: list[Tensor]) -> tuple[Tensor, Tensor]:
-        """Token sequences (L_i, 14) -> zero-padded (B, L_max, 14) and lengths (B,)."""
-        return collate_sequences(items)
 
     def forward(self, batch: tuple[Tensor, Tensor]) -> Tensor:
         """(tokens (B, L, 14), lengths (B,)) -> (B, out_dim)."""

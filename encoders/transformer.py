@@ -18,14 +18,13 @@ from __future__ import annotations
 import torch
 from torch import Tensor, nn
 
-from ablate.stl import Formula
-from ablate.stl.encode import TOKEN_DIM, sequence
-from encoders.base import Encoder, register
-from encoders.collate import collate_sequences
+from ablate.stl.encode import TOKEN_DIM
+from encoders.base import register
+from encoders.sequence import SequenceEncoder
 
 
 @register
-class TransformerEncoder(Encoder):
+class TransformerEncoder(SequenceEncoder):
     """Linear(14, hidden) -> BERT encoder with an attention mask over padding -> mean over the
     real tokens -> Linear(hidden, out_dim).
 
@@ -50,16 +49,6 @@ class TransformerEncoder(Encoder):
         self.bert = BertModel(config, add_pooling_layer=False)
         self.bert.embeddings.word_embeddings.weight.requires_grad_(False)
         self.readout = nn.Linear(hidden, out_dim)
-
-    @staticmethod
-    def featurize(formula: Formula) -> Tensor:
-        """Formula -> tokens (L, 14), in the order of ``str(formula)``."""
-        return sequence(formula)
-
-    @staticmethod
-    def collate(items: list[Tensor]) -> tuple[Tensor, Tensor]:
-        """Token sequences (L_i, 14) -> zero-padded (B, L_max, 14) and lengths (B,)."""
-        return collate_sequences(items)
 
     def forward(self, batch: tuple[Tensor, Tensor]) -> Tensor:
         """(tokens (B, L, 14), lengths (B,)) -> (B, out_dim)."""

@@ -1,10 +1,16 @@
-"""AntMaze low-level controller: simulator wrapper, waypoint following, MPPI, shipped policy."""
+"""AntMaze low-level controller: simulator wrapper, waypoint following, MPPI, shipped policy,
+and the tool that trained it (tools/train_ant_policy.py) on tiny inputs."""
 
 from __future__ import annotations
 
+import functools
+import hashlib
+import importlib.util
 import itertools
 import os
+import sys
 import tempfile
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,6 +22,18 @@ from envs.ant_control import follow_waypoints, make_ant_sim, make_controller
 from envs.ant_control.mppi import MPPIConfig, MPPIController
 from envs.ant_control.policy import WEIGHTS, features
 from envs.maze import MazeGrid
+
+TOOL = Path(__file__).resolve().parents[1] / "tools" / "train_ant_policy.py"
+
+
+@functools.cache
+def tool():
+    """tools/train_ant_policy.py as a module (a script, not in any package)."""
+    spec = importlib.util.spec_from_file_location("train_ant_policy", TOOL)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # dataclasses look their module up
+    spec.loader.exec_module(module)
+    return module
 
 
 @pytest.fixture(scope="module")
@@ -122,8 +140,7 @@ def test_symmetry_maps_trajectories_to_trajectories(kind):
     """The augmentation's leg relabellings are exact symmetries of the simulated ant."""
     import mujoco
 
-    from envs.ant_control import train_policy as tp
-
+    tp = tool()
     sym = getattr(tp, kind)
     s = make_ant_sim(tp.OPEN_MAP)
     try:
@@ -149,8 +166,7 @@ def test_symmetry_maps_trajectories_to_trajectories(kind):
 
 
 def test_augment_gives_eight_consistent_copies():
-    from envs.ant_control.train_policy import augment
-
+    augment = tool().augment
     rng = np.random.default_rng(0)
     obs = rng.normal(size=(4, 27))
     obs[:, 1:5] /= np.linalg.norm(obs[:, 1:5], axis=1, keepdims=True)
@@ -230,8 +246,8 @@ def test_mppi_guard_acts_only_while_tilted(sim):
 
 def test_guard_threshold_is_stored_with_the_weights(tmp_path):
     from envs.ant_control.policy import MLPPolicy
-    from envs.ant_control.train_policy import weights
 
+    weights = tool().weights
     with np.load(WEIGHTS, allow_pickle=False) as f:
         params = {k: f[k] for k in f.files}
     path = tmp_path / "guarded.npz"
@@ -239,3 +255,167 @@ def test_guard_threshold_is_stored_with_the_weights(tmp_path):
     policy = MLPPolicy.load(path)
     assert (policy.gain, policy.lookahead, policy.guard_up) == (1.3, 2.5, 0.85)
     assert MLPPolicy.load(path, guard_up=-1).guard_up is None
+
+
+# The training tool (tools/train_ant_policy.py) on tiny inputs: each mode's function, seconds each.
+
+
+def shipped_digest() -> str:
+    return hashlib.sha256(WEIGHTS.read_bytes()).hexdigest()
+
+
+def tiny_labels(n: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """Features (n, 30) of random ant states and goals, labels (n, 8) in [-1, 1]."""
+    rng = np.random.default_rng(seed)
+    obs = rng.normal(size=(n, 27))
+    obs[:, 1:5] /= np.linalg.norm(obs[:, 1:5], axis=1, keepdims=True)
+    return features(obs, rng.normal(size=(n, 2)), rng.normal(size=(n, 2))), rng.uniform(-1, 1, (n, 8))
+
+
+def test_the_tool_is_imported_by_nothing():
+    """The script lives outside the packages (its atomic writes use ablate.data, which envs
+    may not import), and no package module imports it."""
+    import ast
+
+    repo = TOOL.parents[1]
+    assert TOOL.exists() and not (repo / "envs" / "ant_control" / "train_policy.py").exists()
+    for part in ("ablate", "encoders", "backbones", "envs", "reports"):
+        for path in (repo / part).rglob("*.py"):
+            for node in ast.walk(ast.parse(path.read_text())):
+                names = ([a.name for a in node.names] if isinstance(node, ast.Import)
+                         else [node.module or ""] if isinstance(node, ast.ImportFrom) else [])
+                assert not any("train_policy" in n or "train_ant_policy" in n for n in names), path
+
+
+def test_save_npz_is_atomic_and_plain(tmp_path, monkeypatch):
+    tp = tool()
+    path = tmp_path / "sub" / "w.npz"
+    arrays = {"a": np.arange(3.0), "gain": np.array(1.4), "w": np.ones((2, 2), np.float32)}
+    assert tp.save_npz(path, arrays) == path
+    assert os.listdir(path.parent) == ["w.npz"]  # no temporary file left, no ".npz" appended
+    back = tp.load_npz(path)
+    assert set(back) == set(arrays)
+    for k, v in arrays.items():
+        assert back[k].dtype == v.dtype and np.array_equal(back[k], v)
+    tp.save_npz(path, {"a": np.zeros(1)})  # replaces the file
+    assert set(tp.load_npz(path)) == {"a"}
+    with pytest.raises(TypeError, match="pickled"):
+        tp.save_npz(path, {"o": np.array([{"x": 1}], dtype=object)})
+
+    def broken(f, **arrays):
+        f.write(b"half a file")
+        raise OSError("disk full")
+
+    monkeypatch.setattr(np, "savez", broken)
+    with pytest.raises(OSError, match="disk full"):
+        tp.save_npz(path, {"a": np.ones(1)})
+    monkeypatch.undo()
+    assert os.listdir(path.parent) == ["w.npz"] and set(tp.load_npz(path)) == {"a"}  # the old file
+
+
+def test_labels_build_and_round_trip(tmp_path):
+    tp = tool()
+    labels = tp.Labels()
+    parts = [tiny_labels(3, seed=1), tiny_labels(2, seed=2)]
+    for x, y in parts:
+        labels.add(x, y)
+    assert len(labels) == 5
+    x, y = labels.arrays()
+    np.testing.assert_array_equal(x, np.concatenate([p[0] for p in parts]))
+    np.testing.assert_array_equal(y, np.concatenate([p[1] for p in parts]))
+    back = tp.Labels.load(labels.save(tmp_path / "dataset.npz"))
+    assert len(back) == 5
+    for a, b in zip(back.arrays(), (x, y)):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_fit_on_a_tiny_set():
+    """Eight symmetric copies of a few labels, a short fit, a warm start that keeps its weights."""
+    from envs.ant_control.policy import MLPPolicy
+
+    tp = tool()
+    x, y = tiny_labels(6)
+    assert all(a is b for a, b in zip(tp.training_set(x, y, False), (x, y)))
+    xa, ya = tp.training_set(x, y, True)
+    assert xa.shape == (48, 30) and ya.shape == (48, 8)
+    params, loss = tp.fit(xa, ya, tp.normalisation(xa), seed=0, grad_steps=20, hidden=8)
+    assert {k: params[k].shape for k in tp.PARAMS} == {
+        "mean": (30,), "std": (30,), "w0": (30, 8), "b0": (8,), "w1": (8, 8), "b1": (8,), "w2": (8, 8), "b2": (8,)}
+    assert np.isfinite(loss) and np.all(params["std"] > 0)
+    again, _ = tp.fit(xa, ya, tp.normalisation(xa), seed=0, grad_steps=20, hidden=8)
+    assert all(np.array_equal(params[k], again[k]) for k in tp.PARAMS)  # seeded
+    kept, _ = tp.fit(xa, ya, params, seed=1, grad_steps=3, hidden=8, lr=0.0)
+    assert all(np.array_equal(params[k], kept[k]) for k in tp.PARAMS)  # warm start, nothing learnt
+    actions = MLPPolicy(params).forward(x)
+    assert actions.shape == (6, 8) and np.all(np.abs(actions) <= 1.0)
+
+
+def test_command_line_defaults_are_the_settings_defaults():
+    tp = tool()
+    args = tp.parser().parse_args(["collect"])
+    assert tp.settings(tp.Fitting, args) == tp.Fitting() and tp.settings(tp.Dagger, args) == tp.Dagger()
+    args = tp.parser().parse_args(["refit", "d.npz", "--gains", "1", "1.2", "--no-augment", "--hidden", "8"])
+    assert tp.settings(tp.Fitting, args) == tp.Fitting(gains=(1.0, 1.2), augment=False, hidden=8)
+    assert args.out == WEIGHTS and args.dataset == Path("d.npz")
+    with pytest.raises(SystemExit):
+        tp.parser().parse_args([])  # a mode is required
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory):
+    """``collect``: one DAgger round (MPPI alone) of a few labels and the final fit, 1 eval task."""
+    tp = tool()
+    root = tmp_path_factory.mktemp("ant_policy")
+    before = shipped_digest()
+    fitting = tp.Fitting(hidden=8, grad_steps=3, final_grad_steps=3, eval_tasks=1)
+    success = tp.collect(root / "policy.npz", root, fitting, tp.Dagger(rounds=1, round0_steps=6, episode_steps=6))
+    assert shipped_digest() == before
+    return root, fitting, success
+
+
+def test_collect_writes_a_policy_and_its_labels(tiny_run):
+    from envs.ant_control.policy import MLPPolicy
+
+    tp = tool()
+    root, _, success = tiny_run
+    assert sorted(p.name for p in root.iterdir()) == ["dataset.npz", "policy.npz"]
+    data = tp.load_npz(root / "dataset.npz")
+    assert set(data) == {"x", "y"} and len(data["x"]) >= 6 and data["x"].shape[1:] == (30,)
+    assert data["y"].shape == (len(data["x"]), 8) and np.all(np.abs(data["y"]) <= 1.0)
+    saved = tp.load_npz(root / "policy.npz")
+    assert set(saved) == {*tp.PARAMS, "lift", "gain"} and saved["w0"].shape == (30, 8)
+    assert 0.0 <= success <= 1.0 and MLPPolicy.load(root / "policy.npz").gain == 1.0
+
+
+def test_collect_resumes_from_saved_labels(tiny_run):
+    """A DAgger round 1 (beta 0.5: the policy acts too) on top of the saved labels."""
+    tp = tool()
+    root, fitting, _ = tiny_run
+    first = tp.Labels.load(root / "dataset.npz")
+    tp.collect(root / "policy_r1.npz", root, fitting, tp.Dagger(rounds=1, round_steps=6, episode_steps=6),
+               "dataset_r1.npz", resume=root / "dataset.npz", start_round=1, init_policy=root / "policy.npz")
+    x, y = tp.Labels.load(root / "dataset_r1.npz").arrays()
+    assert len(x) >= len(first) + 6
+    np.testing.assert_array_equal(x[: len(first)], first.arrays()[0])
+    assert (root / "policy_r1.npz").exists()
+
+
+def test_refit_and_retune_through_the_command_line(tiny_run, tmp_path):
+    import torch
+
+    tp = tool()
+    root, _, _ = tiny_run
+    before, threads = shipped_digest(), torch.get_num_threads()
+    try:
+        tp.main(["refit", str(root / "dataset.npz"), "--out", str(tmp_path / "refit.npz"), "--hidden", "8",
+                 "--final-grad-steps", "3", "--eval-tasks", "1"])
+        tp.main(["retune", str(WEIGHTS), "--out", str(tmp_path / "retuned.npz"), "--gains", "1.0", "1.4",
+                 "--policy-lookahead", "2.5", "--guard-up", "0.9", "--eval-tasks", "1"])
+    finally:
+        torch.set_num_threads(threads)
+    assert tp.load_npz(tmp_path / "refit.npz")["w1"].shape == (8, 8)
+    retuned, shipped = tp.load_npz(tmp_path / "retuned.npz"), tp.load_npz(WEIGHTS)
+    assert all(np.array_equal(retuned[k], shipped[k]) for k in tp.PARAMS)  # the same network
+    assert float(retuned["gain"]) in (1.0, 1.4)
+    assert (float(retuned["lookahead"]), float(retuned["guard_up"])) == (2.5, 0.9)
+    assert shipped_digest() == before

@@ -331,3 +331,51 @@ def test_every_registered_encoder_is_a_config_name() -> None:
     from ablate.config_rules import ENCODER_NAMES
 
     assert list(ENCODER_NAMES) == NAMES
+
+
+# The sequence encoders' shared featurisation (encoders/sequence.py, #21): unchanged tokens.
+F_ON_SPHERE = Eventually(0, 7, S)
+SEQUENCE_FORMULAS = [*THREE, LONG, F_ON_SPHERE, TrueF()]
+
+
+@pytest.mark.parametrize("name", ORDERED)
+def test_sequence_encoders_featurize_to_the_stl_token_sequence(name: str) -> None:
+    """GRU and Transformer read a formula as ``ablate.stl.encode.sequence``'s tokens, and
+    batch them zero-padded to the longest with their lengths."""
+    from ablate.stl.encode import TOKEN_DIM, sequence
+    from encoders.sequence import SequenceEncoder
+
+    cls = ENCODERS[name]
+    assert issubclass(cls, SequenceEncoder) and cls.featurize is SequenceEncoder.featurize
+    items = [cls.featurize(f) for f in SEQUENCE_FORMULAS]
+    for f, item in zip(SEQUENCE_FORMULAS, items):
+        expected = sequence(f)
+        assert item.dtype == torch.float32 and item.shape == (len(expected), TOKEN_DIM)
+        assert torch.equal(item, expected)
+    tokens, lengths = cls.collate(items)
+    longest = max(len(x) for x in items)
+    assert tokens.shape == (len(items), longest, TOKEN_DIM) and tokens.dtype == torch.float32
+    assert lengths.tolist() == [len(x) for x in items] and lengths.dtype == torch.int64
+    for row, item in zip(tokens, items):
+        assert torch.equal(row[: len(item)], item)
+        assert not row[len(item):].any()  # zero padding
+
+
+def test_sequence_tokens_are_the_documented_layout() -> None:
+    """Hand-written tokens of two formulas (the values before the featurisation was shared):
+    one-hot over ``! & | F G U ( )``, then (t_start, t_end), then (x, y, z, r); -1 off."""
+    from encoders.gru import GRUEncoder
+    from encoders.transformer import TransformerEncoder
+
+    off = [-1.0] * 6
+    f_token = [0, 0, 0, 1, 0, 0, 0, 0, 0, 7, -1, -1, -1, -1]
+    sphere = [0] * 8 + [-1, -1, 0.5, -0.5, 1.5, 0.25]
+    until = [[1, 0, 0, 0, 0, 0, 0, 0, *off], [0] * 8 + [-1, -1, -1, 0, -1, 1],  # !box(-1, 0, 1)
+             [0, 0, 0, 0, 0, 1, 0, 0, 0, 5, -1, -1, -1, -1], [0] * 8 + [-1, -1, 1, 2, -1, 0.5]]
+    expected = [torch.tensor(t, dtype=torch.float32) for t in ([f_token, sphere], until, [[0] * 8 + off])]
+    for cls in (GRUEncoder, TransformerEncoder):
+        items = [cls.featurize(f) for f in (F_ON_SPHERE, THREE[0], TrueF())]
+        assert all(torch.equal(a, b) for a, b in zip(items, expected))
+        tokens, lengths = cls.collate(items)
+        assert lengths.tolist() == [2, 4, 1] and tokens.shape == (3, 4, 14)
+        assert torch.equal(tokens[0, :2], expected[0]) and not tokens[0, 2:].any()

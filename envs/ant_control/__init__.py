@@ -69,7 +69,7 @@ def follow_waypoints(sim: AntSim, controller: Controller, waypoints: np.ndarray,
     an intermediate waypoint nearer than that at that distance, in its direction, so it keeps
     walking through it; the last waypoint is always shown as it is. Returns ``{"xy": (steps + 1, 2), "actions": (steps, 8), "obs": (steps + 1, 27),
     "reached": final xy within switch_radius of the last waypoint, "flipped": ever flipped,
-    "success": reached and never flipped (what bench_ant.py and train_policy count)}``.
+    "success": reached and never flipped (what bench_ant.py and tools/train_ant_policy.py count)}``.
     """
     waypoints = np.asarray(waypoints, dtype=float).reshape(-1, 2)
     lookahead = float(getattr(controller, "lookahead", 0.0))
