@@ -11,6 +11,7 @@ import difflib
 from pathlib import Path
 from typing import Sequence, TypeVar
 
+import yaml
 from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
@@ -46,9 +47,9 @@ def apply_overrides(schema: T, overrides: Sequence[str]) -> T:
             raise ConfigError(f"unknown key {key!r}{hint}")
     base = OmegaConf.structured(schema)
     OmegaConf.set_struct(base, True)
+    dotted = [tuple(item.split("=", 1)) for item in overrides]
     try:
-        merged = OmegaConf.merge(base, OmegaConf.from_dotlist(list(overrides)))
-        return OmegaConf.to_object(merged)
+        return OmegaConf.to_object(OmegaConf.merge(base, *(parse_value(k, v) for k, v in dotted)))
     except OmegaConfBaseException as exc:
         key = getattr(exc, "full_key", None)
         reason = str(exc).splitlines()[0]
@@ -118,21 +119,43 @@ def compose(overrides: Sequence[str] = ()) -> DictConfig:
     return merged
 
 
+def shown(text) -> str:
+    """A value as an error quotes it: as typed where printable, else escaped (one line)."""
+    text = str(text)
+    return text if text.isprintable() else repr(text)
+
+
+def parse_value(key: str, text: str) -> DictConfig:
+    """One ``key=text`` override as a config; the value is plain YAML: interpolations
+    (``${...}``) and text YAML cannot read are refused, naming the key."""
+    if "${" in text:
+        raise ConfigError(f"{key}={shown(text)}: interpolations (${{...}}) are not taken from the command line")
+    try:
+        return OmegaConf.from_dotlist([f"{key}={text}"])
+    except (OmegaConfBaseException, yaml.YAMLError) as exc:
+        reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise ConfigError(f"{key}={shown(text)}: not a readable value ({reason})") from None
+
+
 def merge_typed(cfg: DictConfig, dotted: Sequence[tuple[str, str]]) -> DictConfig:
     """``cfg`` with the ``(key, text)`` overrides merged, each value type-checked against the
     value it replaces (YAML configs carry no types). Where a key is given twice the last one
-    is used, and that is the one an error quotes."""
-    try:
-        merged = OmegaConf.merge(cfg, OmegaConf.from_dotlist([f"{k}={v}" for k, v in dotted]))
-    except OmegaConfBaseException as exc:
-        key = getattr(exc, "full_key", None)
-        reason = str(exc).splitlines()[0]
-        raise ConfigError(f"{key}: {reason}" if key else reason) from None
+    is used, and that is the one an error quotes. Values are plain YAML: interpolations
+    (``${...}``) are refused, as is text YAML cannot read."""
+    merged = cfg
+    for key, text in dotted:
+        try:
+            merged = OmegaConf.merge(merged, parse_value(key, text))
+        except (OmegaConfBaseException, TypeError, ValueError) as exc:  # e.g. a mapping where a list is
+            if isinstance(exc, ConfigError):
+                raise
+            reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+            raise ConfigError(f"{key}={shown(text)}: {reason}") from None
     for key, text in dict(dotted).items():  # the last value of each key: the one in use
         old, new = OmegaConf.select(cfg, key), OmegaConf.select(merged, key)
         numeric = isinstance(old, float) and isinstance(new, int) and not isinstance(new, bool)
         if old is not None and type(old) is not type(new) and not numeric:  # None: any type
-            raise ConfigError(f"{key}={text}: expected {type(old).__name__}, like the default {old!r}")
+            raise ConfigError(f"{key}={shown(text)}: expected {type(old).__name__}, like the default {old!r}")
     return merged
 
 

@@ -10,9 +10,12 @@ from pathlib import Path
 
 import pytest
 import torch
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from omegaconf import OmegaConf
 
 from ablate.cli import main
-from ablate.config import compose
+from ablate.config import _all_keys, compose
 from ablate.fit import compose_eval
 
 SMALL = ["encoder.hidden=16", "encoder.out_dim=16", "model.dim=8", "model.x0_dim=8"]
@@ -225,3 +228,31 @@ def test_a_method_folder_holds_one_method(tiny_data, finished_run, tmp_path, cap
     one_line_error(capsys, "holds grad_lite on linear, not cem on linear")
     assert main(["eval", "method=cem", f"run.dir={finished_run}", *common, "iterations=2"]) == 2
     one_line_error(capsys, "holds a trained run")
+
+
+KEYS = sorted(set(_all_keys(compose([]))) - {"run.dir", "data.path"})
+VALUES = st.one_of(st.integers(-10**6, 10**6).map(str), st.floats(allow_nan=True).map(str), st.booleans().map(str),
+                   st.text(max_size=12), st.sampled_from(["[]", "[1,2]", "{}", "${x}", "${oc.env:HOME}", "null", "-0",
+                                                          "1e400", "nan", "inf", "'a'", '"', "[", "a=b", "\x00"]))
+
+
+@settings(max_examples=300, deadline=None)
+@given(key=st.sampled_from(KEYS), value=VALUES)
+def test_no_config_value_gives_anything_but_a_one_line_value_error(key, value):
+    try:
+        cfg = compose([f"{key}={value}"])
+    except ValueError as exc:
+        assert str(exc) and "\n" not in str(exc)
+    else:
+        OmegaConf.to_container(cfg, resolve=True)  # what fit reads: resolvable to the end
+
+
+@settings(max_examples=150, deadline=None)
+@given(key=st.sampled_from(sorted(compose([]).eval) + ["split"]), value=VALUES)
+def test_no_eval_value_gives_anything_but_a_one_line_value_error(key, value):
+    try:
+        cfg = compose_eval(compose([]), [f"{key}={value}"])
+    except ValueError as exc:
+        assert str(exc) and "\n" not in str(exc)
+    else:
+        OmegaConf.to_container(cfg, resolve=True)

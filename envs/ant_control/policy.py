@@ -111,7 +111,7 @@ class MLPPolicy:
         2 m and off); a negative ``guard_up`` turns the guard off."""
         path = Path(path)
         if not path.exists():
-            raise FileNotFoundError(f"no policy weights at {path}: run python -m envs.ant_control.train_policy")
+            raise FileNotFoundError(f"no policy weights at {path}: make them with python tools/train_ant_policy.py collect (see its docstring)")
         with np.load(path, allow_pickle=False) as f:
             params = {k: f[k] for k in f.files}
         if lift is None:
