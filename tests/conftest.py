@@ -7,6 +7,18 @@ import pytest
 sys.path.insert(0, str(Path(__file__).parent))
 
 
+def pytest_collection_modifyitems(config, items) -> None:
+    """Tests marked ``gpu`` need CUDA: skipped where torch sees no CUDA device."""
+    import torch
+
+    if torch.cuda.is_available():
+        return
+    skip = pytest.mark.skip(reason="needs CUDA (torch.cuda.is_available() is False)")
+    for item in items:
+        if item.get_closest_marker("gpu") is not None:
+            item.add_marker(skip)
+
+
 @pytest.fixture(scope="session")
 def tiny_data(tmp_path_factory):
     """A 10-specification Linear dataset (read-only for the tests that share it)."""
@@ -16,4 +28,16 @@ def tiny_data(tmp_path_factory):
     out = tmp_path_factory.mktemp("data") / "linear"
     config = DataConfig(env="linear", n_specs=10, shard_size=5, workers=1, out=str(out),
                         solver=SolverConfig(starts=2, inits=2, iterations=40))
+    return run(config, progress=False)
+
+
+@pytest.fixture(scope="session")
+def panda_data(tmp_path_factory):
+    """An 8-specification Panda dataset, two of each template (read-only; needs the panda extra)."""
+    from ablate.data.generate import DataConfig, run
+    from ablate.solver import SolverConfig
+
+    out = tmp_path_factory.mktemp("data") / "panda"
+    config = DataConfig(env="panda", n_specs=8, shard_size=8, workers=1, out=str(out),
+                        solver=SolverConfig(starts=2, inits=4, iterations=60))
     return run(config, progress=False)

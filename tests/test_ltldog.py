@@ -366,18 +366,6 @@ def test_the_score_predictor_ranks_held_out_noised_demonstrations(tiny_data) -> 
 # -- Panda end to end (3-D positions: the end effector)
 
 
-@pytest.fixture(scope="module")
-def panda_data(tmp_path_factory):
-    """A 5-specification Panda dataset: specs 0-3 train, 4 val (as tests/test_panda.py's, smaller)."""
-    from ablate.data.generate import DataConfig, run
-    from ablate.solver import SolverConfig
-
-    out = tmp_path_factory.mktemp("data") / "panda"
-    config = DataConfig(env="panda", n_specs=5, shard_size=8, workers=1, out=str(out),
-                        solver=SolverConfig(starts=2, inits=4, iterations=60))
-    return run(config, progress=False)
-
-
 @needs_panda
 def test_build_planner_hands_ltldog_the_panda_positions() -> None:
     """On Panda the labels score the end effector's xyz (env.positions), which the 3-D cubes and

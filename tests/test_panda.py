@@ -34,17 +34,6 @@ def random_configs(n: int, seed: int) -> torch.Tensor:
     return lower + (upper - lower) * torch.rand(n, 7, generator=g, dtype=torch.float64)
 
 
-@pytest.fixture(scope="module")
-def panda_data(tmp_path_factory):
-    """An 8-specification Panda dataset (two of each template)."""
-    from ablate.data.generate import DataConfig, run
-
-    out = tmp_path_factory.mktemp("data") / "panda"
-    config = DataConfig(env="panda", n_specs=8, shard_size=8, workers=1, out=str(out),
-                        solver=SolverConfig(starts=2, inits=4, iterations=60))
-    return run(config, progress=False)
-
-
 @needs_extra
 def test_fk_matches_pybullet_link_states() -> None:
     import pybullet as p
