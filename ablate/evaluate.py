@@ -22,9 +22,9 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from tqdm import tqdm
 
 from ablate.data.shards import write_csv, write_json
+from ablate.progress import tracked
 from ablate.stl import parse, robustness
 from ablate.stl.robustness import finite_or_lowest
 from ablate.stl.augment import augment
@@ -73,7 +73,7 @@ def evaluate(method, env, items: list[EvalSpec], ood: int = 0, seed: int = 0,
     generator = torch.Generator(device=device).manual_seed(seed)
     rng = np.random.default_rng(seed)
     rows = []
-    for item in tqdm(items, desc=f"eval {method.name}", unit="spec", disable=not progress):
+    for item in tracked(items, len(items), f"eval {method.name}", "spec", enabled=progress):
         formula = parse(item.formula)
         if ood:
             formula = augment(formula, ood, rng)

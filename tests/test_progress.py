@@ -1,0 +1,41 @@
+"""Progress for log files: one line per epoch and about ten lines per evaluation when stderr is
+not a terminal; the final rates printed once."""
+
+from __future__ import annotations
+
+import logging
+
+from ablate import progress
+from ablate.cli import main
+
+SMALL = ["encoder.hidden=16", "encoder.out_dim=16", "model.dim=8", "model.x0_dim=8"]
+
+
+def test_durations_read_as_people_write_them():
+    assert [progress.duration(s) for s in (0, 59.4, 75, 3599, 4000)] == ["0s", "59s", "1m15s", "59m59s", "1h06m"]
+
+
+def test_tracked_work_logs_a_line_every_tenth_and_at_the_end_without_a_terminal(monkeypatch, caplog):
+    monkeypatch.setattr(progress, "on_terminal", lambda: False)
+    with caplog.at_level(logging.INFO, logger="ablate.progress"):
+        assert list(progress.tracked(range(95), 95, "eval x", "spec")) == list(range(95))
+    lines = [r.getMessage() for r in caplog.records]
+    assert len(lines) == 11 and lines[0].startswith("eval x: 9/95 specs, ") and lines[-1].startswith("eval x: 95/95")
+    assert all("s/spec, elapsed " in line and ", eta " in line for line in lines)
+    caplog.clear()
+    with caplog.at_level(logging.INFO, logger="ablate.progress"):
+        assert list(progress.tracked(range(3), 3, "quiet", "spec", enabled=False)) == [0, 1, 2]
+    assert not caplog.records
+
+
+def test_a_fit_into_a_log_file_prints_one_line_per_epoch_and_its_rates_once(tiny_data, tmp_path, capsys, caplog):
+    args = ["fit", f"data.path={tiny_data}", f"run.dir={tmp_path / 'run'}", "trainer.max_epochs=2", "logger.wandb=disabled",
+            "eval.n_specs=1", "eval.samples=2", "eval.ode_steps=1", "trainer.batch_size=8", *SMALL]
+    with caplog.at_level(logging.INFO, logger="ablate.progress"):
+        assert main(args) == 0
+    epochs = [r.getMessage() for r in caplog.records if r.getMessage().startswith("epoch ")]
+    assert [line.split("  ")[0] for line in epochs] == ["epoch 1/2", "epoch 2/2"]
+    assert all(" loss " in line and " val " in line and " eta " in line for line in epochs)
+    assert any(r.getMessage().startswith("eval learned: 2/2 specs") for r in caplog.records)
+    out = capsys.readouterr()
+    assert (out.out + out.err).count("train: satisfaction") == 1
