@@ -16,6 +16,7 @@ from torch import Tensor, nn
 
 from ablate.data.module import Normalizer
 from ablate.precision import autocast
+from backbones import Backbone
 
 
 def paper_schedule(step: int, total: int, lr: float, final_lr: float, fraction: float) -> float:
@@ -36,12 +37,15 @@ class NonFiniteLossError(ValueError):
 
 
 class Planner(L.LightningModule):
-    """encoder: formulas -> (B, d); backbone: ``loss(x1, cond)``, ``sample(cond, steps)``."""
+    """encoder: formulas -> (B, d); backbone: a :class:`backbones.Backbone` (``loss(x1, cond)``,
+    ``sample(cond, steps)``, and the capabilities it declares: ``guided``, ``auxiliary_loss``)."""
 
-    def __init__(self, encoder: nn.Module, backbone: nn.Module, normalizer: Normalizer,
+    def __init__(self, encoder: nn.Module, backbone: Backbone, normalizer: Normalizer,
                  state_dim: int, control_dim: int, x0_dim: int = 32, lr: float = 5e-4,
                  final_lr: float = 5e-5, decay_fraction: float = 0.9) -> None:
         super().__init__()
+        if not isinstance(backbone, Backbone):
+            raise TypeError(f"the planner's backbone must be a backbones.Backbone, got {type(backbone).__name__}")
         self.encoder, self.backbone, self.normalizer = encoder, backbone, normalizer
         self.state_dim, self.control_dim = state_dim, control_dim
         self.x0_mlp = nn.Sequential(nn.Linear(state_dim, x0_dim), nn.Mish(), nn.Linear(x0_dim, x0_dim))
@@ -62,9 +66,9 @@ class Planner(L.LightningModule):
         # epoch-level (val) values are averaged over DDP processes, so that every process
         # and the best checkpoint see the same val/loss; a no-op in one process
         log = {"batch_size": len(batch["x0"]), "sync_dist": stage == "val"}
-        if hasattr(self.backbone, "auxiliary_loss"):  # e.g. LTLDoG's score predictor
+        aux = self.backbone.auxiliary_loss(rows, batch["formula"], self)  # e.g. LTLDoG's score predictor
+        if aux is not None:
             self.log(f"{stage}/generative_loss", loss, **log)
-            aux = self.backbone.auxiliary_loss(rows, batch["formula"], self)
             self.log(f"{stage}/auxiliary_loss", aux, **log)
             loss = loss + aux
         self.log(f"{stage}/loss", loss, prog_bar=True, **log)
@@ -111,15 +115,16 @@ class Planner(L.LightningModule):
         """Plans for ONE formula: cond_batch of one formula, x0 (n,) in world units ->
         controls (samples, T, m) and predicted states (samples, T+1, n), in world units, fp32.
 
-        A guided backbone (one with ``guide(formula, env, x0, planner, steps)``) is guided
-        when ``formula`` and ``env`` are given. ``dtype=torch.bfloat16`` runs the networks
-        under autocast; the noise, the Euler / DDPM updates and any guidance stay fp32."""
+        A guided backbone (``backbone.guided``: its ``guide(formula, env, x0, planner, steps)``
+        builds the guide) is guided when ``formula`` and ``env`` are given.
+        ``dtype=torch.bfloat16`` runs the networks under autocast; the noise, the Euler / DDPM
+        updates and any guidance stay fp32."""
         x0 = x0.to(self.device, torch.float32)
         with autocast(self.device, dtype):
             cond = self.condition(cond_batch, self.normalizer.encode("states", x0)[None])
         cond = cond.float().expand(samples, -1)
         guide = None
-        if formula is not None and env is not None and hasattr(self.backbone, "guide"):
+        if formula is not None and env is not None and self.backbone.guided:
             guide = self.backbone.guide(formula, env, x0, self, steps)
         with autocast(self.device, dtype):
             rows = self.backbone.sample(cond, steps=steps, guide=guide, generator=generator)

@@ -21,6 +21,7 @@ class CTG(FlowMatching):
     """Flow matching (trained exactly like ``flow``) with robustness guidance at sampling."""
 
     name: ClassVar[str] = "ctg"
+    guided: ClassVar[bool] = True
 
     def __init__(self, channels: int = 4, horizon: int = 64, cond_dim: int = 288, dim: int = 32,
                  train_steps: int = 100, guide_steps: int = 10, guide_iters: int = 3, guide_lr: float = 0.1,
@@ -30,7 +31,8 @@ class CTG(FlowMatching):
         self.guide_scale, self.margin, self.tau = guide_scale, margin, tau
 
     def guide(self, formula: Formula, env, x0: Tensor, planner, steps: int):
-        """The guide for one formula and initial state x0 (n,), world units."""
+        """The guide for one formula and initial state x0 (n,), world units (whatever
+        ``steps``: the sampler tells each call which of its steps it is)."""
 
         def cost(rows: Tensor) -> Tensor:  # (B, T, C) standardised -> (B,)
             controls, _ = planner.decode(rows, x0)
@@ -38,4 +40,4 @@ class CTG(FlowMatching):
             rho = robustness(formula, env.positions(states), tau=self.tau)
             return torch.relu(self.margin - rho)
 
-        return gradient_guide(cost, steps, self.guide_steps, self.guide_iters, self.guide_lr, self.guide_scale)
+        return gradient_guide(cost, self.guide_steps, self.guide_iters, self.guide_lr, self.guide_scale)

@@ -11,18 +11,15 @@ beta_tilde. Fewer sampling steps use evenly strided timesteps with the respaced 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from typing import ClassVar
 
 import numpy as np
 import torch
-from torch import Tensor, nn
+from torch import Tensor
 
 from ablate.precision import full_precision
-from backbones import register
+from backbones import Backbone, Guide, SamplerStep, register
 from backbones.networks import call_network, make_network
-
-Guide = Callable[[Tensor, Tensor], Tensor]
 
 
 def cosine_alpha_bar(steps: int, s: float = 0.008, max_beta: float = 0.999) -> np.ndarray:
@@ -34,7 +31,7 @@ def cosine_alpha_bar(steps: int, s: float = 0.008, max_beta: float = 0.999) -> n
 
 
 @register
-class DDPM(nn.Module):
+class DDPM(Backbone):
     """Denoising diffusion backbone over trajectories (B, T, C) given a condition (B, cond_dim)."""
 
     name: ClassVar[str] = "ddpm"
@@ -76,8 +73,9 @@ class DDPM(nn.Module):
         """Ancestral sampling: cond: (B, cond_dim) -> (B, T, C); ``steps`` defaults to K.
 
         Noise comes from ``randn(..., generator=generator)``: the start, then one draw per step
-        but the last. ``guide(x, t)`` (B, T, C), called with gradients enabled, is added to the
-        posterior mean scaled by the posterior variance (diffuser's guided sampling)."""
+        but the last. ``guide(x, step)`` (B, T, C), called with gradients enabled at the i-th
+        (0-based) of the N sampling steps, training step k (``SamplerStep(i, N, k / K)``), is
+        added to the posterior mean scaled by the posterior variance (diffuser's guided sampling)."""
         B, dev = cond.shape[0], cond.device
         shape = (B, self.horizon, self.channels)
         x = torch.randn(shape, generator=generator, device=dev, dtype=cond.dtype)
@@ -93,7 +91,8 @@ class DDPM(nn.Module):
             var = beta * (1 - ab_prev) / (1 - ab)
             if guide is not None:
                 with torch.enable_grad(), full_precision(x.device):
-                    mean = mean + var * guide(x.detach(), kk.float() / self.steps).detach()
+                    step = SamplerStep(i, len(taus), kk.float() / self.steps)
+                    mean = mean + var * guide(x.detach(), step).detach()
             x = mean
             if i + 1 < len(taus):
                 x = x + var.sqrt() * torch.randn(shape, generator=generator, device=dev, dtype=cond.dtype)

@@ -2,27 +2,24 @@
 
 Noise X0 ~ N(0, I) at t = 0, data X1 at t = 1, ``X_t = t X1 + (1 - t) X0``; the network regresses
 the path's velocity ``X1 - X0``. Training times lie on the sampler's grid ``t = k / N_s``,
-k ~ U{0 .. N_s - 1}; sampling integrates ``dx/dt = v(x, t, cond) [+ guide(x, t)]`` from t = 0
-to t = 1 by Euler steps of size 1 / steps.
+k ~ U{0 .. N_s - 1}; sampling integrates ``dx/dt = v(x, t, cond) [+ guide(x, step)]`` from t = 0
+to t = 1 by Euler steps of size 1 / steps (step i of N at t = i / N).
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from typing import ClassVar
 
 import torch
-from torch import Tensor, nn
+from torch import Tensor
 
 from ablate.precision import full_precision
-from backbones import register
+from backbones import Backbone, Guide, SamplerStep, register
 from backbones.networks import call_network, make_network
-
-Guide = Callable[[Tensor, Tensor], Tensor]
 
 
 @register
-class FlowMatching(nn.Module):
+class FlowMatching(Backbone):
     """Flow matching backbone over trajectories (B, T, C) given a condition (B, cond_dim)."""
 
     name: ClassVar[str] = "flow"
@@ -57,8 +54,9 @@ class FlowMatching(nn.Module):
     ) -> Tensor:
         """Euler integration from noise (t = 0) to data (t = 1): cond: (B, cond_dim) -> (B, T, C).
 
-        The start noise is ``randn((B, T, C), generator=generator)``; ``guide(x, t)`` (B, T, C),
-        called with gradients enabled, is added to the velocity at every step."""
+        The start noise is ``randn((B, T, C), generator=generator)``; ``guide(x, step)`` (B, T, C),
+        called with gradients enabled at Euler step ``i`` of ``steps`` (``SamplerStep(i, steps,
+        t)``, t = i / steps), is added to the velocity at every step."""
         if steps < 1:
             raise ValueError(f"need at least one Euler step, got {steps}")
         B = cond.shape[0]
@@ -69,6 +67,6 @@ class FlowMatching(nn.Module):
             v = self.velocity(x, t, cond)
             if guide is not None:
                 with torch.enable_grad(), full_precision(x.device):
-                    v = v + guide(x.detach(), t).detach()
+                    v = v + guide(x.detach(), SamplerStep(i, steps, t)).detach()
             x = x + v / steps
         return x

@@ -65,6 +65,7 @@ class LTLDoG(FlowMatching):
     """Flow matching (trained exactly like ``flow``) with a learned-score guide at sampling."""
 
     name: ClassVar[str] = "ltldog"
+    guided: ClassVar[bool] = True
 
     def __init__(self, channels: int = 4, horizon: int = 64, cond_dim: int = 288, dim: int = 32,
                  train_steps: int = 100, guide_steps: int = 10, guide_iters: int = 3, guide_lr: float = 0.1,
@@ -153,4 +154,4 @@ class LTLDoG(FlowMatching):
         def cost(rows: Tensor) -> Tensor:  # (B, T, C) standardised -> (B,)
             return torch.relu(self.score_margin - self.scorer(g.expand(len(rows), -1), rows))
 
-        return gradient_guide(cost, steps, self.guide_steps, self.guide_iters, self.guide_lr, self.guide_scale)
+        return gradient_guide(cost, self.guide_steps, self.guide_iters, self.guide_lr, self.guide_scale)

@@ -12,21 +12,20 @@ from collections.abc import Callable
 import torch
 from torch import Tensor, nn
 
+from ablate.registry import Registry
 from backbones.mlp import TrajectoryMLP
 from backbones.unet import TemporalUNet
 
 # name -> builder(channels, horizon, cond_dim, dim)
-NETWORKS: dict[str, Callable[[int, int, int, int], nn.Module]] = {
-    "unet": lambda channels, horizon, cond_dim, dim: TemporalUNet(channels, cond_dim, dim),
-    "mlp": TrajectoryMLP,
-}
+NETWORKS: Registry[Callable[[int, int, int, int], nn.Module]] = Registry("network")
+NETWORKS.register(lambda channels, horizon, cond_dim, dim: TemporalUNet(channels, cond_dim, dim), name="unet")
+NETWORKS.register(TrajectoryMLP, name="mlp")
 
 
 def make_network(net: str, channels: int, horizon: int, cond_dim: int, dim: int) -> nn.Module:
-    """The network ``net``: x (B, T, C), t (B,), cond (B, cond_dim) -> (B, T, C), for horizon T."""
-    if net not in NETWORKS:
-        raise ValueError(f"unknown network {net!r}; choose one of {sorted(NETWORKS)}")
-    network = NETWORKS[net](channels, horizon, cond_dim, dim)
+    """The network ``net``: x (B, T, C), t (B,), cond (B, cond_dim) -> (B, T, C), for horizon T;
+    an unknown name lists the choices."""
+    network = NETWORKS.make(net, channels, horizon, cond_dim, dim)
     network.check_horizon(horizon)
     return network
 

@@ -16,25 +16,8 @@ from typing import Any, ClassVar
 import torch
 from torch import Tensor, nn
 
+from ablate.registry import Registry
 from ablate.stl import Formula
-
-ENCODERS: dict[str, type[Encoder]] = {}
-
-
-def register(cls: type[Encoder]) -> type[Encoder]:
-    """Class decorator: add an encoder to the registry under ``cls.name``."""
-    if cls.name in ENCODERS and ENCODERS[cls.name] is not cls:
-        raise ValueError(f"encoder name {cls.name!r} is already taken by {ENCODERS[cls.name]}")
-    ENCODERS[cls.name] = cls
-    return cls
-
-
-def make(name: str, **kwargs: Any) -> Encoder:
-    """The encoder registered as ``name``, built with ``kwargs``; an unknown name lists the
-    choices."""
-    if name not in ENCODERS:
-        raise ValueError(f"unknown encoder {name!r}; choose one of {sorted(ENCODERS)}")
-    return ENCODERS[name](**kwargs)
 
 
 def to_device(batch: Any, device: torch.device | str) -> Any:
@@ -80,3 +63,15 @@ class Encoder(nn.Module):
         """Convenience: featurize, collate, move and encode: -> (len(formulas), out_dim)."""
         batch = self.collate([self.featurize(f) for f in formulas])
         return self(self.to_device(batch))
+
+
+ENCODERS: Registry[type[Encoder]] = Registry("encoder", base=Encoder)
+"""Every encoder, by ``name``; ``ENCODERS[name]`` of an unknown name lists the choices."""
+
+register = ENCODERS.register
+"""Class decorator: add an encoder (an :class:`Encoder`) to the registry under ``cls.name``; a
+name another encoder has is refused."""
+
+make = ENCODERS.make
+"""``make(name, **kwargs)``: the encoder registered as ``name``, built with ``kwargs``; an
+unknown name lists the choices."""

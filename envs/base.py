@@ -13,24 +13,21 @@ import numpy as np
 import torch
 from torch import Tensor
 
+from ablate.registry import Registry
 from ablate.stl import Formula
 from ablate.stl.polarity import atom_polarity
 from ablate.stl.templates import SceneConfig, sample_template
 
-ENVS: dict[str, type["Env"]] = {}
+ENVS: Registry[type["Env"]] = Registry("env")
+"""Every environment, by ``name``; ``ENVS[name]`` of an unknown name lists the choices."""
 
+register = ENVS.register
+"""Class decorator: add an environment to the registry under ``cls.name``; a name another
+environment has is refused."""
 
-def register(cls: type["Env"]) -> type["Env"]:
-    """Class decorator: add an environment to the registry under ``cls.name``."""
-    ENVS[cls.name] = cls
-    return cls
-
-
-def make(name: str, **overrides) -> "Env":
-    """The environment registered as ``name``; an unknown name lists the choices."""
-    if name not in ENVS:
-        raise ValueError(f"unknown env {name!r}; choose one of {sorted(ENVS)}")
-    return ENVS[name](**overrides)
+make = ENVS.make
+"""``make(name, **overrides)``: the environment registered as ``name``; an unknown name lists
+the choices."""
 
 
 @dataclass

@@ -9,8 +9,10 @@ import pytest
 import torch
 
 import backbones
+from backbones import BACKBONES, Backbone, SamplerStep
 from backbones.ddpm import DDPM
 from backbones.flow import FlowMatching
+from backbones.guidance import gradient_guide
 from backbones.mlp import TrajectoryMLP
 from backbones.networks import NETWORKS, make_network
 from backbones.unet import TemporalUNet
@@ -63,7 +65,7 @@ def test_every_backbone_trains_on_every_network(name: str, net: str) -> None:
 
 
 def test_unknown_network_lists_the_choices() -> None:
-    with pytest.raises(ValueError, match=r"unknown network 'cnn'; choose one of \['mlp', 'unet'\]"):
+    with pytest.raises(ValueError, match=r"unknown network 'cnn'; choose one of mlp, unet$"):
         backbones.make("flow", **SMALL, net="cnn")
 
 
@@ -89,13 +91,92 @@ def test_guidance_is_an_argument(name: str) -> None:
 def test_guide_sees_normalised_time_and_can_differentiate(name: str) -> None:
     model, seen = backbones.make(name, **SMALL), []
 
-    def guide(x: torch.Tensor, t: torch.Tensor) -> torch.Tensor:
-        seen.append(t)
+    def guide(x: torch.Tensor, step: SamplerStep) -> torch.Tensor:
+        seen.append(step.t)
         x = x.requires_grad_()
         return -torch.autograd.grad(x.square().sum(), x)[0]
 
     model.sample(torch.randn(2, 6), steps=5, guide=guide)
     assert len(seen) == 5 and all(t.shape == (2,) and 0 <= t.min() and t.max() <= 1 for t in seen)
+
+
+@pytest.mark.parametrize("name", sorted(backbones.BACKBONES))
+def test_the_sampler_hands_the_guide_its_step_index_and_count(name: str) -> None:
+    model, seen = backbones.make(name, **SMALL), []
+
+    def guide(x: torch.Tensor, step: SamplerStep) -> torch.Tensor:
+        seen.append(step)
+        return torch.zeros_like(x)
+
+    model.sample(torch.randn(2, 6), steps=10, guide=guide, generator=seeded())
+    assert [(s.index, s.total) for s in seen] == [(i, 10) for i in range(10)]
+    times = [float(s.t[0]) for s in seen]
+    if name == "ddpm":  # strided training steps k / K, descending
+        assert times == pytest.approx([k / model.steps for k in model.timesteps(10)])
+    else:  # Euler step i at t = i / N
+        assert times == pytest.approx([i / 10 for i in range(10)])
+
+
+@pytest.mark.parametrize("steps,guide_steps,expected", [(10, 3, [7, 8, 9]), (4, 10, [0, 1, 2, 3]), (5, 0, [])])
+def test_gradient_guidance_runs_at_the_samplers_last_steps(steps, guide_steps, expected) -> None:
+    model, active, evaluations = FlowMatching(**SMALL), [], []
+
+    def cost(rows: torch.Tensor) -> torch.Tensor:
+        evaluations.append(1)
+        return rows.square().sum(dim=(1, 2))
+
+    inner = gradient_guide(cost, guide_steps=guide_steps, iters=2, lr=0.1)
+
+    def recording(x: torch.Tensor, step: SamplerStep) -> torch.Tensor:
+        before = len(evaluations)
+        out = inner(x, step)
+        if len(evaluations) > before:
+            assert len(evaluations) - before == 2  # iters gradient steps at an active step
+            active.append(step.index)
+        else:
+            assert torch.equal(out, torch.zeros_like(x))
+        return out
+
+    model.sample(torch.randn(3, 6), steps=steps, guide=recording, generator=seeded())
+    assert active == expected
+
+
+def test_gradient_guidance_corrects_the_euler_step_to_the_descended_sample() -> None:
+    """At an active step the correction is N * (y - x): the Euler update lands on y + v / N."""
+    guide = gradient_guide(lambda rows: rows.square().sum(dim=(1, 2)), guide_steps=1, iters=1, lr=0.25)
+    x = torch.randn(2, 16, 2)
+    step = SamplerStep(index=9, total=10, t=torch.full((2,), 0.9))
+    y = x - 0.25 * 2 * x  # one gradient step on |x|^2
+    assert torch.allclose(guide(x, step) / 10, y - x, atol=1e-6)
+    assert torch.equal(guide(x, SamplerStep(8, 10, torch.full((2,), 0.8))), torch.zeros_like(x))
+
+
+def test_every_backbone_is_a_backbone_and_declares_its_capabilities() -> None:
+    assert {"ctg", "ddpm", "flow", "ltldog"} <= set(BACKBONES)
+    for name in BACKBONES:
+        assert issubclass(BACKBONES[name], Backbone), name
+    assert {name for name in BACKBONES if BACKBONES[name].guided} == {"ctg", "ltldog"}
+    flow = backbones.make("flow", **SMALL)
+    assert flow.auxiliary_loss(torch.randn(2, 16, 2), ["F[0,5] a"], None) is None
+    with pytest.raises(NotImplementedError, match="backbone 'flow' is not guided"):
+        flow.guide(None, None, torch.zeros(2), None, 10)
+    with pytest.raises(TypeError, match="abstract"):
+        Backbone()
+
+
+def test_a_backbone_must_subclass_backbone_and_live_in_its_file() -> None:
+    class Stray(torch.nn.Module):
+        name = "stray"
+
+    with pytest.raises(TypeError, match="not a subclass of backbones.Backbone"):
+        backbones.register(Stray)
+
+    class Misplaced(FlowMatching):
+        name = "elsewhere"
+
+    with pytest.raises(ValueError, match="named 'elsewhere' but lives in test_backbones.py"):
+        backbones.register(Misplaced)
+    assert "stray" not in BACKBONES and "elsewhere" not in BACKBONES
 
 
 # -- the U-Net

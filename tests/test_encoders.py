@@ -306,15 +306,17 @@ def imported_modules(folder: str) -> dict[str, set[str]]:
     return out
 
 
-def test_encoders_import_nothing_of_ablate_but_stl_and_no_backbones() -> None:
-    """House rule (#21): encoders sit below the planner; they may read ``ablate.stl`` only
-    (their batching helpers live in :mod:`encoders.collate`), and never ``backbones``."""
+def test_encoders_import_nothing_of_ablate_but_stl_and_the_registry_and_no_backbones() -> None:
+    """House rule (#21): encoders sit below the planner; they may read ``ablate.stl`` and the
+    registry helper ``ablate.registry`` only (their batching helpers live in
+    :mod:`encoders.collate`), and never ``backbones``."""
     for name, modules in imported_modules("encoders").items():
         for module in modules:
             top = module.split(".")[0]
             assert top != "backbones", f"encoders/{name} imports {module}"
             if top == "ablate":
-                assert module == "ablate.stl" or module.startswith("ablate.stl."), f"encoders/{name} imports {module}"
+                allowed = module in ("ablate.stl", "ablate.registry") or module.startswith("ablate.stl.")
+                assert allowed, f"encoders/{name} imports {module}"
 
 
 def test_the_collate_helpers_live_in_encoders() -> None:

@@ -26,7 +26,7 @@ def test_registry_lists_every_env_and_rejects_unknown_names() -> None:
     for name in ENV_NAMES:
         env = envs.make(name)
         assert env.horizon == 64 and env.dt == 0.5 and not env.simulated
-    with pytest.raises(ValueError, match=r"unknown env 'mujoco'.*\['antmaze', 'dubins', 'linear'"):
+    with pytest.raises(ValueError, match=r"unknown env 'mujoco'; choose one of antmaze, dubins, linear, panda"):
         envs.make("mujoco")
 
 

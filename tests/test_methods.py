@@ -149,6 +149,21 @@ def test_ctg_guidance_at_scale_zero_reproduces_unguided_samples(tiny_data) -> No
     assert cost(on[0]) < cost(unguided[0])  # guidance lowers what it descends
 
 
+def test_the_planner_guides_by_the_declared_capability(tiny_data) -> None:
+    """A backbone not declared ``guided`` is sampled unguided even given a formula and an env,
+    whatever attributes it has; the planner takes only a :class:`backbones.Backbone`."""
+    from ablate.planner import Planner
+
+    planner, env = tiny_planner(tiny_data, "flow")
+    planner.backbone.guide = lambda *args: pytest.fail("an unguided backbone's guide was asked for")
+    cond = planner.encoder.to_device(planner.encoder.collate([planner.encoder.featurize(HARD)]))
+    plain = planner.sample(cond, X0, 4, 5, generator=torch.Generator().manual_seed(0))
+    given = planner.sample(cond, X0, 4, 5, generator=torch.Generator().manual_seed(0), formula=HARD, env=env)
+    assert torch.equal(plain[0], given[0]) and torch.equal(plain[1], given[1])
+    with pytest.raises(TypeError, match="must be a backbones.Backbone, got Linear"):
+        Planner(planner.encoder, torch.nn.Linear(2, 2), planner.normalizer, 2, 2)
+
+
 def test_every_method_goes_through_ablate_eval_with_the_same_fields(tiny_data, tmp_path, capsys) -> None:
     common = [f"data.path={tiny_data}", "split=val", "n_specs=2"]
     folders = {}

@@ -9,9 +9,8 @@ from typing import Any, ClassVar
 import torch
 from torch import Tensor
 
+from ablate.registry import Registry
 from ablate.stl import Formula
-
-METHODS: dict[str, type[Method]] = {}
 
 
 @dataclass
@@ -51,19 +50,18 @@ class Method:
         raise NotImplementedError
 
 
-def register(cls: type[Method]) -> type[Method]:
-    """Class decorator: add a method under ``cls.name``."""
-    if cls.name in METHODS and METHODS[cls.name] is not cls:
-        raise ValueError(f"method name {cls.name!r} is already taken by {METHODS[cls.name]}")
-    METHODS[cls.name] = cls
-    return cls
+METHODS: Registry[type[Method]] = Registry("method", base=Method)
+"""Every method, by ``name``; ``METHODS[name]`` of an unknown name lists the choices."""
+
+register = METHODS.register
+"""Class decorator: add a method (a :class:`Method`) under ``cls.name``; a name another method
+has is refused."""
 
 
 def make(name: str, env, **kwargs: Any) -> Method:
     """The method registered as ``name`` for ``env``; an unknown name lists the choices."""
-    if name not in METHODS:
-        raise ValueError(f"unknown method {name!r}; choose one of {sorted(METHODS)}")
-    if METHODS[name].needs_dynamics and env.simulated:
+    cls = METHODS[name]
+    if cls.needs_dynamics and env.simulated:
         raise ValueError(f"method {name!r} optimises through differentiable dynamics, which the "
                          f"simulated env {env.name!r} does not have; use a trained run")
-    return METHODS[name](env, **kwargs)
+    return cls(env, **kwargs)
