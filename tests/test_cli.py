@@ -70,7 +70,7 @@ def test_sample_is_reproducible(capsys) -> None:
 
 
 def test_every_job_of_the_study_is_a_subcommand(capsys) -> None:
-    for command in ("stl", "data", "fit", "eval", "plan", "compare", "sweep", "report"):
+    for command in ("stl", "data", "config", "fit", "eval", "plan", "compare", "sweep", "runs", "report"):
         with pytest.raises(SystemExit) as exit_info:
             main([command, "--help"])
         assert exit_info.value.code == 0 and f"ablate {command}" in capsys.readouterr().out

@@ -100,11 +100,63 @@ def test_every_shipped_sweep_file_expands(capsys) -> None:
     assert len(load(SWEEPS / "ood.yaml").cells) == 4 and len(load(SWEEPS / "ood.yaml").cells[0].evals) == 5
 
 
+# ----------------------------------------------------------------------------- settings checked first
+
+
+@pytest.mark.parametrize("spec,extra,where,message", [
+    ({"grid": {"encoder": ["gcn", "gru", "treelstn"]}}, [], "treelstn-s0-",
+     "unknown encoder 'treelstn'; choose one of"),
+    ({"fixed": ["trainer.max_epoch=3"], "grid": {"encoder": ["gcn"]}}, [], "gcn-s0-",
+     "unknown key 'trainer.max_epoch'; did you mean 'trainer.max_epochs'?"),
+    ({"grid": {"encoder": ["gcn"]}, "eval": {"fixed": ["split=val"], "grid": {"ode_step": [1, 2]}}}, [], "gcn-s0-",
+     "eval [split=val ode_step=1]: unknown eval key 'ode_step'; did you mean 'ode_steps'?"),
+    ({"grid": {"encoder": ["gcn"], "trainer.max_epochs": [2, 0]}}, [], "gcn-0-s0-",
+     "trainer.max_epochs=0: must be >= 1"),
+    ({"grid": {"encoder": ["gcn"]}, "eval": {"fixed": ["n_specs=0"]}}, [], "gcn-s0-",
+     "eval [n_specs=0]: eval.n_specs=0: must be >= 1"),
+    ({"grid": {"encoder": ["gcn"]}}, ["model.dim=12"], "gcn-s0-", "model.dim=12: the U-Net"),  # --set
+    ({"grid": {"method": {"grad": ["method=grad", "iteration=3"]}}}, [], "grad-s0-",
+     "unknown setting 'iteration' of method grad; did you mean 'iterations'?"),
+    ({"grid": {"method": {"cem": ["method=cem"]}}, "eval": {"fixed": ["splt=val"]}}, [], "cem-s0-",
+     "unknown key 'splt' (neither an eval key nor a setting of method cem); did you mean 'split'?"),
+    ({"grid": {"method": {"cem": ["method=cem"]}}, "eval": {"fixed": ["n_specs=0"]}}, [], "cem-s0-",
+     "eval.n_specs=0: must be >= 1"),
+])
+def test_a_cell_with_bad_settings_refuses_the_sweep_before_anything_is_made(tmp_path, capsys, spec, extra,
+                                                                            where, message) -> None:
+    path = write(tmp_path, {"name": "bad", "fixed": ["env=linear"], **spec})
+    root = tmp_path / "runs"
+    sets = [a for o in extra for a in ("--set", o)]
+    for flags in (["--dry-run"], []):  # listed, or launched: refused the same way, nothing made
+        assert main(["sweep", str(path), "--root", str(root), *sets, *flags]) == 2
+        err = capsys.readouterr().err
+        assert err.startswith(f"ablate sweep: error: {path}: cell {where}") and message in err, err
+        assert len(err.strip().splitlines()) == 1, err
+        assert not root.exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["s.yaml"]
+
+
+def test_the_refusal_counts_the_other_bad_cells(tmp_path, capsys) -> None:
+    path = write(tmp_path, {"name": "bad", "fixed": ["encoder.hiden=8"], "grid": {"encoder": ["gcn", "gru", "goal"]}})
+    assert main(["sweep", str(path), "--root", str(tmp_path / "runs"), "--dry-run"]) == 2
+    assert "(2 more of 3 cells refused)" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("path", sorted(SWEEPS.glob("*.yaml")), ids=lambda p: p.stem)
+@pytest.mark.parametrize("extra", [[], ["scale=paper"]], ids=["", "paper"])
+def test_every_shipped_sweep_file_passes_the_check(tmp_path, path, extra) -> None:
+    """sweeps/compare/ holds ablate compare's files (fit, eval, methods), not sweep files."""
+    from ablate.sweep.run import check_settings, cell_folder
+
+    sweep = load(path, extra)
+    check_settings(sweep, {c.id: cell_folder(tmp_path, sweep, c) for c in sweep.cells})
+
+
 def test_a_sweep_runs_skips_finished_cells_and_reports_failures(tiny_data, tmp_path, capsys, monkeypatch) -> None:
     monkeypatch.setenv("ABLATE_HOME", str(tmp_path / "home"))
     spec = {"name": "t", "fixed": ["env=linear", f"data.path={tiny_data}", *TINY[2:]],
             "grid": {"method": {"flow": ["encoder=gcn", "backbone=flow"], "cem": ["method=cem", "iterations=2"],
-                                "broken": ["encoder=gcn", "backbone=flow", "encoder.layers=0"]}},
+                                "broken": ["encoder=gcn", "backbone=flow", f"data.path={tmp_path / 'no-data'}"]}},
             "eval": {"fixed": ["split=val", "n_specs=1", "samples=4"], "grid": {"ode_steps": [1, 2]}}}
     from ablate.data.generate import DataConfig, run
     from ablate.solver import SolverConfig

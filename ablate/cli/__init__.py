@@ -7,7 +7,7 @@ import logging
 import os
 import sys
 
-from ablate.cli import data, fit, report, stl, sweep
+from ablate.cli import config, data, fit, report, runs, stl, sweep
 
 
 class CLIError(Exception):
@@ -19,11 +19,13 @@ def build_parser() -> argparse.ArgumentParser:
     subs = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     stl.register(subs)
     data.register(subs)
+    config.register(subs)
     fit.register(subs)
     fit.register_plan(subs)
     fit.register_compare(subs)
     report.register(subs)
     sweep.register(subs)
+    runs.register(subs)
     return parser
 
 

@@ -7,16 +7,29 @@ import argparse
 
 def register(subs) -> None:
     p = subs.add_parser("fit", help="train one encoder x backbone pairing, then evaluate it "
-                        "(ablate fit encoder=treelstm backbone=flow env=dubins trainer.max_epochs=50)")
-    p.add_argument("overrides", nargs="*", help="key=value settings; a bare group name selects a group file")
+                        "(ablate fit encoder=treelstm backbone=flow env=dubins trainer.max_epochs=50)",
+                        description="Train one encoder x backbone pairing, then evaluate it. Every key, its "
+                        "default, type, allowed values and meaning: ablate config [key=value ...] (the config "
+                        "these overrides compose); the choices of each group (encoder, backbone, env, scale, "
+                        "model.net): ablate config --groups, or ablate config encoder for their settings.")
+    p.add_argument("overrides", nargs="*", metavar="KEY=VALUE",
+                   help="settings as key=value (trainer.max_epochs=50; see ablate config); GROUP=NAME "
+                   "selects a group's file (encoder=treelstm: configs/encoder/treelstm.yaml; see "
+                   "ablate config --groups)")
     p.set_defaults(func=run_fit)
     e = subs.add_parser("eval", help="evaluate a trained run "
                         "(ablate eval run=DIR split=val n_specs=256 samples=1024 ode_steps=10 ood=0) "
                         "or a classical method (ablate eval method=grad env=linear split=val iterations=50); "
                         "with scenes=N, plan N example val specifications of a run instead and write "
-                        "scenes.json for ablate report (ablate eval run=DIR scenes=8)")
-    e.add_argument("overrides", nargs="*", help="run=DIR or method=NAME, then settings as key=value "
-                   "(scenes=N: only the example scenes, no results file)")
+                        "scenes.json for ablate report (ablate eval run=DIR scenes=8)",
+                        description="Evaluate a trained run, or a classical method. The eval settings are "
+                        "the eval.* keys that ablate config lists (with their defaults, types, allowed values "
+                        "and meaning), written without eval. (n_specs=256, ode_steps=10; split=val is short "
+                        "for splits=[val]); a classical method also takes env, seed, data.* and its own "
+                        "settings (iterations=50).")
+    e.add_argument("overrides", nargs="*", metavar="KEY=VALUE",
+                   help="run=DIR or method=NAME, then settings as key=value (the eval.* keys of "
+                   "ablate config, without eval.; scenes=N: only the example scenes, no results file)")
     e.set_defaults(func=run_eval)
 
 

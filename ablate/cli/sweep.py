@@ -7,9 +7,14 @@ import argparse
 
 def register(subs) -> None:
     p = subs.add_parser("sweep", help="run a grid of experiments, resumably "
-                        "(ablate sweep sweeps/ood.yaml --workers 2; --dry-run lists the cells)")
+                        "(ablate sweep sweeps/ood.yaml --workers 2; --dry-run checks and lists the cells)",
+                        description="Run a grid of experiments, resumably. Every cell's settings and every "
+                        "evaluation's are composed first, as its run will compose them (ablate config shows "
+                        "the keys): a cell with an unknown choice, a misspelt key or an out-of-range value "
+                        "refuses the whole sweep, before anything runs or any folder is made.")
     p.add_argument("file", help="sweep file (YAML): fixed overrides, grid, zip, exclude, seeds, eval grid")
-    p.add_argument("--dry-run", action="store_true", help="list the cells and their status, run nothing")
+    p.add_argument("--dry-run", action="store_true",
+                   help="check every cell's settings, list the cells and their status, run nothing")
     p.add_argument("--executor", choices=["local", "submitit"], help="default: the file's executor.name, else local")
     p.add_argument("--workers", type=int, help="local: cells at a time (one GPU each when there are GPUs)")
     p.add_argument("--cluster", help="submitit: slurm (default when available), local or debug")

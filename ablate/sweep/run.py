@@ -2,14 +2,17 @@
 
 from __future__ import annotations
 
+import dataclasses
+import difflib
 import json
 import os
 from pathlib import Path
 
-from ablate.config import ConfigError
+from ablate.config import GROUPS, ConfigError
 from ablate.data import generate
 from ablate.data.shards import write_json
-from ablate.sweep.cell import CELL_FILE, is_done, result_files
+from ablate.methods.base import METHODS
+from ablate.sweep.cell import CELL_FILE, classical_overrides, is_done, result_files
 from ablate.sweep.executors import run_local, run_submitit
 from ablate.sweep.spec import Cell, Sweep, load, settings_key
 
@@ -38,6 +41,91 @@ def check_owner(cell: Cell, folder: Path) -> None:
                           f"cell {cell.label!r} ({cell.id}); move the folder away or rename the sweep")
 
 
+def check_settings(sweep: Sweep, folders: dict[str, Path]) -> None:
+    """Compose every cell's settings and every one of its evaluations' as its run will, before
+    anything is launched or any folder made: an unknown group choice, a misspelt key or an
+    out-of-range value refuses the whole sweep, naming the first such cell, the key and the
+    value (and how many cells more are refused)."""
+    refused = []
+    for cell in sweep.cells:
+        try:
+            if cell.method == "learned":
+                _check_learned(cell, folders[cell.id])
+            else:
+                _check_classical(cell, folders[cell.id])
+        except ValueError as exc:
+            refused.append((cell, str(exc).splitlines()[0] if str(exc) else type(exc).__name__))
+    if refused:
+        cell, message = refused[0]
+        more = f" ({len(refused) - 1} more of {len(sweep.cells)} cells refused)" if len(refused) > 1 else ""
+        raise ConfigError(f"{sweep.path}: cell {cell.id}: {message}{more}; nothing was run")
+
+
+def _in_eval(evals: list[str], call, *args):
+    """``call(*args)``, its error prefixed by the evaluation it came from."""
+    try:
+        return call(*args)
+    except ValueError as exc:
+        if not evals:
+            raise
+        raise ConfigError(f"eval [{' '.join(evals)}]: {exc}") from None
+
+
+def _check_learned(cell: Cell, folder: Path) -> None:
+    """As :func:`ablate.sweep.cell.run_cell` fits and evaluates a trained cell."""
+    from ablate.config import compose
+    from ablate.fit import compose_eval
+
+    cfg = compose([*cell.overrides, f"run.dir={folder}", "run.resume=true"])
+    for evals in cell.evals:
+        _in_eval(evals, compose_eval, cfg, evals)
+
+
+def _check_classical(cell: Cell, folder: Path) -> None:
+    """As :func:`ablate.method_eval.evaluate_method` takes a classical cell's settings (the
+    method's own against its defaults; the env's own defaults change values, not keys). The
+    overrides a classical cell drops (fit-only keys, for the trained cells beside it) must
+    still be fit keys or some classical method's settings: a misspelt one is refused, not
+    silently dropped."""
+    from ablate.config import compose
+    from ablate.method_eval import split_overrides
+
+    cls = METHODS[cell.method]
+    kept = classical_overrides(cell)
+    settings = {f.name for name, other in METHODS.items() if name != "learned"
+                for f in dataclasses.fields(other.base_defaults())}
+    own = [f.name for f in dataclasses.fields(cls.base_defaults())]
+    fit_only = []
+    for item in cell.overrides:
+        key = item.split("=", 1)[0]
+        if item in kept or key == "method" or key in settings:
+            continue
+        if "." not in key and key not in (*GROUPS, "scale"):  # no other plain word is a fit key
+            near = difflib.get_close_matches(key, own, n=1)
+            hint = f"; did you mean {near[0]!r}?" if near else f"; its settings: {', '.join(own)}"
+            raise ConfigError(f"unknown setting {key!r} of method {cell.method}{hint}")
+        fit_only.append(item)
+    if fit_only:
+        compose(fit_only)
+    for evals in cell.evals:
+        run, eval_keys, rest = split_overrides([*kept, *evals, f"run.dir={folder}"])
+        _in_eval(evals, _check_method_eval, cell.method, own, compose(run), eval_keys, rest)
+
+
+def _check_method_eval(name: str, own: list[str], cfg, eval_keys: list[str], rest: list[str]) -> None:
+    from ablate.config import apply_overrides
+    from ablate.fit import compose_eval
+
+    compose_eval(cfg, eval_keys)
+    for item in rest:  # neither an eval key nor the method's: suggest the nearest of both
+        key = item.split("=", 1)[0]
+        if key not in own:
+            near = difflib.get_close_matches(key, [*own, *cfg.eval, "split"], n=1)
+            hint = f"; did you mean {near[0]!r}?" if near else f"; its settings: {', '.join(own)}"
+            raise ConfigError(f"unknown key {key!r} (neither an eval key nor a setting of method {name}){hint}")
+    apply_overrides(METHODS[name].base_defaults(), rest)
+
+
 def _status(cell: Cell, folder: Path) -> str:
     if is_done(cell, folder):
         return "done"
@@ -60,10 +148,12 @@ def table(rows: list[tuple[str, ...]], header: tuple[str, ...]) -> str:
 
 
 def dry_run(path: str | Path, root: str | Path | None = None, extra: list[str] = ()) -> str:
-    """The cells of a sweep file and their status, as a table."""
+    """The cells of a sweep file and their status, as a table, once every cell's settings
+    compose (:func:`check_settings`)."""
     sweep = load(path, extra)
     root = Path(root) if root else generate.ablate_home() / "runs"
     folders = {c.id: cell_folder(root, sweep, c) for c in sweep.cells}
+    check_settings(sweep, folders)
     for c in sweep.cells:
         check_owner(c, folders[c.id])
     rows = [(c.id, c.method, _status(c, folders[c.id]), len(c.evals), " ".join(c.overrides)) for c in sweep.cells]
@@ -73,8 +163,9 @@ def dry_run(path: str | Path, root: str | Path | None = None, extra: list[str] =
 
 def prepare_data(cells: list[Cell]) -> None:
     """Build every dataset the cells need, once each, before any cell starts (so parallel
-    cells never generate the same dataset at the same time). A cell whose settings do not
-    compose is left to fail on its own, with its log."""
+    cells never generate the same dataset at the same time). The cells' settings were
+    checked (:func:`check_settings`); a cell whose data settings still do not compose is left
+    to fail on its own, with its log."""
     from ablate.config import compose
     from ablate.fit import dataset_root
     from ablate.method_eval import RUN_KEYS
@@ -96,7 +187,9 @@ def prepare_data(cells: list[Cell]) -> None:
 def run_sweep(path: str | Path, root: str | Path | None = None, executor: str | None = None,
               workers: int | None = None, cluster: str | None = None, extra: list[str] = (),
               progress: bool = True) -> tuple[str, int]:
-    """Run every unfinished cell; returns the summary table and the number of failed cells."""
+    """Run every unfinished cell; returns the summary table and the number of failed cells.
+    Every cell's settings are checked first (:func:`check_settings`): one bad cell refuses
+    the sweep before any folder is made."""
     sweep = load(path, extra)
     root = Path(root) if root else generate.ablate_home() / "runs"
     options = dict(sweep.executor)
@@ -105,6 +198,7 @@ def run_sweep(path: str | Path, root: str | Path | None = None, executor: str | 
     if cluster is not None:
         options["cluster"] = cluster
     folders = {c.id: cell_folder(root, sweep, c) for c in sweep.cells}
+    check_settings(sweep, folders)
     for c in sweep.cells:  # before a done cell is skipped: its results must be its own
         check_owner(c, folders[c.id])
     todo = [c for c in sweep.cells if not is_done(c, folders[c.id])]

@@ -1,0 +1,159 @@
+"""The run folders under a runs root, one line each (``ablate runs [ROOT]``).
+
+A run folder is a folder holding ``config.yaml`` (``ablate fit``'s, or a classical method's
+from ``ablate eval method=...``); the root is searched recursively, not below a run folder
+(wandb keeps a ``config.yaml`` of its own in there) nor into hidden folders. Each line: the
+folder (relative to the root), encoder, model (the backbone, ``-<net>`` where it is not the
+U-Net; or the classical method), env, scale, seed, epochs trained (the highest epoch in
+``logs/metrics.csv``, counting from 1; else ``checkpoints/last.ckpt``'s, read weights-only),
+the best val loss (the lowest ``val/loss`` in metrics.csv) and the satisfaction rates of its
+``results*.json`` (``val 0.52 (64)``: rate and specifications). A file that cannot be read
+shows ``?`` (and nothing stops); one that is not there shows ``-``.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+from dataclasses import astuple, dataclass
+from pathlib import Path
+
+import yaml
+
+from ablate.naming import ablate_home, model_name
+
+UNREADABLE, ABSENT = "?", "-"
+HEADER = ("run", "encoder", "model", "env", "scale", "seed", "epochs", "best val loss", "satisfaction")
+
+
+@dataclass
+class RunLine:
+    run: str
+    encoder: str
+    model: str
+    env: str
+    scale: str
+    seed: str
+    epochs: str
+    best_val_loss: str
+    satisfaction: str
+
+
+def runs_root(root: str | Path | None = None) -> Path:
+    """``root``, or ``$ABLATE_HOME/runs``."""
+    return Path(root) if root else ablate_home() / "runs"
+
+
+def find_runs(root: Path) -> list[Path]:
+    """Every run folder under ``root`` (``root`` itself included), sorted."""
+    root = Path(root)
+    if not root.is_dir():
+        raise FileNotFoundError(f"{root}: no such runs root (a folder of run folders)")
+    found = []
+    for here, dirs, files in os.walk(root):
+        if "config.yaml" in files:
+            found.append(Path(here))
+            dirs[:] = []  # nothing below a run folder is another run
+        else:
+            dirs[:] = sorted(d for d in dirs if not d.startswith("."))
+    return sorted(found)
+
+
+def list_runs(root: Path) -> list[RunLine]:
+    return [describe(folder, root) for folder in find_runs(root)]
+
+
+def describe(folder: Path, root: Path) -> RunLine:
+    """One run folder's line; unreadable parts are ``?``."""
+    folder = Path(folder)
+    classical, settings = _settings(folder / "config.yaml")
+    epochs, loss = (ABSENT, ABSENT) if classical else _training(folder)
+    return RunLine(folder.relative_to(root).as_posix(), *settings, epochs, loss, _satisfaction(folder))
+
+
+def _settings(path: Path) -> tuple[bool, list[str]]:
+    """(a classical method's?, [encoder, model, env, scale, seed]) of a ``config.yaml``."""
+    try:
+        cfg = yaml.safe_load(path.read_text())
+    except (OSError, ValueError, yaml.YAMLError):
+        cfg = None
+    if not isinstance(cfg, dict):
+        return False, [UNREADABLE] * 5
+    get = lambda *keys: _get(cfg, keys)  # noqa: E731
+    if "method" in cfg:  # a classical method: nothing trained
+        return True, [ABSENT, get("method", "name"), get("env", "name"), ABSENT, get("seed")]
+    backbone, net = get("backbone", "name"), _get(cfg, ("model", "net"), "unet")
+    model = model_name(backbone, net) if UNREADABLE not in (backbone, net) else UNREADABLE
+    return False, [get("encoder", "name"), model, get("env", "name"), get("scale"), get("seed")]
+
+
+def _get(cfg: dict, keys: tuple[str, ...], missing: str = UNREADABLE) -> str:
+    value = cfg
+    for key in keys:
+        if not isinstance(value, dict) or key not in value:
+            return missing
+        value = value[key]
+    return str(value) if isinstance(value, (str, int, float)) and not isinstance(value, bool) else UNREADABLE
+
+
+def _training(folder: Path) -> tuple[str, str]:
+    """(epochs trained, best val loss) from ``logs/metrics.csv``, else the epochs from
+    ``checkpoints/last.ckpt``."""
+    metrics = folder / "logs" / "metrics.csv"
+    if metrics.exists():
+        try:
+            with open(metrics, newline="") as f:
+                rows = list(csv.DictReader(f))
+            epochs = [int(float(r["epoch"])) for r in rows if r.get("epoch")]
+            losses = [float(r["val/loss"]) for r in rows if r.get("val/loss")]
+        except (OSError, ValueError, csv.Error, UnicodeDecodeError, TypeError):
+            return UNREADABLE, UNREADABLE
+        finite = [v for v in losses if not math.isnan(v)]
+        loss = f"{min(finite):.4g}" if finite else "nan" if losses else ABSENT
+        if epochs:
+            return str(max(epochs) + 1), loss
+        return _checkpoint_epochs(folder), loss
+    return _checkpoint_epochs(folder), ABSENT
+
+
+def _checkpoint_epochs(folder: Path) -> str:
+    path = folder / "checkpoints" / "last.ckpt"
+    if not path.exists():
+        return ABSENT
+    import torch
+
+    try:
+        state = torch.load(path, map_location="cpu", weights_only=True)
+        return str(int(state["epoch"]) + 1)
+    except Exception:  # noqa: BLE001 (any unreadable checkpoint: truncated, refused, not a dict)
+        return UNREADABLE
+
+
+def _satisfaction(folder: Path) -> str:
+    """``val 0.52 (64)`` per split, per results file (the fit's ``results.json`` first,
+    unlabelled; the others labelled by their tag)."""
+    files = sorted(folder.glob("results*.json"), key=lambda p: (p.name != "results.json", p.name))
+    parts = []
+    for path in files:
+        tag = path.name[len("results"):-len(".json")].lstrip("-")
+        label = f"{tag}: " if tag else ""
+        try:
+            metrics = json.loads(path.read_text())["metrics"]
+            text = " ".join(f"{split} {m['satisfaction']:.2f} ({m['n_specs']})" for split, m in metrics.items())
+        except (OSError, ValueError, KeyError, TypeError, AttributeError):
+            text = UNREADABLE
+        parts.append(label + (text or ABSENT))
+    return "; ".join(parts) or ABSENT
+
+
+def format_runs(root: Path, runs: list[RunLine]) -> str:
+    if not runs:
+        return f"no run folders (folders holding config.yaml) under {root}"
+    rows = [astuple(r) for r in runs]
+    widths = [max(len(str(r[i])) for r in [HEADER, *rows]) for i in range(len(HEADER))]
+    line = lambda r: "  ".join(str(v).ljust(w) for v, w in zip(r, widths)).rstrip()  # noqa: E731
+    count = f"{len(runs)} run folder{'' if len(runs) == 1 else 's'}"
+    return "\n".join([f"{count} under {root}", line(HEADER),
+                      line(tuple("-" * w for w in widths)), *map(line, rows)])

@@ -1,0 +1,106 @@
+"""ablate runs: one line per run folder under a root (settings, epochs, best val loss,
+satisfaction), unreadable files shown as ?, never a traceback."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+import yaml
+
+from ablate.cli import main
+from ablate.runs import describe, find_runs
+
+
+def results(path: Path, **splits: tuple[float, int]) -> None:
+    path.write_text(json.dumps({"eval": {}, "metrics": {
+        split: {"satisfaction": rate, "n_specs": n} for split, (rate, n) in splits.items()}}))
+
+
+def trained(folder: Path, encoder: str, backbone: str, net: str, env: str, seed: int, losses: list[float]) -> Path:
+    (folder / "logs").mkdir(parents=True)
+    (folder / "config.yaml").write_text(yaml.safe_dump({
+        "seed": seed, "scale": "cpu", "encoder": {"name": encoder, "hidden": 8}, "backbone": {"name": backbone},
+        "env": {"name": env}, "model": {"net": net, "dim": 8}}))
+    rows = ["epoch,step,train/loss,val/loss"]
+    for epoch, loss in enumerate(losses):
+        rows += [f"{epoch},{2 * epoch},1.5,", f"{epoch},{2 * epoch + 1},,{loss}"]
+    (folder / "logs" / "metrics.csv").write_text("\n".join(rows) + "\n")
+    return folder
+
+
+@pytest.fixture
+def root(tmp_path: Path) -> Path:
+    root = tmp_path / "runs"
+    a = trained(root / "gcn-flow-linear-cpu-s0", "gcn", "flow", "unet", "linear", 0, [2.5, 1.25, 1.5])
+    results(a / "results.json", train=(0.61, 64), val=(0.515625, 64))
+    results(a / "results-splitval-ode_steps100.json", val=(0.55, 64))
+    b = trained(root / "sweeps" / "enc" / "gru-s1-0123abcd", "gru", "flow", "mlp", "dubins", 1, [3.0, 2.0])
+    results(b / "results.json", val=(0.25, 4))
+    (b / "wandb" / "run-1" / "files").mkdir(parents=True)  # wandb's own config.yaml: not a run
+    (b / "wandb" / "run-1" / "files" / "config.yaml").write_text("x: 1\n")
+    broken = root / "broken"
+    (broken / "logs").mkdir(parents=True)
+    (broken / "config.yaml").write_text("encoder: {name: [unclosed\n")
+    (broken / "logs" / "metrics.csv").write_text("epoch,step,val/loss\nnot-a-number,1,x\n")
+    (broken / "results.json").write_text("{truncated")
+    (root / ".submitit" / "x").mkdir(parents=True)  # hidden: not searched
+    (root / ".submitit" / "x" / "config.yaml").write_text("seed: 0\n")
+    (root / "empty-cell").mkdir()  # a sweep cell not run yet: no config.yaml, no run
+    (root / "empty-cell" / "cell.json").write_text("{}")
+    return root
+
+
+def test_each_run_folder_gets_one_line(root, capsys) -> None:
+    assert [p.relative_to(root).as_posix() for p in find_runs(root)] == [
+        "broken", "gcn-flow-linear-cpu-s0", "sweeps/enc/gru-s1-0123abcd"]
+    assert main(["runs", str(root)]) == 0
+    out = capsys.readouterr().out
+    lines = out.splitlines()
+    assert lines[0] == f"3 run folders under {root}" and lines[1].split()[:3] == ["run", "encoder", "model"]
+    by_run = {line.split()[0]: line for line in lines[3:]}
+    assert set(by_run) == {"broken", "gcn-flow-linear-cpu-s0", "sweeps/enc/gru-s1-0123abcd"}
+    assert by_run["gcn-flow-linear-cpu-s0"].split()[:8] == ["gcn-flow-linear-cpu-s0", "gcn", "flow", "linear",
+                                                            "cpu", "0", "3", "1.25"]
+    assert by_run["gcn-flow-linear-cpu-s0"].endswith(
+        "train 0.61 (64) val 0.52 (64); splitval-ode_steps100: val 0.55 (64)")
+    assert by_run["sweeps/enc/gru-s1-0123abcd"].split()[1:8] == ["gru", "flow-mlp", "dubins", "cpu", "1", "2", "2"]
+    assert by_run["broken"].split() == ["broken", *["?"] * 5, "?", "?", "?"]
+    assert "Traceback" not in out
+
+
+def test_classical_runs_checkpoint_epochs_and_unreadable_parts(tmp_path) -> None:
+    import torch
+
+    grad = tmp_path / "grad-linear-s0"
+    grad.mkdir()
+    (grad / "config.yaml").write_text(yaml.safe_dump({"method": {"name": "grad", "iterations": 50},
+                                                      "env": {"name": "linear"}, "seed": 2}))
+    results(grad / "results-splitval.json", val=(0.75, 8))
+    (grad / "results-eval.json").write_text(json.dumps({"metrics": {"val": {"n_specs": 8}}}))  # no rate
+    line = describe(grad, tmp_path)
+    assert (line.encoder, line.model, line.env, line.scale, line.seed, line.epochs, line.best_val_loss) == (
+        "-", "grad", "linear", "-", "2", "-", "-")
+    assert line.satisfaction == "eval: ?; splitval: val 0.75 (8)"
+
+    run = trained(tmp_path / "ckpt", "gcn", "ddpm", "unet", "linear", 0, [])
+    (run / "logs" / "metrics.csv").unlink()
+    (run / "checkpoints").mkdir()
+    torch.save({"epoch": 4, "state_dict": {"w": torch.zeros(1)}}, run / "checkpoints" / "last.ckpt")
+    line = describe(run, tmp_path)
+    assert (line.model, line.epochs, line.best_val_loss, line.satisfaction) == ("ddpm", "5", "-", "-")
+    (run / "checkpoints" / "last.ckpt").write_bytes(b"not a checkpoint")
+    assert describe(run, tmp_path).epochs == "?"
+
+
+def test_the_default_root_and_a_missing_one(tmp_path, monkeypatch, capsys) -> None:
+    monkeypatch.setenv("ABLATE_HOME", str(tmp_path))
+    assert main(["runs"]) == 2
+    assert capsys.readouterr().err.startswith(f"ablate runs: error: {tmp_path / 'runs'}: no such runs root")
+    (tmp_path / "runs").mkdir()
+    assert main(["runs"]) == 0
+    assert capsys.readouterr().out.startswith("no run folders")
+    trained(tmp_path / "runs" / "r", "gcn", "flow", "unet", "linear", 0, [1.0])
+    assert main(["runs"]) == 0
+    assert "1 run folder under" in capsys.readouterr().out
