@@ -233,6 +233,8 @@ def test_the_smoke_sweep_and_the_report_run_end_to_end(tmp_path, monkeypatch, ca
     monkeypatch.setenv("ABLATE_HOME", str(tmp_path))
     assert main(["sweep", str(SWEEPS / "smoke.yaml"), "--workers", "2"]) == 0
     assert "all 3 cells done" in capsys.readouterr().out
+    (cell,) = sorted((tmp_path / "runs" / "smoke").glob("gcn-flow-*"))
+    assert main(["eval", f"run={cell}", "scenes=2"]) == 0  # the example scenes the report draws
     assert main(["report", str(tmp_path / "runs"), "--out", str(tmp_path / "report")]) == 0
     capsys.readouterr()
     report = (tmp_path / "report" / "report.md").read_text()

@@ -32,6 +32,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     """Run one subcommand. User errors print one line (set ABLATE_DEBUG=1 for a traceback)."""
     logging.basicConfig(level=logging.INFO, format="%(message)s")
+    logging.getLogger("lightning").propagate = False  # it has its own handler: print its lines once
     args = build_parser().parse_args(argv)
     try:
         return int(args.func(args) or 0)
