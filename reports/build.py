@@ -2,10 +2,16 @@
 
 Output folder (default ``<runs root>/../report``)::
 
-    table.csv            the tidy table (reports.gather.COLUMNS); table.parquet too with pyarrow
+    table.csv            the tidy table (reports.gather.COLUMNS), every scale; table.parquet too
+                         with pyarrow
+    paired.csv           the paired encoder comparison (reports.paired.COLUMNS)
     figures/<name>.pdf   and .png, one per figure (reports.figures)
-    report.md            figures, their data as tables, the paper's numbers beside ours, and
-                         what is not run yet
+    report.md            figures, their data as tables, the paired encoder comparison, the
+                         paper's numbers beside ours, and what is not run yet
+
+Scales are never mixed: each figure is drawn from the runs of one scale (and the classical
+methods, which have none): ``scale`` where given (``ablate report --scale cpu``), else the
+largest scale present that gives the figure data (paper, then cpu, then smoke).
 """
 
 from __future__ import annotations
@@ -14,18 +20,20 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ablate.naming import ablate_home
-from reports import figures, tables
+from reports import figures, paired, tables, views
 from reports.figures import Drawn
 from reports.gather import gather, write_table
-from reports.io import write_text
+from reports.io import write_csv, write_text
 
 SECTIONS = {  # figure -> (title, what it shows, table of its records)
     "main_comparison": ("Main comparison", ("Val satisfaction and median runtime per specification, per "
-                        "environment and method (paper Fig. 2); black ticks: the paper's numbers."),
+                        "environment and method (paper Fig. 2), satisfaction with its 95% Wilson interval and n (the "
+                        "specifications evaluated, over repeats) on each bar; red ticks: the paper's numbers."),
                         tables.main_table),
-    "encoders": ("Encoders", "Train vs val satisfaction per encoder, grouped by backbone.", tables.encoders_table),
+    "encoders": ("Encoders", ("Train vs val satisfaction per encoder, grouped by backbone, with 95% Wilson "
+                 "intervals and n on each bar."), tables.encoders_table),
     "templates": ("Templates", ("Val satisfaction per template: I single, II multi, III sequential, "
-                  "IV partial order."), tables.templates_table),
+                  "IV partial order; the table gives each rate's 95% Wilson interval and n."), tables.templates_table),
     "ode_steps": ("ODE steps", ("Satisfaction against sampling steps (val solid, train dashed); crosses: "
                   "the paper's Dubins TeLoGraF (train 0.97 / val 0.45 at 100 steps, 0.94 / 0.34 at 2)."),
                   tables.ode_table),
@@ -47,6 +55,9 @@ class Built:
     figures: list[Drawn]
     n_results: int
     problems: list[str] = field(default_factory=list)  # unreadable results files
+    paired: list[dict] = field(default_factory=list)  # reports.paired records
+    scale: str | None = None  # the scale asked for (None: each figure's largest)
+    scales: list[str] = field(default_factory=list)  # the scales under the root, largest first
 
 
 def default_root() -> Path:
@@ -54,25 +65,58 @@ def default_root() -> Path:
 
 
 def build(root: Path | None = None, out: Path | None = None, scenes_file: Path | None = None,
-          scenes: bool = True) -> Built:
+          scenes: bool = True, scale: str | None = None) -> Built:
     """Everything under ``root`` (default ``$ABLATE_HOME/runs``) into ``out``. The example
     scenes are drawn from ``scenes_file`` (a scenes file or a run folder), else from the newest
-    ``scenes*.json`` under ``root`` (:func:`reports.figures.scenes`); ``scenes=False`` skips them."""
+    ``scenes*.json`` under ``root`` (:func:`reports.figures.scenes`); ``scenes=False`` skips them.
+    ``scale`` keeps the runs of that scale only (and the classical methods) in the figures and
+    the paired comparison; by default each figure shows its largest scale with data, the paired
+    comparison every scale, each pair within one."""
     root = Path(root) if root else default_root()
     gathered = gather(root)
     out = Path(out) if out else root.resolve().parent / "report"
     if scenes_file and not Path(scenes_file).exists():
         raise FileNotFoundError(f"{scenes_file}: no such scenes file or run folder (--scenes)")
+    present = views.scales(gathered.rows)
+    if scale is not None and scale not in present:
+        raise ValueError(f"--scale {scale}: no run at that scale under {root} "
+                         f"(scales there: {', '.join(present) or 'none, classical methods only'})")
     table = write_table(gathered.rows, out)
+    pairs = paired.paired(views.at_scale(gathered.rows, scale))
+    table.append(write_csv(out / "paired.csv", paired.COLUMNS, pairs))
     folder = out / "figures"
-    drawn = [draw(gathered.rows, folder) for draw in figures.FIGURES.values()]
+    candidates = [scale] if scale else (present or [None])
+    drawn = [at_largest_scale(draw, gathered.rows, folder, candidates) for draw in figures.FIGURES.values()]
     if scenes:
         drawn.append(figures.scenes(root, folder, scenes_file))
     else:
         drawn.append(Drawn("scenes", None, "not drawn (--no-scenes)"))
-    built = Built(root, out, table, out / "report.md", drawn, len(gathered.files), gathered.problems)
+    built = Built(root, out, table, out / "report.md", drawn, len(gathered.files), gathered.problems,
+                  pairs, scale, present)
     write_text(built.report, render(built, gathered.rows))
     return built
+
+
+def at_largest_scale(draw, rows: list[dict], folder: Path, scales: list[str | None]) -> Drawn:
+    """``draw`` at the first of ``scales`` (largest first) that gives it data (the last one's
+    reason where none does); the Drawn says its scale."""
+    for scale in scales:
+        drawn = draw(views.at_scale(rows, scale), folder)
+        if drawn.paths is not None or scale == scales[-1]:
+            drawn.scale = scale
+            return drawn
+    raise ValueError("no scale to draw at")  # unreachable: scales is never empty
+
+
+PAIRED = ("Encoders, paired", (
+    "Every encoder against the reference encoder (GCN where present) on the same specifications, per "
+    "scale, env, method, split and evaluation setting, from the runs' eval csv files (also in "
+    "[`paired.csv`](paired.csv)). Seeds are pooled: each (seed, specification) evaluated by both the "
+    "encoder's and the reference's run of that seed is one paired observation (`seeds`: the seeds both "
+    "have; `n pairs`: the observations). Rate: the encoder's, with its 95% Wilson interval; reference "
+    "rate: the reference's on the same pairs; diff: encoder - reference with a 95% percentile bootstrap "
+    "interval, pairs resampled together (9999 resamples, seed 0); McNemar p: exact, two-sided, on the "
+    "discordant pairs."))
 
 
 def render(built: Built, rows: list[dict]) -> str:
@@ -80,26 +124,45 @@ def render(built: Built, rows: list[dict]) -> str:
     from reports.views import main
 
     headline = main(rows)
+    scales = ", ".join(built.scales) or "none (classical methods only)"
     parts = [
         "# ablate report\n",
         (f"{built.n_results} results files under `{built.root}`; every number is in "
-         f"[`{built.table[0].name}`]({built.table[0].name}) (one row per results file, split and metric). "
+         f"[`{built.table[0].name}`]({built.table[0].name}) (one row per results file, split and metric, "
+         "every scale). "
          "Paper numbers are TeLoGraF (ICML 2025) Fig. 2: val satisfaction / seconds per specification on "
          "a GPU; ours are from the machines these runs ran on. Repeats of a method (seeds, repeated "
-         "evaluations) are averaged, but a run evaluated with several sample counts counts with its "
-         "largest; the main comparison and the templates use OOD-free results at 10 and 100 ODE steps.\n"),
+         "evaluations) are pooled (satisfied specifications over specifications evaluated: their mean "
+         "when they evaluate equally many), but a run evaluated with several sample counts counts with its "
+         "largest; the main comparison and the templates use OOD-free results at 10 and 100 ODE steps. "
+         "Rates carry their 95% Wilson score interval [low, high]; n is the number of specification "
+         "evaluations a rate is over (summed over repeats).\n"),
+        (f"Scales under this root: {scales}. Scales are never mixed: "
+         + (f"every figure shows scale={built.scale} runs only" if built.scale else
+            "each figure shows the runs of one scale, the largest with data for it (`--scale NAME` picks one)")
+         + ", with the classical methods (they train nothing, so have no scale).\n"),
     ]
     for d in built.figures:
         title, about, table = SECTIONS[d.name]
         parts.append(f"## {title}\n\n{about}\n")
         if d.paths is None:
             parts.append(f"*Not drawn: {d.reason}.*\n")
+            if d.name == "encoders":
+                parts.append(paired_section(built))
             continue
+        if d.scale:
+            others = [s for s in built.scales if s != d.scale]
+            parts.append(f"Runs at **scale={d.scale}**" + (f" (also under this root: {', '.join(others)})"
+                                                          if others else "") + ".\n")
         pdf, png = (p.relative_to(built.out).as_posix() for p in d.paths)
         parts.append(f"![{title}]({png})\n\n[PDF]({pdf})\n\n{table(d.records)}")
         if d.name == "main_comparison":
-            parts.append(f"### Against the paper\n\nOurs in bold, then the paper's (val satisfaction / s).\n\n"
+            parts.append("### Against the paper\n\nOurs, then the paper's (val satisfaction / s). Ours is in bold "
+                         "only for runs at scale=paper and classical methods, with its 95% interval and n; runs "
+                         "at another scale say theirs and are not in bold: they are not the paper's setting.\n\n"
                          f"{tables.paper_matrix(d.records)}")
+        if d.name == "encoders":
+            parts.append(paired_section(built))
     parts.append("## Not yet run\n")
     missing = tables.missing_cells(headline)
     parts.append("Paper cells (env: method) without a val result here:\n\n"
@@ -110,3 +173,11 @@ def render(built: Built, rows: list[dict]) -> str:
     if built.problems:
         parts.append("\nResults files that could not be read:\n\n" + "".join(f"- {p}\n" for p in built.problems))
     return "\n".join(parts)
+
+
+def paired_section(built: Built) -> str:
+    title, about = PAIRED
+    text = f"## {title}\n\n{about}\n\n"
+    if not built.paired:
+        return text + "*No pairs: no two encoders evaluated at the same settings with eval csv files.*\n"
+    return text + tables.paired_table(built.paired)

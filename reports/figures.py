@@ -4,6 +4,12 @@ One function per figure; each takes the rows and an output folder, writes ``<nam
 ``<name>.png`` there and returns a :class:`Drawn`: the paths and the records drawn (see
 :mod:`reports.views`), or ``paths=None`` and the reason when its data is absent. Matplotlib's
 object API (``Figure``) is used, so no GUI backend or global pyplot state is involved.
+
+Satisfaction bars carry their 95% Wilson interval as an error bar and ``n=N`` (the trials
+the rate is over) above it; the templates radar has no bars (its intervals are in its table:
+drawn radially they cover each other).
+Figures are drawn from the rows they are given: :func:`reports.build.build` gives each one
+scale (:func:`reports.views.at_scale`), named in the figure's title.
 """
 
 from __future__ import annotations
@@ -18,6 +24,7 @@ from reports import views
 from reports.io import save_figure
 from reports.paper import ODE_STEPS
 
+PAPER = "tab:red"  # the paper's numbers
 ROMAN = {"single": "I single", "multi": "II multi", "sequential": "III sequential", "partial": "IV partial"}
 
 
@@ -27,6 +34,7 @@ class Drawn:
     paths: list[Path] | None  # [pdf, png], None when skipped
     reason: str = ""  # why it was skipped
     records: list = field(default_factory=list)  # the data drawn
+    scale: str | None = None  # the scale of the runs drawn (None: not chosen, e.g. classical methods only)
 
 
 def _skip(name: str, reason: str) -> Drawn:
@@ -38,6 +46,41 @@ def _by_env(records: list[dict]) -> dict[str, list[dict]]:
     for r in records:
         out.setdefault(r["env"], []).append(r)
     return out
+
+
+def _errors(values: list, cis: list) -> np.ndarray:
+    """(2, N) distances from each value to its interval's ends (0 without one)."""
+    err = np.zeros((2, len(values)))
+    for i, (v, ci) in enumerate(zip(values, cis)):
+        if ci and v is not None:
+            err[:, i] = max(v - ci[0], 0.0), max(ci[1] - v, 0.0)
+    return err
+
+
+def _yerr(recs: list[dict], name: str) -> np.ndarray:
+    return _errors([r.get(name) for r in recs], [r.get(f"{name}_ci") for r in recs])
+
+
+def _rate_bars(ax, x, recs: list[dict], name: str, width: float, color: str, label: str | None = None,
+               rotate: bool = False) -> None:
+    """Bars of a rate with their intervals as error bars and ``n=N`` above each."""
+    values = np.array([r[name] if r.get(name) is not None else np.nan for r in recs])
+    ax.bar(x, values, width, yerr=_yerr(recs, name), color=color, label=label,
+           error_kw={"elinewidth": 1.0, "capsize": 3, "capthick": 1.0, "ecolor": "0.2"})
+    for xi, r, v in zip(x, recs, values):
+        if r.get(f"{name}_n") and not np.isnan(v):
+            top = r[f"{name}_ci"][1] if r.get(f"{name}_ci") else v
+            ax.text(xi, top + 0.02, f"n={r[f'{name}_n']}", ha="center", va="bottom", fontsize=6.5,
+                    rotation=90 if rotate else 0)
+    ax.set_ylim(0, 1.25 if rotate else 1.14)
+    ax.set_yticks(np.linspace(0, 1, 6))
+
+
+def _scale_title(fig: Figure, rows: list[dict]) -> None:
+    """The scale(s) of the rows drawn, as the figure's title."""
+    present = views.scales(rows)
+    if present:
+        fig.suptitle(f"scale={', '.join(present)}" + ("" if len(present) == 1 else " (mixed!)"), fontsize=8)
 
 
 def _env_panels(records: list[dict]) -> tuple[Figure, list]:
@@ -61,23 +104,29 @@ def main_comparison(rows: list[dict], out: Path) -> Drawn:
     for (env, recs), (ax_sat, ax_sec) in zip(envs.items(), axes):
         x = np.arange(len(recs))
         labels = [r["label"] for r in recs]
-        ax_sat.bar(x, [r["val"] for r in recs], color="tab:blue")
+        _rate_bars(ax_sat, x, recs, "val", 0.8, "tab:blue")
         paper = [(i, r["paper"][0]) for i, r in enumerate(recs) if r["paper"]]
         if paper:
-            ax_sat.scatter(*zip(*paper), marker="_", s=300, color="black", label="paper (GPU)", zorder=3)
+            ax_sat.scatter(*zip(*paper), marker="_", s=300, linewidths=2, color=PAPER, label="paper (GPU)", zorder=3)
             ax_sat.legend(fontsize=7, loc="upper right")
-        ax_sat.set_ylim(0, 1.05)
-        ax_sat.set_ylabel("val satisfaction")
+        ax_sat.set_ylabel("val satisfaction (95% CI)")
         seconds = [r["seconds_median"] or np.nan for r in recs]
         ax_sec.bar(x, seconds, color="tab:orange")
+        for xi, r, sec in zip(x, recs, seconds):
+            if r.get("val_n") and not np.isnan(sec):
+                ax_sec.text(xi, sec * 1.08, f"n={r['val_n']}", ha="center", va="bottom", fontsize=6.5)
         paper = [(i, r["paper"][1]) for i, r in enumerate(recs) if r["paper"]]
         if paper:
-            ax_sec.scatter(*zip(*paper), marker="_", s=300, color="black", label="paper (GPU)", zorder=3)
+            ax_sec.scatter(*zip(*paper), marker="_", s=300, linewidths=2, color=PAPER, label="paper (GPU)", zorder=3)
         ax_sec.set_yscale("log")
+        shown = [v for v in seconds + [p for _, p in paper] if v and not np.isnan(v)]
+        if shown:  # room above the tallest bar for its n
+            ax_sec.set_ylim(min(shown) / 2, max(shown) * 2.5)
         ax_sec.set_ylabel("median s / spec")
         for ax in (ax_sat, ax_sec):
             ax.set_title(env, fontsize=9)
             ax.set_xticks(x, labels, rotation=40, ha="right", fontsize=7)
+    _scale_title(fig, rows)
     fig.tight_layout()
     return Drawn("main_comparison", save_figure(fig, out, "main_comparison"), records=records)
 
@@ -96,15 +145,15 @@ def encoders(rows: list[dict], out: Path) -> Drawn:
     for ax, ((env, backbone, steps), recs) in zip(axes, panels.items()):
         x = np.arange(len(recs))
         for offset, split, color in ((-0.2, "train", "tab:gray"), (0.2, "val", "tab:blue")):
-            ax.bar(x + offset, [r[split] if r[split] is not None else np.nan for r in recs], 0.4,
-                   label=split, color=color)
+            _rate_bars(ax, x + offset, recs, split, 0.4, color, label=split, rotate=True)
         ax.set_xticks(x, [r["series"] for r in recs], rotation=30, ha="right", fontsize=7)
-        ax.set_ylim(0, 1.05)
+        ax.set_xlim(-0.8, len(recs) - 0.2)
         ax.set_title(f"{env}: {backbone} ({steps} steps)", fontsize=9)
-        ax.set_ylabel("satisfaction")
-        ax.legend(fontsize=7)
+        ax.set_ylabel("satisfaction (95% CI)")
     for ax in axes[len(panels):]:
         ax.set_visible(False)
+    fig.legend(*axes[0].get_legend_handles_labels(), fontsize=7, loc="upper right", ncol=2)
+    _scale_title(fig, rows)
     fig.tight_layout()
     return Drawn("encoders", save_figure(fig, out, "encoders"), records=records)
 
@@ -129,6 +178,7 @@ def templates(rows: list[dict], out: Path) -> Drawn:
         ax.tick_params(axis="y", labelsize=6)
         ax.set_title(env, fontsize=9, pad=14)
         ax.legend(fontsize=6, loc="upper center", bbox_to_anchor=(0.5, -0.08))
+    _scale_title(fig, rows)
     fig.tight_layout()
     return Drawn("templates", save_figure(fig, out, "templates"), records=records)
 
@@ -163,6 +213,7 @@ def ode_steps(rows: list[dict], out: Path) -> Drawn:
         ax.set_ylabel("satisfaction")
         ax.set_title(env, fontsize=9)
         ax.legend(fontsize=6)
+    _scale_title(fig, rows)
     fig.tight_layout()
     return Drawn("ode_steps", save_figure(fig, out, "ode_steps"), records=records)
 
@@ -189,6 +240,7 @@ def ood(rows: list[dict], out: Path) -> Drawn:
         ax.set_ylabel("val satisfaction")
         ax.set_title(env, fontsize=9)
         ax.legend(fontsize=6)
+    _scale_title(fig, rows)
     fig.tight_layout()
     return Drawn("ood", save_figure(fig, out, "ood"), records=records)
 

@@ -7,7 +7,11 @@ its ``config.yaml`` and, for sweep cells, ``cell.json``. The table has one row p
 ``satisfaction_predicted_states``, ``seconds_median``, ``seconds_mean``,
 ``solver_iterations_median`` (Grad's and refinement's gradient steps, where taken), ``template_<name>``
 (per-template satisfaction) and ``nodes_mean`` (mean formula size of the split's specs, from
-the eval csv).
+the eval csv). Rate rows (``satisfaction``, ``satisfaction_predicted_states``, ``template_*``)
+also carry ``successes`` of ``trials`` and their 95% Wilson score interval ``ci_low`` ..
+``ci_high`` (:func:`reports.stats.wilson`): trials are the split's ``n_specs`` (a template's:
+its specifications in the eval csv), successes the rate times the trials where that is a whole
+number; those columns are empty on other rows and where the counts are not known.
 
 Methods: classical runs are named by ``method.name`` (grad, grad_lite, cem); trained runs by
 their backbone (flow, ddpm, ctg, ltldog), with ``encoder`` set, and ``-<net>`` appended when
@@ -16,8 +20,9 @@ the paper's columns never claim). Labels: ``cell.json``'s
 ``label`` (less a trailing ``-s<seed>``), else ``<encoder>+<method>`` or the classical
 method's name; trained runs add `` (N steps)``, and `` + refine (K)`` when refined K steps.
 Runs whose training or method settings differ (beyond seed and paths) but would share a label
-in an env get `` [<sweep or folder>]`` appended, so only repeats of the same setup (seeds,
-repeated evaluations) share a label.
+in an env and scale get `` [<sweep or folder>]`` appended, so only repeats of the same setup (seeds,
+repeated evaluations) share a label; runs of other scales may share it (they are never drawn
+together: :func:`reports.views.at_scale`).
 """
 
 from __future__ import annotations
@@ -34,10 +39,14 @@ import yaml
 
 from ablate.naming import model_name
 from reports.io import write_csv, write_parquet
+from reports.stats import successes, wilson
 
 COLUMNS = ["sweep", "cell", "label", "run_dir", "results_file", "method", "encoder", "backbone", "env",
-           "seed", "scale", "split", "n_specs", "samples", "ode_steps", "ood", "refine_steps", "metric", "value"]
-INTS = ("seed", "n_specs", "samples", "ode_steps", "ood", "refine_steps")
+           "seed", "scale", "split", "n_specs", "samples", "ode_steps", "ood", "refine_steps", "metric", "value",
+           "successes", "trials", "ci_low", "ci_high"]
+INTS = ("seed", "n_specs", "samples", "ode_steps", "ood", "refine_steps", "successes", "trials")
+FLOATS = ("value", "ci_low", "ci_high")
+RATES = ("satisfaction", "satisfaction_predicted_states")  # and template_<name>: satisfaction-type metrics
 BASE_METRICS = ("satisfaction", "satisfaction_predicted_states", "seconds_median", "seconds_mean",
                 "solver_iterations_median")  # the last: Grad's and refinement's gradient steps
 SKIP_DIRS = {"wandb", "checkpoints", "logs"}
@@ -91,15 +100,20 @@ def _signature(config: dict, method: dict | None, env: str) -> str:
     return json.dumps(kept, sort_keys=True, default=str)
 
 
-def _nodes_mean(path: Path) -> dict[str, float]:
-    """split -> mean of the eval csv's ``nodes`` column ({} without a csv)."""
+def _eval_summary(path: Path) -> tuple[dict[str, float], dict[str, dict[str, int]]]:
+    """From the eval csv: split -> mean of its ``nodes`` column, and split -> template -> number
+    of its specifications (both {} without a csv)."""
     if not path.exists():
-        return {}
+        return {}, {}
     nodes: dict[str, list[float]] = {}
+    templates: dict[str, dict[str, int]] = {}
     with open(path, newline="") as f:
         for row in csv.DictReader(f):
             nodes.setdefault(row["split"], []).append(float(row["nodes"]))
-    return {split: statistics.fmean(v) for split, v in nodes.items()}
+            counts = templates.setdefault(row["split"], {})
+            template = row.get("template") or ""
+            counts[template] = counts.get(template, 0) + 1
+    return {split: statistics.fmean(v) for split, v in nodes.items()}, templates
 
 
 def read_record(results: Path) -> dict:
@@ -117,6 +131,7 @@ def read_record(results: Path) -> dict:
     classical = isinstance(method, dict)
     backbone = (config.get("backbone") or {}).get("name", "")
     net = (config.get("model") or {}).get("net", "unet")  # runs made before model.net: the U-Net
+    nodes, templates = _eval_summary(eval_csv(results))
     record = {
         "sweep": cell.get("sweep", ""), "cell": cell.get("cell", cell.get("id", "")),
         "run_dir": str(folder.resolve()), "results_file": results.name,
@@ -129,7 +144,7 @@ def read_record(results: Path) -> dict:
         "ood": settings.get("ood", 0),
         "refine_steps": None if classical else settings.get("refine_steps", 0),
         "signature": _signature(config, method if classical else None, env),
-        "cell_label": cell.get("label", ""), "metrics": metrics, "nodes": _nodes_mean(eval_csv(results)),
+        "cell_label": cell.get("label", ""), "metrics": metrics, "nodes": nodes, "templates": templates,
     }
     record["label"] = base_label(record)
     return record
@@ -177,10 +192,10 @@ def base_label(record: dict) -> str:
 
 
 def disambiguate(records: list[dict]) -> None:
-    """Append `` [<sweep or folder>]`` to labels that different setups share within an env."""
+    """Append `` [<sweep or folder>]`` to labels that different setups share within an env and scale."""
     groups: dict[tuple, list[dict]] = {}
     for r in records:
-        groups.setdefault((r["env"], r["label"]), []).append(r)
+        groups.setdefault((r["env"], r["scale"] or "", r["label"]), []).append(r)
     for group in groups.values():
         if len({r["signature"] for r in group}) < 2:
             continue
@@ -193,6 +208,15 @@ def disambiguate(records: list[dict]) -> None:
             r["label"] += f" [{r['sweep'] if by_sweep else Path(r['run_dir']).name}]"
 
 
+def trials(record: dict, split: str, metric: str, n_specs) -> int | None:
+    """How many specifications a rate metric of a split is over (None: not a rate, or not known)."""
+    if metric in RATES:
+        return n_specs if isinstance(n_specs, int) and not isinstance(n_specs, bool) else None
+    if metric.startswith("template_"):
+        return record.get("templates", {}).get(split, {}).get(metric[len("template_"):])
+    return None
+
+
 def metric_rows(record: dict) -> list[dict]:
     """The tidy rows of one results file: one per split and metric."""
     rows = []
@@ -202,8 +226,13 @@ def metric_rows(record: dict) -> list[dict]:
         if split in record["nodes"]:
             values["nodes_mean"] = record["nodes"][split]
         for metric, value in values.items():
+            n = trials(record, split, metric, m.get("n_specs"))
+            count = successes(float(value), n)
+            ci = wilson(count, n)
             rows.append({**{k: record.get(k) for k in COLUMNS}, "split": split, "n_specs": m.get("n_specs"),
-                         "metric": metric, "value": float(value)})
+                         "metric": metric, "value": float(value), "successes": count,
+                         "trials": n if count is not None else None,
+                         "ci_low": ci[0] if ci else None, "ci_high": ci[1] if ci else None})
     return rows
 
 
@@ -251,5 +280,6 @@ def read_table(path: Path) -> list[dict]:
     for row in rows:
         for key in INTS:
             row[key] = int(row[key]) if row[key] != "" else None
-        row["value"] = float(row["value"])
+        for key in FLOATS:
+            row[key] = float(row[key]) if row[key] != "" else None
     return rows

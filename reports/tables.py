@@ -1,4 +1,6 @@
-"""Markdown tables of the figures' records (see :mod:`reports.views`), ours beside the paper's."""
+"""Markdown tables of the figures' records (see :mod:`reports.views`), ours beside the paper's.
+Rates are printed with their 95% Wilson interval, ``0.600 [0.39, 0.78]``, where the counts
+are known."""
 
 from __future__ import annotations
 
@@ -8,6 +10,15 @@ from reports.views import TEMPLATES
 
 def fmt(x, spec: str = ".3f") -> str:
     return "–" if x is None else format(x, spec)
+
+
+def rate_text(r: dict, name: str, n: bool = False) -> str:
+    """A record's rate ``name`` with its interval (``name_ci``), and ``, n=N`` with ``n``."""
+    value, ci, trials = r.get(name), r.get(f"{name}_ci"), r.get(f"{name}_n")
+    if value is None:
+        return "–"
+    text = f"{value:.3f}" + (f" [{ci[0]:.2f}, {ci[1]:.2f}]" if ci else "")
+    return text + (f", n={trials}" if n and trials else "")
 
 
 def paper_text(cell: tuple[float, float] | None) -> str:
@@ -24,10 +35,11 @@ def markdown(headers: list[str], rows: list[list]) -> str:
 def main_table(records: list[dict]) -> str:
     """env x label: val / train satisfaction, median seconds per spec, the paper's cell."""
     return markdown(
-        ["env", "method", "paper name", "val satisfaction", "train satisfaction", "val sat. (predicted states)",
-         "median s/spec (val)", "val results", "paper: val sat. / s (GPU)"],
-        [[r["env"], r["label"], r["paper_method"] or "–", fmt(r["val"]), fmt(r["train"]), fmt(r["val_predicted"]),
-          fmt(r["seconds_median"]), r["n_val"], paper_text(r["paper"])] for r in records])
+        ["env", "method", "paper name", "val satisfaction [95% CI]", "val n", "train satisfaction [95% CI]",
+         "val sat. (predicted states)", "median s/spec (val)", "val results", "paper: val sat. / s (GPU)"],
+        [[r["env"], r["label"], r["paper_method"] or "–", rate_text(r, "val"), r.get("val_n") or "–",
+          rate_text(r, "train"), rate_text(r, "val_predicted"), fmt(r["seconds_median"]), r["n_val"],
+          paper_text(r["paper"])] for r in records])
 
 
 def best_per_cell(records: list[dict]) -> dict[tuple, dict]:
@@ -40,8 +52,16 @@ def best_per_cell(records: list[dict]) -> dict[tuple, dict]:
     return out
 
 
+def comparable(r: dict) -> bool:
+    """Whether a record stands beside the paper's number as its equal: a run at ``scale=paper``,
+    or a classical method (it trains nothing, so it has no scale)."""
+    return r.get("scale") in ("paper", "", None)
+
+
 def paper_matrix(records: list[dict]) -> str:
-    """The paper's layout (env rows, method columns): ours, then the paper's, per cell."""
+    """The paper's layout (env rows, method columns): ours, then the paper's, per cell. Ours is
+    bold only where :func:`comparable`; other runs are named by their scale; all carry their
+    interval and n."""
     ours = best_per_cell(records)
     rows = []
     for env in ENVS.values():
@@ -49,7 +69,13 @@ def paper_matrix(records: list[dict]) -> str:
         for m in METHODS:
             mine, paper = ours.get((env, m)), HEADLINE.get((env, m))
             if mine:
-                row.append(f"**{mine['val']:.2f} / {fmt(mine['seconds_median'], '.2g')} s** (paper {paper_text(paper)})")
+                value = f"{mine['val']:.2f} / {fmt(mine['seconds_median'], '.2g')} s"
+                ci, n = mine.get("val_ci"), mine.get("val_n")
+                about = "".join([f" [{ci[0]:.2f}, {ci[1]:.2f}]" if ci else "", f" n={n}" if n else ""])
+                if comparable(mine):
+                    row.append(f"**{value}**{about} (paper {paper_text(paper)})")
+                else:
+                    row.append(f"{value}{about} at scale={mine['scale']} (paper {paper_text(paper)})")
             else:
                 row.append(f"not run (paper {paper_text(paper)})" if paper else "–")
         rows.append(row)
@@ -64,25 +90,46 @@ def missing_cells(records: list[dict]) -> list[str]:
 
 
 def encoders_table(records: list[dict]) -> str:
-    return markdown(["env", "backbone", "ODE steps", "encoder", "train satisfaction", "val satisfaction"],
-                    [[r["env"], r["backbone"], r["ode_steps"], r["series"], fmt(r["train"]), fmt(r["val"])]
-                     for r in records])
+    return markdown(["env", "backbone", "ODE steps", "encoder", "train satisfaction [95% CI]",
+                     "val satisfaction [95% CI]", "val n"],
+                    [[r["env"], r["backbone"], r["ode_steps"], r["series"], rate_text(r, "train"), rate_text(r, "val"),
+                      r.get("val_n") or "–"] for r in records])
+
+
+def paired_table(records: list[dict]) -> str:
+    """The paired encoder comparison (:mod:`reports.paired`), one row per encoder and setting."""
+    def p(x) -> str:
+        return "–" if x is None else (f"{x:.3f}" if x >= 0.001 else f"{x:.1e}")
+
+    def diff(r) -> str:
+        text = f"{r['diff']:+.3f}"
+        return text + (f" [{r['diff_low']:+.2f}, {r['diff_high']:+.2f}]" if r["diff_low"] is not None else "")
+
+    return markdown(["scale", "env", "method", "split", "ODE steps", "OOD k", "encoder", "vs", "seeds", "n pairs",
+                     "rate [95% CI]", "reference rate", "diff vs reference [95% CI]",
+                     "discordant (reference only / encoder only)", "McNemar p"],
+                    [[r["scale"] or "–", r["env"], r["method"], r["split"], fmt(r["ode_steps"], "d"), r["ood"],
+                      r["label"], r["reference_label"], r["seeds"], r["n_pairs"],
+                      f"{r['rate']:.3f} [{r['rate_low']:.2f}, {r['rate_high']:.2f}]", fmt(r["reference_rate"]),
+                      diff(r), f"{r['only_reference']} / {r['only_encoder']}", p(r["p_mcnemar"])] for r in records])
 
 
 def templates_table(records: list[dict]) -> str:
     return markdown(["env", "method", *("I single", "II multi", "III sequential", "IV partial")],
-                    [[r["env"], r["label"], *(fmt(r[t]) for t in TEMPLATES)] for r in records])
+                    [[r["env"], r["label"], *(rate_text(r, t, n=True) for t in TEMPLATES)] for r in records])
 
 
 def ode_table(records: list[dict]) -> str:
-    return markdown(["env", "method", "ODE steps", "train satisfaction", "val satisfaction", "paper: train / val"],
-                    [[r["env"], r["series"], r["ode_steps"], fmt(r["train"]), fmt(r["val"]),
+    return markdown(["env", "method", "ODE steps", "train satisfaction [95% CI]", "val satisfaction [95% CI]",
+                     "paper: train / val"],
+                    [[r["env"], r["series"], r["ode_steps"], rate_text(r, "train"), rate_text(r, "val"),
                       "–" if r["paper"] is None else f"{r['paper'][0]:.2f} / {r['paper'][1]:.2f}"] for r in records])
 
 
 def ood_table(records: list[dict]) -> str:
-    return markdown(["env", "method", "OOD k", "mean nodes per spec", "val satisfaction"],
-                    [[r["env"], r["label"], r["ood"], fmt(r["nodes_mean"], ".1f"), fmt(r["val"])] for r in records])
+    return markdown(["env", "method", "OOD k", "mean nodes per spec", "val satisfaction [95% CI]", "val n"],
+                    [[r["env"], r["label"], r["ood"], fmt(r["nodes_mean"], ".1f"), rate_text(r, "val"),
+                      r.get("val_n") or "–"] for r in records])
 
 
 def scenes_table(records: list[dict]) -> str:

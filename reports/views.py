@@ -1,10 +1,20 @@
 """The figures' data: views of the tidy table (rows of :data:`reports.gather.COLUMNS`).
 
 Each view returns records (dicts) in plotting order; repeats of a cell (seeds, repeated
-evaluations) are averaged, except that a run evaluated with several sample counts at the same
+evaluations) are pooled, except that a run evaluated with several sample counts at the same
 settings contributes only its evaluation with the most samples (``fit``'s closing eval beside
 a fuller ``ablate eval``, say). The headline views (main comparison, templates) use OOD-free
 results at 10 and 100 ODE steps (all steps of a run evaluated at neither).
+
+A rate ``x`` (``val``, ``train``, a template's name, ...) comes with ``x_ci``, its 95% Wilson
+interval, and ``x_n``, the trials it is over: repeats are pooled as independent trials
+(satisfied specifications over specifications evaluated, summed over the repeats: their mean
+when they evaluate equally many); where a repeat's counts are not known the rate is the mean of
+the repeats and ``x_ci`` / ``x_n`` are ``None``.
+
+Scales (``scale=cpu``, ``scale=paper``, ...) are never pooled: every view groups by scale too,
+and :func:`at_scale` keeps the rows of one scale plus those without one (classical methods
+train nothing) for a figure.
 """
 
 from __future__ import annotations
@@ -13,12 +23,29 @@ import re
 import statistics
 
 from reports.paper import ODE_STEPS, paper_cell, paper_method
+from reports.stats import wilson
 
 ENV_ORDER = ["linear", "dubins", "pointmaze", "antmaze", "panda"]
 METHOD_ORDER = ["grad_lite", "grad", "cem", "ctg", "ltldog", "ddpm", "flow"]
 ENCODER_ORDER = ["goal", "gcn", "gru", "transformer", "treelstm"]
 TEMPLATES = ["single", "multi", "sequential", "partial"]
 HEADLINE_STEPS = (10, 100)
+SCALE_ORDER = ["paper", "cpu", "smoke"]  # largest first; other names after these
+
+
+def scales(rows: list[dict]) -> list[str]:
+    """The scales of the rows, largest first (rows without a scale left out)."""
+    present = {r.get("scale") for r in rows if r.get("scale")}
+    return sorted(present, key=lambda s: (_index(SCALE_ORDER, s), s))
+
+
+def _scale(row: dict) -> str:
+    return row.get("scale") or ""
+
+
+def at_scale(rows: list[dict], scale: str | None) -> list[dict]:
+    """The rows of one scale and those without a scale (classical methods); all for ``None``."""
+    return rows if scale is None else [r for r in rows if not r.get("scale") or r["scale"] == scale]
 
 
 def _index(order: list[str], name) -> int:
@@ -76,19 +103,38 @@ def _mean(rows: list[dict], metric: str, split: str | None = None) -> float | No
     return statistics.fmean(values) if values else None
 
 
+def rate(rows: list[dict], metric: str, split: str | None = None) -> tuple[float | None, tuple | None, int | None]:
+    """(rate, 95% Wilson interval, trials) of a rate metric over repeats (see the module docstring)."""
+    part = [r for r in rows if r["metric"] == metric and (split is None or r["split"] == split)]
+    if not part:
+        return None, None, None
+    if all(r.get("successes") is not None and r.get("trials") for r in part):
+        k, n = sum(r["successes"] for r in part), sum(r["trials"] for r in part)
+        return k / n, wilson(k, n), n
+    return statistics.fmean(r["value"] for r in part), None, None
+
+
+def _rates(rows: list[dict], **names: tuple) -> dict:
+    """``name=(metric, split)`` -> ``{name: rate, name_ci: interval, name_n: trials}``."""
+    out = {}
+    for name, (metric, split) in names.items():
+        out[name], out[f"{name}_ci"], out[f"{name}_n"] = rate(rows, metric, split)
+    return out
+
+
 def main(rows: list[dict]) -> list[dict]:
     """One record per (env, label): val/train satisfaction, val median seconds per spec, the
     number of val results files averaged, and the paper's (satisfaction, seconds) if it has the cell."""
     out = []
-    for (env, label), group in _groups(headline(rows), lambda r: (r["env"], r["label"])).items():
+    for (env, _, label), group in _groups(headline(rows), lambda r: (r["env"], _scale(r), r["label"])).items():
         first = min(group, key=row_key)
         paper = paper_method(first)
         out.append({
             "env": env, "label": label, "method": first["method"], "encoder": first["encoder"],
             "ode_steps": first["ode_steps"], "refine_steps": first["refine_steps"], "paper_method": paper,
-            "paper": paper_cell(env, paper), "val": _mean(group, "satisfaction", "val"),
-            "train": _mean(group, "satisfaction", "train"),
-            "val_predicted": _mean(group, "satisfaction_predicted_states", "val"),
+            "paper": paper_cell(env, paper), "scale": first.get("scale") or "",
+            **_rates(group, val=("satisfaction", "val"), train=("satisfaction", "train"),
+                     val_predicted=("satisfaction_predicted_states", "val")),
             "seconds_median": _mean(group, "seconds_median", "val"),
             "n_val": len({(r["run_dir"], r["results_file"]) for r in group if r["split"] == "val"}),
             "_key": (env_key(env), row_key(first)),
@@ -103,15 +149,15 @@ def encoders(rows: list[dict]) -> list[dict]:
     rows = [r for r in most_samples(rows) if learned(r) and not r.get("ood") and not r.get("refine_steps")
             and r["metric"] == "satisfaction"]
     out = []
-    for (env, backbone), group in _groups(rows, lambda r: (r["env"], r["backbone"])).items():
+    for (env, backbone, _), group in _groups(rows, lambda r: (r["env"], r["backbone"], _scale(r))).items():
         by_steps = _groups(group, lambda r: (r["ode_steps"],))
         (steps,), chosen = max(by_steps.items(), key=lambda kv: (
             len({r["encoder"] for r in kv[1]}), kv[0][0] == 10, kv[0][0] or 0))
         for (series,), part in _groups(chosen, lambda r: (strip_steps(r["label"]),)).items():
             first = min(part, key=row_key)
             out.append({"env": env, "backbone": backbone, "ode_steps": steps, "series": series,
-                        "encoder": first["encoder"], "train": _mean(part, "satisfaction", "train"),
-                        "val": _mean(part, "satisfaction", "val"),
+                        "encoder": first["encoder"], "scale": first.get("scale") or "",
+                        **_rates(part, train=("satisfaction", "train"), val=("satisfaction", "val")),
                         "_key": (env_key(env), _index(METHOD_ORDER, backbone), row_key(first))})
     return sorted(out, key=lambda r: r.pop("_key"))
 
@@ -120,8 +166,8 @@ def templates(rows: list[dict]) -> list[dict]:
     """Val satisfaction per template (``single`` .. ``partial``, None if absent) per (env, label)."""
     rows = [r for r in headline(rows) if r["split"] == "val" and r["metric"].startswith("template_")]
     out = []
-    for (env, label), group in _groups(rows, lambda r: (r["env"], r["label"])).items():
-        out.append({"env": env, "label": label, **{t: _mean(group, f"template_{t}") for t in TEMPLATES},
+    for (env, _, label), group in _groups(rows, lambda r: (r["env"], _scale(r), r["label"])).items():
+        out.append({"env": env, "label": label, **_rates(group, **{t: (f"template_{t}", None) for t in TEMPLATES}),
                     "_key": (env_key(env), row_key(min(group, key=row_key)))})
     return sorted(out, key=lambda r: r.pop("_key"))
 
@@ -132,7 +178,7 @@ def ode_steps(rows: list[dict]) -> list[dict]:
     (train, val) where it reports that point (Dubins, TeLoGraF)."""
     rows = [r for r in most_samples(rows) if learned(r) and not r.get("ood") and r["metric"] == "satisfaction"]
     out = []
-    for (env, series), group in _groups(rows, lambda r: (r["env"], strip_steps(r["label"]))).items():
+    for (env, _, series), group in _groups(rows, lambda r: (r["env"], _scale(r), strip_steps(r["label"]))).items():
         by_steps = _groups(group, lambda r: (r["ode_steps"],))
         if len(by_steps) < 2:
             continue
@@ -141,8 +187,8 @@ def ode_steps(rows: list[dict]) -> list[dict]:
             paper = None
             if env == ODE_STEPS["env"] and paper_method({**first, "ode_steps": 100}) == ODE_STEPS["method"]:
                 paper = ODE_STEPS["points"].get(steps)
-            out.append({"env": env, "series": series, "ode_steps": steps, "train": _mean(part, "satisfaction", "train"),
-                        "val": _mean(part, "satisfaction", "val"), "paper": paper,
+            out.append({"env": env, "series": series, "ode_steps": steps, "paper": paper,
+                        **_rates(part, train=("satisfaction", "train"), val=("satisfaction", "val")),
                         "_key": (env_key(env), row_key(first)[:2], series, steps)})
     return sorted(out, key=lambda r: r.pop("_key"))
 
@@ -152,13 +198,13 @@ def ood(rows: list[dict]) -> list[dict]:
     two OOD k values that have both numbers."""
     rows = [r for r in most_samples(rows) if r["split"] == "val" and r["metric"] in ("satisfaction", "nodes_mean")]
     out = []
-    for (env, label), group in _groups(rows, lambda r: (r["env"], r["label"])).items():
+    for (env, _, label), group in _groups(rows, lambda r: (r["env"], _scale(r), r["label"])).items():
         points = []
         for (k,), part in _groups(group, lambda r: (r.get("ood") or 0,)).items():
-            val, nodes = _mean(part, "satisfaction"), _mean(part, "nodes_mean")
-            if val is not None and nodes is not None:
+            val, nodes = _rates(part, val=("satisfaction", None)), _mean(part, "nodes_mean")
+            if val["val"] is not None and nodes is not None:
                 points.append({"env": env, "label": label, "encoder": part[0]["encoder"], "ood": k,
-                               "nodes_mean": nodes, "val": val, "_key": (env_key(env), row_key(part[0]), k)})
+                               "nodes_mean": nodes, **val, "_key": (env_key(env), row_key(part[0]), k)})
         if len(points) >= 2:
             out += points
     return sorted(out, key=lambda r: r.pop("_key"))

@@ -16,49 +16,67 @@ import yaml
 
 from ablate.cli import main
 from reports import figures
+from reports.build import build
 from reports.gather import COLUMNS, gather, read_table
 from reports.paper import paper_method
+from test_stats import binomial_two_sided, wilson_by_hand
 
 matplotlib.use("Agg")
 
-NODES = [10, 12, 14, 16]  # nodes of the 4 specs of every synthetic split, before OOD copies
+NODES = [10, 12, 14, 16]  # nodes of the specs of every synthetic split (cycled), before OOD copies
+TEMPLATE_NAMES = ["single", "multi", "sequential", "partial"]  # spec i has template i % 4
+N_SPECS = 20  # specs per synthetic split: rates are multiples of 1/20, templates' of 1/5
 FIGURES = ["main_comparison", "encoders", "templates", "ode_steps", "ood", "scenes"]
 
 
-def split_metrics(sat: float, seconds: float) -> dict:
-    return {"n_specs": len(NODES), "satisfaction": sat, "satisfaction_predicted_states": sat / 2,
-            "per_template": {"single": 1.0, "multi": sat, "sequential": sat / 2, "partial": sat / 4},
-            "seconds_median": seconds, "seconds_mean": 1.5 * seconds}
+def spec_rows(split: str, sat: float, seconds: float, ood: int = 0) -> list[dict]:
+    """The eval csv rows of a split: specs 0..N_SPECS-1, the first round(sat * N_SPECS) satisfied
+    (half as many by their predicted states)."""
+    k = round(sat * N_SPECS)
+    return [{"spec": i, "split": split, "template": TEMPLATE_NAMES[i % 4], "nodes": NODES[i % 4] + 5 * ood,
+             "ood": ood, "best_rho": 0.1 if i < k else -0.1, "satisfied": i < k, "best_rho_predicted": 0.0,
+             "satisfied_predicted": i < round(k / 2), "seconds": seconds} for i in range(N_SPECS)]
+
+
+def split_metrics(rows: list[dict]) -> dict:
+    """The summary of a split's spec rows, as ablate.evaluate.summarize makes it."""
+    def rate(part, key="satisfied"):
+        return statistics.fmean(bool(r[key]) for r in part)
+
+    return {"n_specs": len(rows), "satisfaction": rate(rows), "satisfaction_predicted_states":
+            rate(rows, "satisfied_predicted"),
+            "per_template": {t: rate([r for r in rows if r["template"] == t]) for t in TEMPLATE_NAMES},
+            "seconds_median": statistics.median(r["seconds"] for r in rows),
+            "seconds_mean": statistics.fmean(r["seconds"] for r in rows)}
 
 
 def write_results(folder, tag: str, settings: dict, splits: dict[str, tuple[float, float]]) -> None:
-    """``results<tag>.json`` and ``eval<tag>.csv`` as ``ablate eval`` writes them."""
+    """``results<tag>.json`` and ``eval<tag>.csv`` as ``ablate eval`` writes them; a split's
+    (sat, seconds) gives its specs (:func:`spec_rows`), the summary follows from them."""
     folder.mkdir(parents=True, exist_ok=True)
     ood = settings.get("ood", 0)
+    rows = {s: spec_rows(s, *v, ood=ood) for s, v in splits.items()}
     body = {"eval": {**settings, "splits": list(splits)},
-            "metrics": {s: split_metrics(*v) for s, v in splits.items()}}
+            "metrics": {s: split_metrics(r) for s, r in rows.items()}}
     (folder / f"results{tag}.json").write_text(json.dumps(body))
     with open(folder / f"eval{tag}.csv", "w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(["spec", "split", "template", "nodes", "ood", "best_rho", "satisfied", "best_rho_predicted",
-                    "satisfied_predicted", "seconds"])
-        for split, (sat, seconds) in splits.items():
-            for i, n in enumerate(NODES):
-                ok = i < round(sat * len(NODES))
-                w.writerow([i, split, "single", n + 5 * ood, ood, 0.1 if ok else -0.1, ok, 0.0, False, seconds])
+        w = csv.DictWriter(f, fieldnames=list(rows[next(iter(rows))][0]))
+        w.writeheader()
+        for part in rows.values():
+            w.writerows(part)
 
 
-def learned_run(root, name, env, encoder, backbone, seed=0, evals=()) -> None:
+def learned_run(root, name, env, encoder, backbone, seed=0, evals=(), scale="cpu") -> None:
     """A trained run: config.yaml and one results file per (tag, ode_steps, ood, splits)."""
     folder = root / "runs" / name
     folder.mkdir(parents=True)
-    config = {"seed": seed, "scale": "cpu", "encoder": {"name": encoder, "hidden": 16},
+    config = {"seed": seed, "scale": scale, "encoder": {"name": encoder, "hidden": 16},
               "backbone": {"name": backbone, "train_steps": 100}, "env": {"name": env},
               "data": {"path": f"/nowhere/{env}", "n_specs": 2000, "seed": 0}, "model": {"dim": 16},
-              "eval": {"n_specs": 4, "samples": 16, "ode_steps": 10, "ood": 0}, "run": {"dir": str(folder)}}
+              "eval": {"n_specs": N_SPECS, "samples": 16, "ode_steps": 10, "ood": 0}, "run": {"dir": str(folder)}}
     (folder / "config.yaml").write_text(yaml.safe_dump(config))
     for tag, steps, ood, splits in evals:
-        write_results(folder, tag, {"n_specs": 4, "samples": 16, "ode_steps": steps, "ood": ood,
+        write_results(folder, tag, {"n_specs": N_SPECS, "samples": 16, "ode_steps": steps, "ood": ood,
                                     "refine_steps": 0}, splits)
 
 
@@ -84,11 +102,11 @@ def classical_run(root, name, env, method, sat, seconds, cell=None) -> None:
     folder.mkdir(parents=True)
     settings = {"name": method, "inits": 64, "iterations": 50}
     config = {"method": settings, "env": {"name": env}, "data": {"path": f"/nowhere/{env}"}, "seed": 0,
-              "eval": {"n_specs": 4, "splits": ["val"]}}
+              "eval": {"n_specs": N_SPECS, "splits": ["val"]}}
     (folder / "config.yaml").write_text(yaml.safe_dump(config))
     if cell:
         (folder / "cell.json").write_text(json.dumps(cell))
-    write_results(folder, "-splitval", {"n_specs": 4, "samples": 16, "ode_steps": 10, "ood": 0, "refine_steps": 0,
+    write_results(folder, "-splitval", {"n_specs": N_SPECS, "samples": 16, "ode_steps": 10, "ood": 0, "refine_steps": 0,
                                         "method": settings}, {"val": (sat, seconds)})
 
 
@@ -151,13 +169,13 @@ def test_tidy_table_rows_columns_and_hand_checked_values(synthetic) -> None:
     assert len(g.rows) == 9 * n_splits
     (grad,) = find(g.rows, env="linear", method="grad", split="val", metric="satisfaction")
     assert grad["value"] == 0.9 and grad["label"] == "grad" and grad["encoder"] == "" and grad["seed"] == 0
-    assert grad["samples"] is None and grad["ode_steps"] is None and grad["ood"] == 0 and grad["n_specs"] == 4
+    assert grad["samples"] is None and grad["ode_steps"] is None and grad["ood"] == 0 and grad["n_specs"] == N_SPECS
     assert grad["results_file"] == "results-splitval.json" and grad["run_dir"].endswith("compare/grad")
     (nodes,) = find(g.rows, results_file="results-splitval-ood3.json", encoder="gcn", metric="nodes_mean")
     assert nodes["value"] == statistics.fmean(NODES) + 15 and nodes["ood"] == 3 and nodes["method"] == "flow"
     assert nodes["label"] == "gcn+flow (10 steps)" and nodes["backbone"] == "flow" and nodes["scale"] == "cpu"
     (partial,) = find(g.rows, env="linear", encoder="gru", split="train", ood=0, metric="template_partial")
-    assert partial["value"] == pytest.approx(0.9 / 4)
+    assert partial["value"] == 0.8  # 18 of 20 satisfied (specs 0..17): partial ones 3, 7, 11, 15 of 3..19
     (swept,) = find(g.rows, env="dubins", method="grad", metric="seconds_median")
     assert (swept["sweep"], swept["cell"], swept["label"], swept["value"]) == \
         ("main", "dubins-grad-s0-1a2b3c4d", "dubins-grad", 0.3)
@@ -207,11 +225,19 @@ def test_report_puts_paper_numbers_beside_ours_and_names_missing_cells(reported)
     assert "| Grad |" in grad and "0.900" in grad and "0.95 / 4.9 s" in grad
     (telograf,) = [line for line in main_table if line.startswith("| linear | gcn+flow (100 steps) |")]
     assert "TeLoGraF" in telograf and "0.49 / 1.4 s" in telograf
-    assert "**0.90 / 0.2 s** (paper 0.95 / 4.9 s)" in text  # the paper-layout matrix
+    assert "| 0.900 [0.70, 0.97] | 20 |" in grad  # val satisfaction with its Wilson interval, and n
+    matrix = text.split("### Against the paper")[1].split("##")[0]
+    assert "**0.90 / 0.2 s** [0.70, 0.97] n=20 (paper 0.95 / 4.9 s)" in matrix  # classical: no scale, bold
+    # trained runs here are at scale=cpu: beside the paper's numbers, but not in bold and named so
+    assert "0.50 / 5 s [0.30, 0.70] n=20 at scale=cpu (paper 0.49 / 1.4 s)" in matrix
+    assert "0.55 / 0.5 s [0.40, 0.69] n=40 at scale=cpu (paper 0.51 / 0.15 s)" in matrix  # two seeds pooled
+    assert "**0.50 / 5" not in matrix and "**0.55" not in matrix
     missing = text.split("## Not yet run")[1]
     assert "- Panda: CTG (paper 0.45 / 5 s)" in missing and "- Dubins: LTLDoG" in missing
     assert "Linear: Grad " not in missing and "Linear: TeLoGraF" not in missing
-    assert "| dubins | gcn+flow | 100 | 0.900 | 0.400 | 0.97 / 0.45 |" in text  # paper's ODE-step numbers
+    assert "| dubins | gcn+flow | 100 | 0.900 [0.70, 0.97] | 0.400 [0.22, 0.61] | 0.97 / 0.45 |" in text  # paper's
+    assert "| linear | grad | 1.000 [0.57, 1.00], n=5 | 1.000 [0.57, 1.00], n=5 | 0.800 [0.38, 0.96], n=5 |" in text
+    assert "Runs at **scale=cpu**." in text
     assert "Figures not drawn:\n\n- none" in missing and "broken" in missing
     for name in FIGURES:
         assert f"](figures/{name}.png)" in text
@@ -254,14 +280,14 @@ def test_a_run_evaluated_at_several_sample_counts_counts_with_its_largest(tmp_pa
     learned_run(root, "gcn-flow-linear-cpu-s0", "linear", "gcn", "flow", 0,
                 [("", 10, 0, {"train": (0.4, 0.5), "val": (0.2, 0.5)})])  # fit's eval at 16 samples
     folder = root / "runs" / "gcn-flow-linear-cpu-s0"
-    write_results(folder, "-samples1024", {"n_specs": 4, "samples": 1024, "ode_steps": 10, "ood": 0,
+    write_results(folder, "-samples1024", {"n_specs": N_SPECS, "samples": 1024, "ode_steps": 10, "ood": 0,
                                            "refine_steps": 0}, {"train": (0.8, 2.0), "val": (0.6, 2.0)})
     refined = json.loads((folder / "results-samples1024.json").read_text())
     refined["eval"]["refine_steps"] = 30
     refined["metrics"]["val"]["solver_iterations_median"] = 7.5
     refined["metrics"]["train"]["solver_iterations_median"] = None
     (folder / "results-samples1024-refine.json").write_text(json.dumps(refined))
-    write_results(folder, "-ode_steps2", {"n_specs": 4, "samples": 16, "ode_steps": 2, "ood": 0,
+    write_results(folder, "-ode_steps2", {"n_specs": N_SPECS, "samples": 16, "ode_steps": 2, "ood": 0,
                                           "refine_steps": 0}, {"train": (0.3, 0.1), "val": (0.1, 0.1)})
     rows = gather(root).rows
     (steps,) = find(rows, metric="solver_iterations_median")  # written where not None
@@ -303,3 +329,117 @@ def test_scenes_choice_newest_file_no_scenes_and_a_missing_choice(tmp_path, caps
     assert "skipped figure scenes: not drawn (--no-scenes)" in capsys.readouterr().out
     assert main(["report", str(root), "--out", str(out), "--scenes", str(root / "nowhere")]) == 2
     assert "no such scenes file or run folder (--scenes)" in capsys.readouterr().err
+
+
+OLD_COLUMNS = ["sweep", "cell", "label", "run_dir", "results_file", "method", "encoder", "backbone", "env", "seed",
+               "scale", "split", "n_specs", "samples", "ode_steps", "ood", "refine_steps", "metric", "value"]
+
+
+def test_rate_rows_carry_their_counts_and_wilson_interval(synthetic) -> None:
+    assert COLUMNS[:len(OLD_COLUMNS)] == OLD_COLUMNS  # the old columns first, in their order
+    assert COLUMNS[len(OLD_COLUMNS):] == ["successes", "trials", "ci_low", "ci_high"]
+    rows = gather(synthetic).rows
+    (grad,) = find(rows, env="linear", method="grad", split="val", metric="satisfaction")
+    assert (grad["successes"], grad["trials"]) == (18, 20)
+    assert (grad["ci_low"], grad["ci_high"]) == pytest.approx(wilson_by_hand(18, 20))
+    (predicted,) = find(rows, env="linear", method="grad", metric="satisfaction_predicted_states")
+    assert (predicted["successes"], predicted["trials"]) == (9, 20)
+    (partial,) = find(rows, env="linear", encoder="gru", split="train", ood=0, metric="template_partial")
+    assert (partial["successes"], partial["trials"]) == (4, 5)  # the template's specs, from the eval csv
+    assert (partial["ci_low"], partial["ci_high"]) == pytest.approx(wilson_by_hand(4, 5))
+    for r in rows:
+        rate = r["metric"].startswith(("satisfaction", "template_"))
+        assert (r["ci_low"] is not None) == rate, r  # every rate has its interval here, nothing else has one
+        if rate:
+            assert r["ci_low"] <= r["value"] <= r["ci_high"] and r["successes"] / r["trials"] == r["value"]
+    # a results file without an eval csv: counts from n_specs x rate where that is whole, else none
+    folder = synthetic / "runs" / "gcn-flow-linear-cpu-s1"
+    (folder / "eval.csv").rename(folder / "eval.csv.away")
+    try:
+        mine = find(gather(synthetic).rows, run_dir=str(folder.resolve()), split="val")
+    finally:
+        (folder / "eval.csv.away").rename(folder / "eval.csv")
+    by_metric = {r["metric"]: r for r in mine}
+    assert (by_metric["satisfaction"]["successes"], by_metric["satisfaction"]["trials"]) == (10, 20)
+    assert by_metric["template_single"]["ci_low"] is None  # a template's trials are only in the csv
+
+
+def test_paired_encoder_comparison_in_report_and_paired_csv(reported) -> None:
+    out, stdout, _ = reported
+    assert f"table: {out / 'paired.csv'}" in stdout
+    with open(out / "paired.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    (val,) = [r for r in rows if (r["split"], r["ood"]) == ("val", "0")]
+    # gru (seed 0: 6 of 20 satisfied) against gcn's seed 0 (12 of 20; seed 1 has no gru to pair with)
+    assert (val["encoder"], val["reference"], val["seeds"], val["n_pairs"]) == ("gru", "gcn", "1", "20")
+    assert (float(val["rate"]), float(val["reference_rate"]), float(val["diff"])) == pytest.approx((0.3, 0.6, -0.3))
+    assert (val["only_reference"], val["only_encoder"]) == ("6", "0")
+    assert float(val["p_mcnemar"]) == pytest.approx(binomial_two_sided(6, 0))  # 2 / 2**6
+    assert float(val["diff_low"]) < -0.3 < float(val["diff_high"]) <= 0
+    assert {(r["split"], r["ood"]) for r in rows} == {("val", "0"), ("val", "1"), ("val", "3"), ("train", "0")}
+    text = (out / "report.md").read_text()
+    section = text.split("## Encoders, paired")[1].split("\n## ")[0]
+    assert "| encoder | vs | seeds | n pairs | rate [95% CI] | reference rate | diff vs reference [95% CI] |" in section
+    line = (f"| cpu | linear | flow | val | 10 | 0 | gru+flow | gcn+flow | 1 | 20 | 0.300 [0.15, 0.52] | 0.600 | "
+            f"-0.300 [{float(val['diff_low']):+.2f}, {float(val['diff_high']):+.2f}] | 6 / 0 | 0.031 |")
+    assert line in section
+
+
+def test_rate_bars_draw_the_interval_and_n() -> None:
+    import numpy as np
+    from matplotlib.container import ErrorbarContainer
+    from matplotlib.figure import Figure
+
+    ax = Figure().subplots()
+    recs = [{"val": 0.5, "val_ci": (0.3, 0.7), "val_n": 20}, {"val": 0.9, "val_ci": None, "val_n": None}]
+    figures._rate_bars(ax, np.arange(2), recs, "val", 0.8, "C0")
+    assert [t.get_text() for t in ax.texts] == ["n=20"] and ax.texts[0].get_position()[1] == pytest.approx(0.72)
+    (errors,) = [c for c in ax.containers if isinstance(c, ErrorbarContainer)]
+    segments = errors.lines[2][0].get_segments()
+    assert np.allclose(segments[0], [[0, 0.3], [0, 0.7]]) and np.allclose(segments[1], [[1, 0.9], [1, 0.9]])
+
+
+def scaled_root(root):
+    """cpu and paper runs of gcn+flow (paper: seeds 0 and 1, with gru+flow seeds 0 and 1) and grad."""
+    classical_run(root / "runs", "grad", "linear", "grad", 0.9, 0.2)
+    learned_run(root, "gcn-flow-linear-cpu-s0", "linear", "gcn", "flow", 0,
+                [("", 10, 0, {"train": (0.8, 0.5), "val": (0.5, 0.5)})], scale="cpu")
+    for seed, (gcn, gru) in enumerate([(0.7, 0.4), (0.6, 0.5)]):
+        learned_run(root, f"gcn-flow-linear-paper-s{seed}", "linear", "gcn", "flow", seed,
+                    [("", 10, 0, {"train": (0.9, 0.2), "val": (gcn, 0.2)})], scale="paper")
+        learned_run(root, f"gru-flow-linear-paper-s{seed}", "linear", "gru", "flow", seed,
+                    [("", 10, 0, {"train": (0.9, 0.2), "val": (gru, 0.2)})], scale="paper")
+    return root / "runs"
+
+
+def test_scales_are_never_mixed_the_largest_by_default_or_the_one_asked_for(tmp_path) -> None:
+    root = scaled_root(tmp_path)
+    built = build(root, tmp_path / "default", scenes=False)
+    assert built.scales == ["paper", "cpu"]
+    drawn = {d.name: d for d in built.figures}
+    assert drawn["main_comparison"].scale == drawn["encoders"].scale == "paper"
+    (fast,) = [r for r in drawn["main_comparison"].records if r["encoder"] == "gcn"]
+    assert (fast["scale"], fast["val"], fast["val_n"]) == ("paper", 0.65, 40)  # both paper seeds, not the cpu run
+    assert fast["label"] == "gcn+flow (10 steps)"  # the cpu run's setup differs, but it is another scale
+    text = built.report.read_text()
+    assert "Runs at **scale=paper** (also under this root: cpu)." in text
+    matrix = text.split("### Against the paper")[1].split("##")[0]
+    assert "**0.65 / 0.2 s** [0.50, 0.78] n=40 (paper 0.51 / 0.15 s)" in matrix and "scale=cpu" not in matrix
+    assert {r["scale"] for r in read_table(tmp_path / "default" / "table.csv")} == {"cpu", "paper", ""}
+    (pair,) = [r for r in built.paired if r["split"] == "val"]
+    assert (pair["scale"], pair["seeds"], pair["n_pairs"], pair["rate"], pair["reference_rate"]) == \
+        ("paper", 2, 40, 0.45, 0.65)
+    assert (pair["only_reference"], pair["only_encoder"]) == (8, 0)  # 14 vs 8 and 12 vs 10 of 20, nested
+    assert pair["p_mcnemar"] == pytest.approx(binomial_two_sided(8, 0))
+
+    cpu = build(root, tmp_path / "cpu", scenes=False, scale="cpu")
+    drawn = {d.name: d for d in cpu.figures}
+    assert drawn["main_comparison"].scale == "cpu" and cpu.paired == []  # one encoder at cpu: no pairs
+    assert {r["scale"] for r in drawn["main_comparison"].records} == {"cpu", ""}
+    text = cpu.report.read_text()
+    assert "every figure shows scale=cpu runs only" in text
+    assert "0.50 / 0.5 s [0.30, 0.70] n=20 at scale=cpu (paper 0.51 / 0.15 s)" in text
+    assert "**0.90 / 0.2 s** [0.70, 0.97] n=20 (paper 0.95 / 4.9 s)" in text  # grad: no scale, in both
+    assert "*No pairs: " in text.split("## Encoders, paired")[1]
+    with pytest.raises(ValueError, match=r"--scale smoke: no run at that scale .*\(scales there: paper, cpu\)"):
+        build(root, tmp_path / "smoke", scenes=False, scale="smoke")

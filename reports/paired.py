@@ -1,0 +1,112 @@
+"""The encoder comparison as a paired one: every encoder is evaluated on the same
+specifications, so each is compared with the reference encoder (GCN, where present) spec by
+spec, from the runs' eval csv files.
+
+Runs are grouped by what they share: scale, env, method (backbone), the training settings
+other than the encoder (:func:`reports.gather` 's setup signature less ``encoder``), the data
+seed, and the evaluation's split, ODE steps, samples (each run's largest, as in
+:mod:`reports.views`), OOD k and refinement. Within a group, an encoder's observations are
+(seed, specification) pairs: seeds are pooled, a specification evaluated under seed ``s`` is
+paired with the reference's evaluation of the same specification (its index in the eval csv,
+whose template and node count must agree) under the same seed ``s``; seeds that only one of
+the two has are left out, and ``seeds`` says how many were paired. A run evaluated twice at the
+same settings counts once (its first results file by name).
+
+Per encoder and group: its rate and the reference's on the paired observations, the rate's
+Wilson interval, the difference (encoder - reference) with a 95% paired bootstrap interval over
+the pairs (:func:`reports.stats.paired_bootstrap`, seeded) and McNemar's exact p-value on the
+discordant pairs (:func:`reports.stats.mcnemar_exact`).
+"""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+from reports.gather import _read_yaml, _signature, eval_csv
+from reports.stats import mcnemar_exact, paired_bootstrap, wilson
+from reports.views import (ENCODER_ORDER, ENV_ORDER, METHOD_ORDER, SCALE_ORDER, _index, learned, most_samples,
+                           strip_steps)
+
+REFERENCE = "gcn"
+COLUMNS = ["scale", "env", "method", "split", "ode_steps", "samples", "ood", "refine_steps", "encoder", "label",
+           "reference", "reference_label", "seeds", "n_pairs", "rate", "rate_low", "rate_high", "reference_rate",
+           "diff", "diff_low", "diff_high", "only_reference", "only_encoder", "p_mcnemar"]
+TRUE = {"true", "1", "1.0", "yes"}
+
+
+def outcomes(path: Path, split: str) -> dict[int, tuple[bool, str, str]]:
+    """spec index -> (satisfied, template, nodes) of one split of an eval csv ({} without one,
+    or for one that cannot be read: its run is then left out of the pairs)."""
+    try:
+        with open(path, newline="") as f:
+            return {int(r["spec"]): (str(r["satisfied"]).strip().lower() in TRUE, r.get("template", ""),
+                                     r.get("nodes", "")) for r in csv.DictReader(f) if r.get("split") == split}
+    except (OSError, KeyError, ValueError, TypeError, csv.Error):
+        return {}
+
+
+def _setup(run_dir: str, cache: dict) -> tuple[str, object]:
+    """A run's training settings less its encoder (a comparable string) and its data seed."""
+    if run_dir not in cache:
+        config = _read_yaml(Path(run_dir) / "config.yaml")
+        env = (config.get("env") or {}).get("name", "")
+        cache[run_dir] = (_signature({k: v for k, v in config.items() if k != "encoder"}, None, env),
+                          (config.get("data") or {}).get("seed"))
+    return cache[run_dir]
+
+
+def _reference(encoders) -> str:
+    return REFERENCE if REFERENCE in encoders else min(encoders, key=lambda e: (_index(ENCODER_ORDER, e), e))
+
+
+def paired(rows: list[dict]) -> list[dict]:
+    """One record (:data:`COLUMNS`) per encoder other than its group's reference, in order."""
+    rows = [r for r in most_samples(rows) if learned(r) and r["metric"] == "satisfaction"]
+    cache: dict = {}
+    groups: dict[tuple, dict[str, dict]] = {}
+    for r in sorted(rows, key=lambda r: (r["run_dir"], r["results_file"])):
+        key = (r.get("scale") or "", r["env"], r["method"], r["split"], r.get("ode_steps"), r.get("samples"),
+               r.get("ood") or 0, r.get("refine_steps") or 0, *_setup(r["run_dir"], cache))
+        seeds = groups.setdefault(key, {}).setdefault(r["encoder"], {})
+        seeds.setdefault(r["seed"], r)  # the first results file of a seed's run counts
+    out = []
+    for key, by_encoder in groups.items():
+        if len(by_encoder) < 2:
+            continue
+        ref = _reference(by_encoder)
+        for encoder in sorted(by_encoder, key=lambda e: (_index(ENCODER_ORDER, e), e)):
+            if encoder != ref:
+                record = compare(key, ref, by_encoder[ref], encoder, by_encoder[encoder])
+                if record:
+                    out.append(record)
+    return sorted(out, key=lambda r: (_index(SCALE_ORDER, r["scale"]), r["scale"], _index(ENV_ORDER, r["env"]),
+                                      r["env"], _index(METHOD_ORDER, r["method"]), r["method"], r["split"] != "val",
+                                      r["ode_steps"] or 0, r["ood"], r["refine_steps"], r["samples"] or 0,
+                                      _index(ENCODER_ORDER, r["encoder"]), r["label"]))
+
+
+def compare(key: tuple, ref: str, ref_runs: dict, encoder: str, runs: dict) -> dict | None:
+    """The paired record of one encoder against the reference (None without common pairs)."""
+    scale, env, method, split, steps, samples, ood, refine = key[:8]
+    x, y, seeds = [], [], 0
+    for seed in sorted(set(ref_runs) & set(runs), key=str):
+        a = outcomes(eval_csv(Path(ref_runs[seed]["run_dir"]) / ref_runs[seed]["results_file"]), split)
+        b = outcomes(eval_csv(Path(runs[seed]["run_dir"]) / runs[seed]["results_file"]), split)
+        common = [s for s in sorted(a.keys() & b.keys()) if a[s][1:] == b[s][1:]]
+        seeds += bool(common)
+        x += [a[s][0] for s in common]
+        y += [b[s][0] for s in common]
+    if not x:
+        return None
+    diff, low, high = paired_bootstrap(x, y)
+    k, n = sum(y), len(y)
+    ci = wilson(k, n)
+    only_ref, only_enc = sum(a and not b for a, b in zip(x, y)), sum(b and not a for a, b in zip(x, y))
+    first, first_ref = (min(r.values(), key=lambda r: str(r["seed"])) for r in (runs, ref_runs))
+    return {"scale": scale, "env": env, "method": method, "split": split, "ode_steps": steps, "samples": samples,
+            "ood": ood, "refine_steps": refine, "encoder": encoder, "label": strip_steps(first["label"]),
+            "reference": ref, "reference_label": strip_steps(first_ref["label"]), "seeds": seeds, "n_pairs": len(x),
+            "rate": k / n, "rate_low": ci[0], "rate_high": ci[1], "reference_rate": sum(x) / n,
+            "diff": diff, "diff_low": low, "diff_high": high, "only_reference": only_ref, "only_encoder": only_enc,
+            "p_mcnemar": mcnemar_exact(only_ref, only_enc)}
