@@ -443,3 +443,17 @@ def test_scales_are_never_mixed_the_largest_by_default_or_the_one_asked_for(tmp_
     assert "*No pairs: " in text.split("## Encoders, paired")[1]
     with pytest.raises(ValueError, match=r"--scale smoke: no run at that scale .*\(scales there: paper, cpu\)"):
         build(root, tmp_path / "smoke", scenes=False, scale="smoke")
+
+
+def test_report_cli_takes_a_scale_and_refuses_an_absent_one(tmp_path, capsys) -> None:
+    from ablate.cli import main
+
+    root = tmp_path / "runs"
+    (root / "a").mkdir(parents=True)
+    (root / "a" / "results.json").write_text('{"eval": {}, "metrics": {"val": {"satisfaction": 0.5, "n_specs": 2}}}')
+    (root / "a" / "config.yaml").write_text("scale: cpu\nencoder: {name: gcn}\nbackbone: {name: flow}\nenv: {name: linear}\n")
+    assert main(["report", str(root), "--out", str(tmp_path / "r"), "--no-scenes", "--scale", "cpu"]) == 0
+    capsys.readouterr()
+    assert main(["report", str(root), "--out", str(tmp_path / "r2"), "--no-scenes", "--scale", "paper"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "paper" in err and "cpu" in err

@@ -16,13 +16,16 @@ def register(subs) -> None:
                    "(default: the newest scenes*.json under the runs root; make one with "
                    "ablate eval run=DIR scenes=8)")
     p.add_argument("--no-scenes", action="store_true", help="skip the example scenes figure")
+    p.add_argument("--scale", default=None, metavar="NAME",
+                   help="keep only runs of this scale (and the classical methods) in the figures and the "
+                   "paired table (default: each figure's largest scale; scales are never mixed)")
     p.set_defaults(func=run_report)
 
 
 def run_report(args: argparse.Namespace) -> int:
     from reports.build import build
 
-    built = build(args.root, args.out, scenes_file=args.scenes, scenes=not args.no_scenes)
+    built = build(args.root, args.out, scenes_file=args.scenes, scenes=not args.no_scenes, scale=args.scale)
     for path in built.table:
         print(f"table: {path}")
     for d in built.figures:
