@@ -1,14 +1,21 @@
 """``ablate eval method=grad env=linear split=val n_specs=64 iterations=50``: evaluate a
 classical method (nothing to train) on a dataset's specifications, written like a trained
 run's evaluation: ``config.yaml``, ``results<tag>.json`` and ``eval<tag>.csv`` in
-``$ABLATE_HOME/runs/<method>-<env>-s<seed>`` (or ``run.dir``)."""
+``$ABLATE_HOME/runs/<method>-<env>-s<seed>`` (or ``run.dir``).
+
+The method runs on ``eval.device`` (``device=auto|cpu|cuda``, as for a trained run: auto is
+CUDA where available). The classical methods make their tensors with torch's default device,
+so they are evaluated under ``torch.device(device)`` (:func:`on_device`)."""
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import logging
+from collections.abc import Iterator
 from pathlib import Path
 
+import torch
 from omegaconf import OmegaConf
 
 import envs
@@ -43,7 +50,7 @@ def split_overrides(overrides: list[str]) -> tuple[list[str], list[str], list[st
 
 def evaluate_method(name: str, overrides: list[str], tag: str = "") -> tuple[Path, dict]:
     """Evaluate the classical method ``name``; returns its folder and per-split summary."""
-    from ablate.fit import compose_eval, dataset_root
+    from ablate.fit import _device, compose_eval, dataset_root
 
     if name not in METHODS or name == "learned":
         choices = sorted(set(METHODS) - {"learned"})
@@ -51,6 +58,7 @@ def evaluate_method(name: str, overrides: list[str], tag: str = "") -> tuple[Pat
     cls = METHODS[name]
     run, evals, rest = split_overrides(overrides)
     cfg = compose_eval(compose(run), evals)
+    device = _device(cfg)  # eval.device; cuda without CUDA is refused here, before any work
     env = envs.make(cfg.env.name)
     settings = apply_overrides(cls.defaults(env), rest)
     method = cls(env, settings)
@@ -63,10 +71,21 @@ def evaluate_method(name: str, overrides: list[str], tag: str = "") -> tuple[Pat
     save_config(folder, OmegaConf.create(record))
     _, specs, demos = load_dataset(root)
     items = [it for split in cfg.eval.splits for it in eval_specs(specs, demos, split, cfg.eval.n_specs)]
-    rows = evaluate(method, env, items, cfg.eval.ood, cfg.seed)
+    with on_device(method, device):
+        rows = evaluate(method, env, items, cfg.eval.ood, cfg.seed)
     summary = summarize(rows)
     write_results(folder, rows, summary, {**OmegaConf.to_container(cfg.eval), "method": record["method"]}, tag)
     return folder, summary
+
+
+@contextlib.contextmanager
+def on_device(method, device: torch.device | str) -> Iterator:
+    """Run a classical method on ``device``: its ``device`` (where :func:`ablate.evaluate.evaluate`
+    puts x0 and the generator, and what it synchronises) and, inside, torch's default device
+    (where the method's own ``torch.zeros`` / ``torch.randn`` land)."""
+    method.device = torch.device(device)
+    with torch.device(method.device):
+        yield method
 
 
 def refuse_other_method(folder: Path, name: str, env: str) -> None:

@@ -11,6 +11,7 @@ from typing import Any
 import torch
 
 from ablate.precision import SAMPLING, sampling_dtype
+from ablate.solver import resolve_device
 from ablate.stl import finite_or_lowest, parse, robustness
 
 
@@ -23,6 +24,7 @@ class PlanConfig:
     samples: int = 256
     ode_steps: int = 10
     precision: str = "auto"  # sampling: auto | bf16 | fp32
+    device: str = "auto"  # auto: the run's (its eval.device: cuda where available) | cpu | cuda
     show: int = 8  # best rollouts drawn
     seed: int = 0
     out: str = ""  # PNG path, default <run>/plan.png
@@ -65,6 +67,7 @@ def check_config(config: PlanConfig) -> list[float]:
         raise ValueError(f"seed must be an integer in [0, 2^63), got {config.seed}")
     if config.precision not in SAMPLING:
         raise ValueError(f"precision must be one of {', '.join(sorted(SAMPLING))}, got {config.precision!r}")
+    resolve_device(config.device, "device")  # an unknown name, or cuda without CUDA: refused here
     if not config.run:
         raise ValueError("ablate plan needs run=<run folder>")
     return _start_state(config.x0)
@@ -86,6 +89,8 @@ def plan(text: str, config: PlanConfig) -> tuple[Path, float, str]:
     from ablate.fit import load_run
 
     _, planner, env = load_run(Path(config.run))
+    if config.device != "auto":
+        planner = planner.to(resolve_device(config.device, "device"))
     planar = env.scene.dim == 2  # the state starts with the (x, y) the predicates read
     if len(x0) != env.state_dim and not (planar and len(x0) == 2):
         choices = [f"{env.state_dim} numbers (the full state)"]

@@ -9,6 +9,15 @@ Controls are ``limit * tanh(z)``, so every rollout is within the control limits 
 construction (the paper's ``relu(u^2 - 1)`` penalty is then always 0 and left out). Many tasks
 are solved in one call: their rollouts are one batch, and each task's loss depends on its own
 parameters only, so a task's result does not depend on which other tasks share its batch.
+
+Device: :func:`solve` draws its start states and initialisations on the CPU (numpy, one
+stream per task, so they are the same on every device), moves them to ``device`` once, and
+from there every tensor of the optimisation and the scoring is made on that device (from its
+inputs: ``new_tensor``, ``device=``); its :class:`~envs.base.Solution` stays there (the caller
+moves it to the CPU to write it). The only transfers in the loop are the early-stop decisions
+(a few booleans every ``check_every`` iterations, which pick the tasks still running). CUDA
+float32 rounds differently from the CPU, so solutions made on a GPU are as good but not
+bit-identical to the CPU's.
 """
 
 from __future__ import annotations
@@ -53,6 +62,28 @@ def stop_at(stop_rho: float | None, check_every: int) -> dict:
     return {"stop_starts": 1, "stop_rho": float(stop_rho), "check_every": int(check_every)}
 
 
+DEVICES = ("auto", "cpu", "cuda")
+
+
+class DeviceError(ValueError):
+    """A device setting this machine cannot honour (``cuda`` without CUDA), or an unknown one."""
+
+
+def resolve_device(setting: str, key: str = "device") -> torch.device:
+    """``auto`` (CUDA where torch sees a CUDA device, else the CPU), ``cpu`` or ``cuda``; ``cuda``
+    on a machine without CUDA is refused, in one line naming ``key``."""
+    setting = str(setting)
+    if setting not in DEVICES:
+        raise DeviceError(f"{key}={setting}: must be one of {', '.join(DEVICES)}")
+    if setting == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    if setting == "cuda" and not torch.cuda.is_available():
+        why = "this torch is a CPU build" if torch.version.cuda is None else "torch sees no CUDA device"
+        raise DeviceError(f"{key}=cuda: CUDA is not available on this machine ({why}); "
+                          f"use {key}=cpu or {key}=auto")
+    return torch.device(setting)
+
+
 def start_states(env: Env, task: Task, count: int, rng: np.random.Generator) -> np.ndarray:
     """The task's x0 and ``count - 1`` more start states clear of its objects: (count, n)."""
     atoms = list(dict.fromkeys(n for n in task.formula.walk() if isinstance(n, Atom)))
@@ -61,15 +92,18 @@ def start_states(env: Env, task: Task, count: int, rng: np.random.Generator) -> 
 
 
 def solve(
-    env: Env, tasks: list[Task], rngs: list[np.random.Generator], config: SolverConfig = SolverConfig()
+    env: Env, tasks: list[Task], rngs: list[np.random.Generator], config: SolverConfig = SolverConfig(),
+    device: torch.device | str = "cpu",
 ) -> Solution:
-    """Optimise controls for every task at once; ``rngs[i]`` draws task i's starts and inits."""
+    """Optimise controls for every task at once on ``device``; ``rngs[i]`` draws task i's starts
+    and inits (on the CPU, the same draws whatever the device). The solution is on ``device``."""
     K, P, T = config.starts, config.starts * config.inits, env.horizon
     x0 = np.stack([start_states(env, t, K, r) for t, r in zip(tasks, rngs)])  # (S, K, n)
     z0 = np.stack([r.normal(0.0, config.init_scale, (P, T, env.control_dim)) for r in rngs])
-    x0_all = torch.as_tensor(np.repeat(x0, config.inits, axis=1), dtype=torch.float32)
+    # rounded to float32 on the CPU, then moved: the same float32 numbers on every device
+    x0_all = torch.as_tensor(np.repeat(x0, config.inits, axis=1), dtype=torch.float32).to(device)
     formulas = [t.formula for t in tasks]
-    z = optimize(env, formulas, x0_all, torch.as_tensor(z0, dtype=torch.float32), config)
+    z = optimize(env, formulas, x0_all, torch.as_tensor(z0, dtype=torch.float32).to(device), config)
     controls = env.squash(z).double()  # float32 values, exactly representable
     return best_per_start(env, formulas, x0_all.double(), controls, config)
 
@@ -80,25 +114,29 @@ def optimize(env: Env, formulas: list, x0_all: Tensor, z0: Tensor, config: Solve
 
     formulas: S; x0_all: (S, P, n); z0: (S, P, T, m) initial tanh pre-activations ->
     final pre-activations (S, P, T, m), detached (a task stopped early keeps the parameters
-    it stopped with). ``iterations`` defaults to ``config.iterations``."""
+    it stopped with). ``iterations`` defaults to ``config.iterations``. Runs where ``z0`` is;
+    ``x0_all`` must be there too."""
     return optimize_counted(env, formulas, x0_all, z0, config, iterations)[0]
 
 
 def optimize_counted(env: Env, formulas: list, x0_all: Tensor, z0: Tensor, config: SolverConfig,
                      iterations: int | None = None) -> tuple[Tensor, Tensor]:
     """:func:`optimize`, also returning how many Adam steps each task ran: (S,) int64
-    (fewer than the limit for a task that stopped early)."""
+    (fewer than the limit for a task that stopped early), on the CPU."""
     S, P, T = z0.shape[0], z0.shape[1], z0.shape[2]
+    if x0_all.device != z0.device:
+        raise ValueError(f"optimize: x0_all is on {x0_all.device}, z0 on {z0.device}; put both on one device")
     z = z0.clone().requires_grad_(True)
     final = z0.clone()
-    active = torch.arange(S)
+    active = torch.arange(S)  # on the CPU: it picks the formulas (Python objects)
+    rows_on = active.to(z0.device)  # the same indices where the tensors are
     steps = torch.zeros(S, dtype=torch.int64)  # filled in as tasks stop, and at the end
     done = 0  # Adam steps taken so far by every task still active
     optimizer = torch.optim.Adam([z], lr=config.lr)
     for it in range(config.iterations if iterations is None else iterations):
         active_formulas = [formulas[i] for i in active.tolist()]
-        u = env.squash(z[active])
-        states = env.rollout(x0_all[active].flatten(0, 1), u.flatten(0, 1))
+        u = env.squash(z[rows_on])
+        states = env.rollout(x0_all[rows_on].flatten(0, 1), u.flatten(0, 1))
         pos = env.positions(states).view(len(active), P, T + 1, -1)
         rho = batch_robustness(active_formulas, pos, tau=config.tau)  # (S_active, P)
         rows = [f for f in active_formulas for _ in range(P)]  # each rollout's formula
@@ -109,13 +147,16 @@ def optimize_counted(env: Env, formulas: list, x0_all: Tensor, z0: Tensor, confi
         optimizer.step()
         done = it + 1
         if config.stop_starts and done % config.check_every == 0:
-            finished = _finished(env, active_formulas, x0_all[active], z[active].detach(), config)
-            final[active[finished]] = z[active[finished]].detach()
+            # the one transfer to the host in the loop: which tasks stop (S_active booleans)
+            finished = _finished(env, active_formulas, x0_all[rows_on], z[rows_on].detach(), config).cpu()
+            stopped = active[finished].to(z0.device)
+            final[stopped] = z[stopped].detach()
             steps[active[finished]] = done
             active = active[~finished]
+            rows_on = active.to(z0.device)
             if len(active) == 0:
                 break
-    final[active] = z[active].detach()
+    final[rows_on] = z[rows_on].detach()
     steps[active] = done
     return final, steps
 
@@ -138,10 +179,11 @@ def best_per_start(env: Env, formulas, x0_all: Tensor, controls: Tensor, config:
         states = env.rollout(x0_all.flatten(0, 1), controls.flatten(0, 1)).view(S, P, T + 1, -1)
         rho = batch_robustness(formulas, env.positions(states)).view(S, K, config.inits)
         best = finite_or_lowest(rho).argmax(-1)  # (S, K); NaN never picked over a real score
-        pick = (best + torch.arange(K) * config.inits).view(S, K)
+        pick = (best + torch.arange(K, device=best.device) * config.inits).view(S, K)
+        task = torch.arange(S, device=best.device)[:, None]
 
-        def take(x: Tensor) -> Tensor:
-            return torch.stack([x[i, pick[i]] for i in range(S)])
+        def take(x: Tensor) -> Tensor:  # x[i, pick[i]] for every task i, in one gather
+            return x[task, pick]
 
         return Solution(
             x0=take(x0_all), controls=take(controls), states=take(states),

@@ -14,7 +14,8 @@
    specification (the eval protocol's clock) and satisfaction on ``--plan-specs``
    specifications.
 
-One torch thread throughout. Not a test: figures depend on the machine.
+One torch thread throughout, on the CPU (also on a machine with a GPU). Not a test: figures
+depend on the machine.
 """
 
 from __future__ import annotations
@@ -74,7 +75,7 @@ def fk_rows(repeats: int) -> list[tuple[str, float, str]]:
 def demo_rows(specs: int) -> tuple[list[tuple[str, float, str]], list[str]]:
     rows, lines = [], []
     for starts, inits, stop_rho in ((8, 8, 0.25), (4, 4, 0.25), (4, 4, 0.1)):
-        config = DataConfig(env="panda", n_specs=specs, shard_size=specs, workers=1,
+        config = DataConfig(env="panda", n_specs=specs, shard_size=specs, workers=1, device="cpu",
                             solver=SolverConfig(starts=starts, inits=inits, stop_rho=stop_rho))
         start = time.perf_counter()
         shard = generate_shard(config, 0)

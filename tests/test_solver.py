@@ -90,3 +90,24 @@ def test_optimize_counts_each_tasks_steps_up_to_its_stop() -> None:
         rho_before = batch_robustness(formulas[i:i + 1], env.positions(env.rollout(
             x0[i], env.squash(before[0]))).view(1, 4, env.horizon + 1, -1)).amax()
         assert rho_before < 0.05
+
+
+def test_solving_on_the_cpu_device_is_the_default() -> None:
+    env = envs.make("linear")
+    config = SolverConfig(starts=2, inits=2, iterations=20, stop_starts=1, check_every=5)
+    tasks, _ = tasks_for(env, "multi", range(3))
+    default = solve(env, tasks, rngs_for(range(3)), config)
+    explicit = solve(env, tasks, rngs_for(range(3)), config, device="cpu")
+    for a, b in zip((default.x0, default.controls, default.states, default.robustness),
+                    (explicit.x0, explicit.controls, explicit.states, explicit.robustness)):
+        assert b.device.type == "cpu"
+        torch.testing.assert_close(a, b, rtol=0, atol=0)
+
+
+def test_optimize_refuses_tensors_on_two_devices() -> None:
+    env = envs.make("linear")
+    tasks, _ = tasks_for(env, "single", range(1))
+    x0 = torch.zeros(1, 2, 2, device="meta")
+    z0 = torch.zeros(1, 2, env.horizon, 2)
+    with pytest.raises(ValueError, match="x0_all is on meta, z0 on cpu; put both on one device"):
+        optimize(env, [tasks[0].formula], x0, z0, SolverConfig(starts=1, inits=2, iterations=1))

@@ -10,7 +10,8 @@ from ablate.config import apply_overrides
 def register(subs) -> None:
     p = subs.add_parser(
         "data",
-        help="generate demonstrations (ablate data env=linear n_specs=2000 workers=2), "
+        help="generate demonstrations (ablate data env=linear n_specs=2000 workers=2 [device=auto|cpu|cuda]; "
+        "on a GPU: device=cuda shard_size=512 workers=1), "
         "or draw them (ablate data show [path=DIR] [n=16]; default: the default dataset)",
     )
     p.add_argument("overrides", nargs="*", help="key=value settings, or 'show' then key=value")

@@ -41,6 +41,7 @@ eval:
   refine_stop_rho: null  # stop refining once a plan's exact robustness reaches this (null: all steps)
   refine_check_every: 5  # refinement steps between those checks
   precision: auto     # sampling: auto | bf16 | fp32 (the network only; rollouts and scores are fp32)
+  device: auto        # where eval, plan and the classical methods run: auto (cuda where available; cpu for trainer.accelerator=cpu) | cpu | cuda
   splits: [train, val]
 logger:
   wandb: offline      # online | offline | disabled

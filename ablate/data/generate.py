@@ -8,12 +8,24 @@ only on the settings and the seed: an interrupted run resumes at the first missi
 ends with the same dataset as an uninterrupted one. One run at a time writes a folder: it
 holds an exclusive ``flock`` on ``.ablate-data.lock`` there (released when the run ends, even
 if it is killed), and a second run is refused.
+
+Device (``device=auto|cpu|cuda``; auto: CUDA where torch sees it, else the CPU): where the
+batched solver runs, one shard per call; the shards are moved to the CPU only to be written.
+It is not a content setting (like ``workers``: a dataset is found and read whatever device
+made it), but the bytes follow it: the CPU's arithmetic is reproducible (``device=cpu`` and
+``auto`` on a machine without CUDA give the same bytes), CUDA float32 rounds differently, so a
+GPU-made shard is as good, not bit-identical. A shard solved on CUDA records ``device: cuda``
+among its attrs (CPU shards record nothing, so their bytes are what they always were) and
+``dataset.json`` counts the shards of each device (``devices``). On a GPU, shards of 512-1024
+specifications (``shard_size=512``) keep it busy; the default (64) stays, since ``shard_size``
+decides which specifications share a shard, and so the dataset's settings and bytes.
 """
 
 from __future__ import annotations
 
 import contextlib
 import fcntl
+import functools
 import json
 import logging
 import multiprocessing
@@ -43,8 +55,9 @@ from ablate.data.shards import (
     write_json,
     write_shard,
 )
-from ablate.solver import SolverConfig, solve
+from ablate.solver import DEVICES, DeviceError, SolverConfig, resolve_device, solve
 from ablate.stl.templates import TEMPLATES
+from envs.base import Solution
 
 log = logging.getLogger(__name__)
 VAL_EVERY = 5  # spec i is in the validation split iff i % VAL_EVERY == VAL_EVERY - 1
@@ -61,6 +74,7 @@ class DataConfig:
     n_specs: int = 2000
     demos_per_spec: int = 2
     workers: int = 2  # processes; the data do not depend on it
+    device: str = "auto"  # where the solver runs: auto (cuda where available, else cpu) | cpu | cuda
     seed: int = 0
     shard_size: int = 64
     out: str = ""  # default: $ABLATE_HOME/data/<env>-n<n_specs>-d<demos>-s<seed>
@@ -91,6 +105,18 @@ def check_config(config: DataConfig) -> None:
         value = get(key)
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not value > 0:
             raise ConfigError(f"data setting {key}={value!r} is out of range: it must be a number > 0")
+    solver_device(config)
+
+
+def solver_device(config: DataConfig) -> torch.device:
+    """The device ``config.device`` names on this machine; ``cuda`` without CUDA, or a name
+    other than auto, cpu and cuda, is a one-line :class:`ConfigError` naming the key."""
+    if not isinstance(config.device, str) or config.device not in DEVICES:
+        raise ConfigError(f"data setting device={config.device!r}: must be one of {', '.join(DEVICES)}")
+    try:
+        return resolve_device(config.device, "device")
+    except DeviceError as exc:
+        raise ConfigError(f"data setting {exc}") from None
 
 
 def env_defaults(config: DataConfig) -> DataConfig:
@@ -120,23 +146,26 @@ def dataset_dir(config: DataConfig) -> Path:
 
 
 def content_settings(config: DataConfig) -> dict:
-    """The settings that determine the dataset's content (not workers or the folder)."""
+    """The settings that determine the dataset's content (not workers, the device or the folder)."""
     settings = to_dict(config)
-    for key in ("workers", "out"):
+    for key in ("workers", "device", "out"):
         settings.pop(key)
     return settings
 
 
 def generate_shard(config: DataConfig, index: int) -> Shard:
-    """Sample and solve the specifications of shard ``index`` (one batched solve)."""
+    """Sample and solve the specifications of shard ``index`` (one batched solve on
+    ``config.device``; the solution comes to the CPU here, once, to be written)."""
     env = envs.make(config.env)
+    device = solver_device(config)
     first = index * config.shard_size
     ids = list(range(first, min(first + config.shard_size, config.n_specs)))
     rngs = [np.random.default_rng([config.seed, i]) for i in ids]
     tasks = [env.sample_task(TEMPLATES[i % len(TEMPLATES)], r) for i, r in zip(ids, rngs)]
-    tasks, sol = env.demonstrate(tasks, rngs, config.solver_config(), solve)
+    tasks, sol = env.demonstrate(tasks, rngs, config.solver_config(), functools.partial(solve, device=device))
     S, K = sol.robustness.shape
-    feasible = env.feasible(sol.states.flatten(0, 1), sol.controls.flatten(0, 1)).view(S, K).numpy()
+    feasible = env.feasible(sol.states.flatten(0, 1), sol.controls.flatten(0, 1)).view(S, K).cpu().numpy()
+    sol = Solution(*(x.cpu() for x in (sol.x0, sol.controls, sol.states, sol.robustness)))
     rho = np.where(feasible, sol.robustness.numpy(), -np.inf)
     keep = []  # (spec position, start) pairs, best robustness first within each spec
     n_demos = []
@@ -153,10 +182,13 @@ def generate_shard(config: DataConfig, index: int) -> Shard:
         return out.astype(dtype)
 
     ids_arr = np.array(ids, dtype=np.int64)
+    attrs = {"schema_version": SCHEMA_VERSION, "env": config.env, "seed": config.seed,
+             "first_spec": first, "n_specs": len(ids),
+             "settings": json.dumps(content_settings(config), sort_keys=True)}
+    if device.type != "cpu":  # CPU shards: the attrs (and bytes) they always had
+        attrs["device"] = device.type
     return Shard(
-        attrs={"schema_version": SCHEMA_VERSION, "env": config.env, "seed": config.seed,
-               "first_spec": first, "n_specs": len(ids),
-               "settings": json.dumps(content_settings(config), sort_keys=True)},
+        attrs=attrs,
         specs={
             "spec_index": ids_arr,
             "formula": np.array([str(t.formula) for t in tasks], dtype=object),
@@ -315,10 +347,13 @@ def build_manifest(root: Path, config: DataConfig, seconds: float, generated: in
     per_template = {t: {"specs": 0, "solved": 0, "fully_solved": 0, "demos": 0} for t in TEMPLATES}
     sums: dict[str, list] = {"states": [], "controls": []}
     checksums = {}
+    devices: dict[str, int] = {}
     for i in range(config.n_shards):
         path = shard_path(root, i)
         shard = read_shard(path, expect=expected_fields(content_settings(config), i))
         checksums[path.name] = shard.sha256
+        solved_on = str(shard.attrs.get("device", "cpu"))
+        devices[solved_on] = devices.get(solved_on, 0) + 1
         for template, n in zip(shard.specs["template"], shard.specs["n_demos"]):
             row = per_template[TEMPLATES[template]]
             row["specs"] += 1
@@ -342,6 +377,7 @@ def build_manifest(root: Path, config: DataConfig, seconds: float, generated: in
         "settings": content_settings(config),
         "shards": [shard_path(root, i).name for i in range(config.n_shards)],
         "checksums": checksums,  # sha256 of each shard file, checked on every read
+        "devices": dict(sorted(devices.items())),  # shards solved per device (a resumed run may mix)
         "templates": per_template,
         "stats": stats,
         "seconds_last_run": round(seconds, 2),
