@@ -13,6 +13,7 @@ import re
 from pathlib import Path
 from typing import Any, Callable
 
+import torch
 from omegaconf import DictConfig, ListConfig, OmegaConf
 
 from backbones.unet import GROUPS as UNET_GROUPS
@@ -65,6 +66,8 @@ RULES: dict[str, Rule] = {
     "eval.refine_stop_rho": ((lambda v: v is None or math.isfinite(v)), "a finite number (or null)"),
     "eval.refine_check_every": COUNT, "eval.precision": one_of("auto", "bf16", "fp32"),
     "eval.splits": (_splits, "a non-empty list of distinct splits from train, val"),
+    "eval.device": ((lambda v: v in ("auto", "cpu") or (v == "cuda" and torch.cuda.is_available())),
+                    "auto or cpu, or cuda where torch sees a CUDA device (torch.cuda.is_available())"),
     "logger.wandb": one_of("online", "offline", "disabled"),
     "encoder.hidden": COUNT, "encoder.out_dim": COUNT, "encoder.layers": COUNT, "encoder.heads": COUNT,
     "encoder.ffn": COUNT, "encoder.max_len": COUNT, "encoder.attention": one_of("eager", "sdpa"),

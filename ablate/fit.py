@@ -177,8 +177,16 @@ def _finish_wandb(trainer) -> None:
 
 
 def _device(cfg: DictConfig) -> torch.device:
-    wants_gpu = cfg.trainer.accelerator in ("auto", "gpu", "cuda")
-    return torch.device("cuda" if wants_gpu and torch.cuda.is_available() else "cpu")
+    """Where a run's planner evaluates and plans (and what ``precision: auto`` is chosen for):
+    ``eval.device`` (cpu | cuda | auto). auto: CUDA where available, but the CPU for a run
+    trained with ``trainer.accelerator`` cpu (or mps), as before the key existed. cuda on a
+    machine without CUDA is refused in one line naming eval.device."""
+    from ablate.solver import resolve_device
+
+    setting = OmegaConf.select(cfg, "eval.device", default="auto")
+    if setting == "auto" and cfg.trainer.accelerator not in ("auto", "gpu", "cuda"):
+        setting = "cpu"
+    return resolve_device(setting, "eval.device")
 
 
 def load_run(folder: Path) -> tuple[DictConfig, Planner, object]:

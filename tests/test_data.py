@@ -532,3 +532,29 @@ def test_show_writes_a_png(linear_root, tmp_path, capsys) -> None:
     assert out == tmp_path / "val.png" and out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     with pytest.raises(ValueError, match="split must be train, val or all"):
         show(ShowConfig(path=str(root), split="test"))
+
+
+# ----------------------------------------------------------------------------- device
+
+
+@pytest.mark.skipif(torch.cuda.is_available(), reason="auto is the CPU only where there is no CUDA")
+def test_device_cpu_gives_the_bytes_of_the_default_here(linear_root, tmp_path) -> None:
+    explicit = run(small(tmp_path / "cpu", device="cpu"), progress=False)
+    for x, y in zip(shard_files(linear_root), shard_files(explicit), strict=True):
+        assert x.read_bytes() == y.read_bytes(), x.name
+    assert (linear_root / CONFIG).read_bytes() == (explicit / CONFIG).read_bytes()
+    assert json.loads((explicit / MANIFEST).read_text())["devices"] == {"cpu": 3}
+    assert "device" not in read_shard(shard_path(explicit, 0)).attrs  # CPU shards: the attrs they always had
+
+
+def test_the_device_is_not_a_content_setting(tmp_path) -> None:
+    settings = generate.content_settings(small(tmp_path, device="cpu"))
+    assert "device" not in settings and settings == generate.content_settings(small(tmp_path))
+    assert apply_overrides(DataConfig(), ["device=cpu"]).device == "cpu" and DataConfig().device == "auto"
+
+
+def test_an_unknown_device_is_refused_before_any_work(tmp_path, capsys) -> None:
+    assert main(["data", "device=gpu", f"out={tmp_path / 'data'}", "n_specs=2"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == "ablate data: error: data setting device='gpu': must be one of auto, cpu, cuda"
+    assert not (tmp_path / "data").exists()
