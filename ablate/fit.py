@@ -28,6 +28,7 @@ from ablate.evaluate import eval_specs, evaluate, summarize, write_results
 from ablate.methods.learned import Learned, LearnedConfig
 from ablate.planner import Planner
 from ablate.precision import trainer_precision
+from ablate.progress import epoch_lines, on_terminal
 from backbones.networks import compile_for_training
 
 log = logging.getLogger(__name__)
@@ -132,7 +133,9 @@ def fit(overrides: list[str]) -> Path | None:
         max_epochs=cfg.trainer.max_epochs, max_time=cfg.trainer.max_time, accelerator=cfg.trainer.accelerator,
         check_val_every_n_epoch=cfg.trainer.val_every_n_epochs,
         devices=cfg.trainer.devices, precision=cfg.trainer.precision, logger=_loggers(cfg, folder),
-        callbacks=checkpoint_callbacks(folder), default_root_dir=folder, log_every_n_steps=cfg.trainer.log_every_n_steps,
+        callbacks=checkpoint_callbacks(folder) + ([] if on_terminal() else [epoch_lines()]),
+        enable_progress_bar=on_terminal(),  # a log file gets one line per epoch instead
+        default_root_dir=folder, log_every_n_steps=cfg.trainer.log_every_n_steps,
         deterministic=False, enable_model_summary=False)
     if not extra:
         run_folder.save_config(folder, cfg)
@@ -254,7 +257,4 @@ def evaluate_run(folder: Path, planner=None, env=None, cfg: DictConfig | None = 
     rows = evaluate(method, env, items, cfg.eval.ood, cfg.seed)
     summary = summarize(rows)
     write_results(folder, rows, summary, OmegaConf.to_container(cfg.eval), tag)
-    for split, s in summary.items():
-        log.info("%s: satisfaction %.3f (predicted states %.3f) on %d specs, %.3f s/spec median",
-                 split, s["satisfaction"], s["satisfaction_predicted_states"], s["n_specs"], s["seconds_median"])
-    return summary
+    return summary  # the commands print the rates (once)
