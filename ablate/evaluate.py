@@ -59,6 +59,43 @@ def eval_specs(specs: dict, demos: dict, split: str, n: int) -> list[EvalSpec]:
     return out
 
 
+@dataclass
+class Ranked:
+    """K plans of one formula, scored as the protocol scores them.
+
+    planned: (K, T+1, n) the states scored: the rollout of the controls, or on simulated envs
+    (no batched dynamics) the predicted states; rho: (K,) their exact robustness; order: (K,)
+    best first, non-finite last (ties keep the sample order)."""
+
+    planned: torch.Tensor
+    rho: torch.Tensor
+    order: torch.Tensor
+
+    @property
+    def best(self) -> int:
+        return int(self.order[0])
+
+
+def rank_plans(formula, env, x0: torch.Tensor, controls: torch.Tensor, predicted: torch.Tensor) -> Ranked:
+    """Score K plans: controls (K, T, m), predicted (K, T+1, n), x0 (n,). The one place plans
+    are scored (``ablate eval``, ``ablate plan``, the example scenes)."""
+    with torch.no_grad():
+        planned = predicted if env.simulated else env.rollout(x0[None].expand(len(controls), -1), controls)
+        rho = robustness(formula, env.positions(planned))
+        order = torch.argsort(finite_or_lowest(rho), descending=True, stable=True)
+    return Ranked(planned, rho, order)
+
+
+def best_score(formula, env, x0: torch.Tensor, controls: torch.Tensor, predicted: torch.Tensor,
+               ranked: Ranked) -> tuple[float, torch.Tensor | None]:
+    """The robustness that decides satisfaction and, on simulated envs, the executed states
+    (T+1, n) of the best plan (run in the simulator; else None and the best rollout's score)."""
+    if not env.simulated:
+        return ranked.rho[ranked.best].item(), None
+    executed = env.execute(x0, predicted[ranked.best], controls[ranked.best])
+    return robustness(formula, env.positions(executed[None])).item(), executed
+
+
 def _sync(device: torch.device) -> None:
     if device.type == "cuda":
         torch.cuda.synchronize(device)
@@ -81,19 +118,13 @@ def evaluate(method, env, items: list[EvalSpec], ood: int = 0, seed: int = 0,
         start = time.perf_counter()
         x0 = torch.as_tensor(item.x0, dtype=torch.float32, device=device)
         plans = method.plan(formula, x0, generator)
+        ranked = rank_plans(formula, env, x0, plans.controls, plans.predicted)  # a NaN sample never wins
         with torch.no_grad():
-            rho_pred = robustness(formula, env.positions(plans.predicted))
-            chosen = int(finite_or_lowest(rho_pred).argmax())  # a NaN sample never wins, nor hides the best
-            best_pred = rho_pred[chosen].item()
-            if not env.simulated:  # simulated: select by the plan (as the paper), execute it below
-                rollout = env.rollout(x0[None].expand(len(plans.controls), -1), plans.controls)
-                rho = robustness(formula, env.positions(rollout))
-                best = rho[finite_or_lowest(rho).argmax()].item()
+            rho_pred = ranked.rho if env.simulated else robustness(formula, env.positions(plans.predicted))
+            best_pred = rho_pred[finite_or_lowest(rho_pred).argmax()].item()
         _sync(device)
-        seconds = time.perf_counter() - start
-        if env.simulated:  # not timed: the simulator, not the planner
-            executed = env.execute(x0, plans.predicted[chosen], plans.controls[chosen])
-            best = robustness(formula, env.positions(executed[None])).item()
+        seconds = time.perf_counter() - start  # simulated envs: executing the best is not planning time
+        best, _ = best_score(formula, env, x0, plans.controls, plans.predicted, ranked)
         rows.append({
             "spec": item.index, "split": item.split, "template": TEMPLATES[item.template],
             "nodes": formula.num_nodes, "ood": ood, "best_rho": best, "satisfied": best > 0,

@@ -10,9 +10,10 @@ from typing import Any
 
 import torch
 
+from ablate.evaluate import best_score, rank_plans
 from ablate.precision import SAMPLING, sampling_dtype
 from ablate.solver import resolve_device
-from ablate.stl import finite_or_lowest, parse, robustness
+from ablate.stl import parse
 
 
 @dataclass
@@ -103,17 +104,12 @@ def plan(text: str, config: PlanConfig) -> tuple[Path, float, str]:
     generator = torch.Generator(device=planner.device).manual_seed(config.seed)
     dtype = sampling_dtype(config.precision, planner.device)
     controls, predicted = planner.sample(cond, x0, config.samples, config.ode_steps, generator=generator, dtype=dtype)
-    with torch.no_grad():
-        if env.simulated:  # rank by the plans themselves, then run the best in the simulator
-            states = predicted
-        else:
-            states = env.rollout(x0[None].expand(config.samples, -1), controls)
-        rho = robustness(formula, env.positions(states))
-    order = finite_or_lowest(rho).argsort(descending=True)[: config.show]  # NaN last
-    best, what = rho[order[0]].item(), "best robustness"
-    if env.simulated:  # the best plan as executed, drawn in place of its plan
-        executed = env.execute(x0, predicted[order[0]], controls[order[0]])
-        best, what = robustness(formula, env.positions(executed[None])).item(), "executed robustness"
+    ranked = rank_plans(formula, env, x0, controls, predicted)  # as ablate eval ranks and scores
+    states, order = ranked.planned, ranked.order[: config.show]  # NaN last
+    best, executed = best_score(formula, env, x0, controls, predicted, ranked)
+    what = "best robustness"
+    if executed is not None:  # the best plan as executed, drawn in place of its plan
+        what = "executed robustness"
         states = torch.cat([executed[None], states[order[1:]]])
         order = torch.arange(len(states))
     fig, ax = plt.subplots(figsize=(5, 5))

@@ -31,8 +31,8 @@ import torch
 from omegaconf import OmegaConf
 
 from ablate.data.shards import write_json
-from ablate.evaluate import EvalSpec, eval_specs, result_tag
-from ablate.stl import finite_or_lowest, parse, robustness
+from ablate.evaluate import EvalSpec, best_score, eval_specs, rank_plans, result_tag
+from ablate.stl import parse
 from ablate.stl.augment import augment
 from ablate.stl.templates import TEMPLATES
 
@@ -61,25 +61,16 @@ def plan_scenes(method, env, items: list[EvalSpec], ood: int = 0, seed: int = 0,
             formula = augment(formula, ood, rng)
         x0 = torch.as_tensor(item.x0, dtype=torch.float32, device=device)
         plans = method.plan(formula, x0, generator)
-        with torch.no_grad():
-            if env.simulated:  # no batched dynamics: ranked by the predicted states, as evaluate selects
-                planned = plans.predicted
-            else:
-                planned = env.rollout(x0[None].expand(len(plans.controls), -1), plans.controls)
-            rho = robustness(formula, env.positions(planned))
-            order = torch.argsort(finite_or_lowest(rho), descending=True, stable=True)[:show]
+        ranked = rank_plans(formula, env, x0, plans.controls, plans.predicted)  # as the evaluation ranks
+        planned, rho, order = ranked.planned, ranked.rho, ranked.order[:show]
         scene = {"spec": item.index, "split": item.split, "template": TEMPLATES[item.template],
                  "formula": str(formula), "x0": np.asarray(item.x0, dtype=np.float64).tolist(),
                  "planned": _states(planned[order]), "planned_rho": rho[order].tolist(),
                  "planned_satisfied": (rho[order] > 0).tolist(),
                  "executed": None, "executed_rho": None, "executed_satisfied": None}
-        if env.simulated:
-            chosen = int(order[0])
-            executed = env.execute(x0, plans.predicted[chosen], plans.controls[chosen])
-            best = robustness(formula, env.positions(executed[None])).item()
+        best, executed = best_score(formula, env, x0, plans.controls, plans.predicted, ranked)
+        if executed is not None:
             scene.update(executed=_states(executed), executed_rho=best, executed_satisfied=best > 0)
-        else:
-            best = rho[order[0]].item()
         scene.update(best_rho=best, satisfied=best > 0)
         out.append(scene)
     return out
