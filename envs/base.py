@@ -155,7 +155,8 @@ class Env:
 
 def draw_paths(ax, trajectories, x0, lower, upper, title: str | None = None, lw: float = 1.2) -> None:
     """Paths (xy of each state) with their starts (dots), ``x0`` (black), the frame
-    [lower, upper] and the title. trajectories: (k, T + 1, n) array or tensor, or None."""
+    [lower, upper] with ticks at its bounds, and the title. trajectories: (k, T + 1, n) array
+    or tensor, or None."""
     if trajectories is not None:
         paths = np.asarray(torch.as_tensor(trajectories).detach().cpu())[..., :2]
         for path in paths.reshape(-1, *paths.shape[-2:]):
@@ -166,7 +167,8 @@ def draw_paths(ax, trajectories, x0, lower, upper, title: str | None = None, lw:
     ax.set_xlim(lower[0], upper[0])
     ax.set_ylim(lower[1], upper[1])
     ax.set_aspect("equal")
-    ax.set_xticks([])
-    ax.set_yticks([])
+    ax.set_xticks([lower[0], upper[0]], [f"{lower[0]:g}", f"{upper[0]:g}"])  # the workspace's bounds
+    ax.set_yticks([lower[1], upper[1]], [f"{lower[1]:g}", f"{upper[1]:g}"])
+    ax.tick_params(labelsize=6, length=2, pad=1)
     if title:
         ax.set_title(title, fontsize=7)

@@ -5,7 +5,8 @@ Output folder (default ``<runs root>/../report``)::
     table.csv            the tidy table (reports.gather.COLUMNS), every scale; table.parquet too
                          with pyarrow
     paired.csv           the paired encoder comparison (reports.paired.COLUMNS)
-    figures/<name>.pdf   and .png, one per figure (reports.figures)
+    figures/<name>.pdf   and .png, one per figure (reports.figures), learning_curves from the
+                         runs' logs/metrics.csv
     report.md            figures, their data as tables, the paired encoder comparison, the
                          paper's numbers beside ours, and what is not run yet
 
@@ -34,11 +35,18 @@ SECTIONS = {  # figure -> (title, what it shows, table of its records)
                  "intervals and n on each bar."), tables.encoders_table),
     "templates": ("Templates", ("Val satisfaction per template: I single, II multi, III sequential, "
                   "IV partial order; the table gives each rate's 95% Wilson interval and n."), tables.templates_table),
+    "templates_bars": ("Templates, as bars", ("The same per-template val satisfaction as grouped bars: templates "
+                       "on x, one bar per method with its 95% Wilson interval and n (a zero rate is a bar of no "
+                       "height under its interval); the numbers are in the table above."), tables.see_above),
     "ode_steps": ("ODE steps", ("Satisfaction against sampling steps (val solid, train dashed); crosses: "
                   "the paper's Dubins TeLoGraF (train 0.97 / val 0.45 at 100 steps, 0.94 / 0.34 at 2)."),
                   tables.ode_table),
     "ood": ("Out-of-distribution specifications", ("Val satisfaction against the mean number of nodes per "
             "specification; points are OOD k values (k deep copies of random and/or children)."), tables.ood_table),
+    "learning_curves": ("Learning curves", ("Train (dashed) and val (solid) loss per epoch of every trained run, "
+                        "from its `logs/metrics.csv` (the Lightning CSV log `ablate fit` writes), one panel per sweep "
+                        "and env, runs overlaid, one colour per method (seeds share it); rows without an epoch and "
+                        "non-finite losses are left out."), tables.curves_table),
     "scenes": ("Example scenes", ("Val specifications of one trained run with their best planned trajectories "
                "(goals green, obstacles red; mazes: the executed path dashed black), from the run's "
                "`scenes*.json` (made by `ablate eval run=DIR scenes=8`; the report plans nothing)."),

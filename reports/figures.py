@@ -6,8 +6,10 @@ One function per figure; each takes the rows and an output folder, writes ``<nam
 object API (``Figure``) is used, so no GUI backend or global pyplot state is involved.
 
 Satisfaction bars carry their 95% Wilson interval as an error bar and ``n=N`` (the trials
-the rate is over) above it; the templates radar has no bars (its intervals are in its table:
-drawn radially they cover each other).
+the rate is over) above it; the templates radar has no bars (drawn radially they cover each
+other): ``templates_bars`` draws the same numbers as grouped bars with them. The ODE-step
+curves draw their intervals as bands (val) and error bars (train); the learning curves are
+read from the runs' ``logs/metrics.csv`` (:mod:`reports.curves`), not from the tidy table.
 Figures are drawn from the rows they are given: :func:`reports.build.build` gives each one
 scale (:func:`reports.views.at_scale`), named in the figure's title.
 """
@@ -20,7 +22,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from reports import views
+from reports import curves, views
 from reports.io import save_figure
 from reports.paper import ODE_STEPS
 
@@ -81,6 +83,14 @@ def _scale_title(fig: Figure, rows: list[dict]) -> None:
     present = views.scales(rows)
     if present:
         fig.suptitle(f"scale={', '.join(present)}" + ("" if len(present) == 1 else " (mixed!)"), fontsize=8)
+
+
+def _label_colors(labels: list[str]) -> dict[str, tuple]:
+    """One colour per label, in order (tab10, tab20 beyond ten labels)."""
+    from matplotlib import colormaps
+
+    cmap = colormaps["tab10" if len(labels) <= 10 else "tab20"]
+    return {label: cmap(i % cmap.N) for i, label in enumerate(labels)}
 
 
 def _env_panels(records: list[dict]) -> tuple[Figure, list]:
@@ -159,7 +169,8 @@ def encoders(rows: list[dict], out: Path) -> Drawn:
 
 
 def templates(rows: list[dict], out: Path) -> Drawn:
-    """Per env, a radar of val satisfaction per template (I-IV), one polygon per label."""
+    """Per env, a radar of val satisfaction per template (I-IV), one polygon per label (markers
+    on its corners; the colours of :func:`templates_bars`, which draws the same numbers as bars)."""
     records = views.templates(rows)
     if not records:
         return _skip("templates", "no OOD-free val results with per-template rates")
@@ -167,11 +178,13 @@ def templates(rows: list[dict], out: Path) -> Drawn:
     most = max(len(v) for v in envs.values())
     fig = Figure(figsize=(4.6 * len(envs), 4.2 + 0.14 * most))
     angles = np.linspace(0, 2 * np.pi, len(views.TEMPLATES), endpoint=False)
+    colors = _label_colors(list(dict.fromkeys(r["label"] for r in records)))  # as in templates_bars
     for i, (env, recs) in enumerate(envs.items()):
         ax = fig.add_subplot(1, len(envs), i + 1, projection="polar")
         for r in recs:
             values = np.array([r[t] if r[t] is not None else np.nan for t in views.TEMPLATES])
-            ax.plot(np.append(angles, angles[0]), np.append(values, values[0]), lw=1.2, label=r["label"])
+            ax.plot(np.append(angles, angles[0]), np.append(values, values[0]), lw=1.2, marker="o", ms=3,
+                    alpha=0.85, color=colors[r["label"]], label=r["label"])
         ax.set_xticks(angles, [ROMAN[t] for t in views.TEMPLATES], fontsize=7)
         ax.set_ylim(0, 1)
         ax.set_rlabel_position(112)
@@ -183,9 +196,119 @@ def templates(rows: list[dict], out: Path) -> Drawn:
     return Drawn("templates", save_figure(fig, out, "templates"), records=records)
 
 
+def templates_bars(rows: list[dict], out: Path) -> Drawn:
+    """The radar's numbers as grouped bars, readable where its lines overlap or are zero: per
+    env, templates (I-IV) on x, one bar per label with its 95% Wilson interval as an error bar
+    and ``n=N`` above it (a zero rate is a bar of no height under its interval and n)."""
+    records = views.templates(rows)
+    if not records:
+        return _skip("templates_bars", "no OOD-free val results with per-template rates")
+    envs = _by_env(records)
+    most = max(len(v) for v in envs.values())
+    colors = _label_colors(list(dict.fromkeys(r["label"] for r in records)))
+    fig = Figure(figsize=(max(6.0, 2.6 + 0.24 * most * len(views.TEMPLATES)), 3.0 * len(envs)))
+    axes = fig.subplots(len(envs), 1, squeeze=False)[:, 0]
+    x = np.arange(len(views.TEMPLATES))
+    for ax, (env, recs) in zip(axes, envs.items()):
+        width = min(0.86 / len(recs), 0.2)
+        for i, r in enumerate(recs):
+            at = x + (i - (len(recs) - 1) / 2) * width
+            bars = [{"rate": r[t], "rate_ci": r[f"{t}_ci"], "rate_n": r[f"{t}_n"]} for t in views.TEMPLATES]
+            _rate_bars(ax, at, bars, "rate", width * 0.9, colors[r["label"]], label=r["label"], rotate=True)
+            zero = [xi for xi, t in zip(at, views.TEMPLATES) if r[t] == 0]
+            if zero:  # a zero rate has no bar: a stub of its colour says whose interval it is
+                ax.scatter(zero, [0.0] * len(zero), marker="s", s=14, color=colors[r["label"]], zorder=3,
+                           clip_on=False)
+        ax.set_xticks(x, [ROMAN[t] for t in views.TEMPLATES], fontsize=8)
+        ax.set_xlim(-0.5, len(views.TEMPLATES) - 0.5)
+        ax.set_ylabel("val satisfaction (95% CI)")
+        ax.set_title(env, fontsize=9)
+        ax.grid(axis="y", alpha=0.25, lw=0.5)
+        ax.set_axisbelow(True)
+        ax.legend(fontsize=6.5, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
+    _scale_title(fig, rows)
+    fig.tight_layout()
+    return Drawn("templates_bars", save_figure(fig, out, "templates_bars"), records=records)
+
+
+def learning_curves(rows: list[dict], out: Path) -> Drawn:
+    """Train (dashed) and val (solid) loss per epoch of each trained run, from its
+    ``logs/metrics.csv`` (:mod:`reports.curves`): one panel per sweep (else the folder holding
+    the runs) and env, runs overlaid, one colour per label (seeds share it); log y where the
+    losses span more than a factor of 5. Records: one per run with its losses."""
+    from matplotlib.lines import Line2D
+    from matplotlib.ticker import MaxNLocator
+
+    found = curves.runs(rows)
+    records = [c for c in found if c["train"] or c["val"]]
+    if not records:
+        if not found:
+            return _skip("learning_curves", f"no trained run folder holds a {curves.METRICS.as_posix()} "
+                         "(ablate fit writes one)")
+        return _skip("learning_curves", f"the {len(found)} {curves.METRICS.as_posix()} file(s) found hold no "
+                     "finite train/loss or val/loss with an epoch")
+    panels: dict[tuple, list[dict]] = {}
+    for c in records:
+        panels.setdefault((c["group"], c["env"]), []).append(c)
+    colors = _label_colors(list(dict.fromkeys(c["label"] for c in records)))
+    cols = min(len(panels), 3)
+    fig = Figure(figsize=(5.2 * cols, 3.6 * -(-len(panels) // cols)))
+    axes = fig.subplots(-(-len(panels) // cols), cols, squeeze=False).ravel()
+    for ax, ((group, env), runs) in zip(axes, panels.items()):
+        losses = []
+        for c in runs:
+            for split, style in (("val", "-"), ("train", "--")):
+                if c[split]:
+                    epochs, values = zip(*c[split].items())
+                    ax.plot(epochs, values, style, color=colors[c["label"]], lw=1.2, alpha=0.85,
+                            marker="o" if len(epochs) <= 30 else None, ms=2.5)
+                    losses += values
+        if min(losses) > 0 and max(losses) > 5 * min(losses):
+            ax.set_yscale("log")
+        labels = list(dict.fromkeys(c["label"] for c in runs))
+        handles = [Line2D([], [], color=colors[name], lw=1.5,
+                          label=f"{name} ({sum(c['label'] == name for c in runs)} runs)") for name in labels]
+        handles += [Line2D([], [], color="0.3", ls="-", label="val"),
+                    Line2D([], [], color="0.3", ls="--", label="train")]
+        ax.legend(handles=handles, fontsize=6.5)
+        ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+        ax.set_xlabel("epoch")
+        ax.set_ylabel("loss" + (" (log scale)" if ax.get_yscale() == "log" else ""))
+        ax.set_title(f"{group}: {env}", fontsize=9)
+        ax.grid(alpha=0.25, lw=0.5)
+    for ax in axes[len(panels):]:
+        ax.set_visible(False)
+    _scale_title(fig, rows)
+    fig.tight_layout()
+    return Drawn("learning_curves", save_figure(fig, out, "learning_curves"), records=records)
+
+
+def _step_ticks(ax, steps) -> None:
+    """Log x with exactly the step counts drawn as its ticks, written out (no 10^k, no minor ticks)."""
+    ticks = sorted({int(s) for s in steps if s})
+    ax.set_xscale("log")
+    if not ticks:
+        return
+    ax.set_xticks(ticks, [str(t) for t in ticks], fontsize=7)
+    ax.set_xticks([], minor=True)
+    ax.set_xlim(ticks[0] / 1.35, ticks[-1] * 1.35)
+
+
+def _bounds(points: list[dict], name: str) -> tuple[np.ndarray, np.ndarray] | None:
+    """The interval ends of a rate over points (None where no point has one; NaN where one lacks it)."""
+    cis = [p.get(f"{name}_ci") for p in points]
+    if not any(cis):
+        return None
+    return (np.array([c[0] if c else np.nan for c in cis]), np.array([c[1] if c else np.nan for c in cis]))
+
+
 def ode_steps(rows: list[dict], out: Path) -> Drawn:
-    """Satisfaction against ODE steps (log x), val solid and train dashed, one colour per series;
-    the paper's Dubins TeLoGraF points as crosses."""
+    """Satisfaction against ODE steps (log x, the step counts as ticks), one colour per series
+    (label less its steps) with a marker per step count: val solid with its 95% interval as a
+    band, train dashed with its interval as error bars; the paper's Dubins TeLoGraF points as
+    black crosses (val) and pluses (train)."""
+    from matplotlib.lines import Line2D
+
     records = views.ode_steps(rows)
     if not records:
         return _skip("ode_steps", "no trained run evaluated at two or more ODE step counts")
@@ -194,25 +317,42 @@ def ode_steps(rows: list[dict], out: Path) -> Drawn:
         series: dict[str, list[dict]] = {}
         for r in recs:
             series.setdefault(r["series"], []).append(r)
+        handles, shown = [], [r["ode_steps"] for r in recs]
         for k, (name, points) in enumerate(series.items()):
             color = f"C{k % 10}"
-            steps = [p["ode_steps"] for p in points]
-            for split, style in (("val", "-"), ("train", "--")):
-                ys = [p[split] if p[split] is not None else np.nan for p in points]
-                if not np.all(np.isnan(ys)):
-                    ax.plot(steps, ys, style, marker="o", ms=3, color=color, label=f"{name} {split}")
+            steps = np.array([p["ode_steps"] for p in points], dtype=float)
+            for split, style, marker in (("val", "-", "o"), ("train", "--", "s")):
+                ys = np.array([p[split] if p[split] is not None else np.nan for p in points])
+                if np.all(np.isnan(ys)):
+                    continue
+                ax.plot(steps, ys, style, marker=marker, ms=3.5, lw=1.3, color=color)
+                bounds = _bounds(points, split)
+                if bounds is None:
+                    continue
+                if split == "val":
+                    ax.fill_between(steps, *bounds, color=color, alpha=0.15, lw=0)
+                else:
+                    ax.errorbar(steps, ys, yerr=_yerr(points, split), fmt="none", ecolor=color, elinewidth=0.8,
+                                capsize=2, alpha=0.7)
+            handles.append(Line2D([], [], color=color, marker="o", ms=3.5, label=name))
         if env == ODE_STEPS["env"]:
             pts = sorted(ODE_STEPS["points"].items())
-            ax.scatter([s for s, _ in pts], [v for _, (_, v) in pts], marker="x", color="black",
-                       label=f"paper {ODE_STEPS['method']} val", zorder=3)
-            ax.scatter([s for s, _ in pts], [t for _, (t, _) in pts], marker="+", color="black",
-                       label=f"paper {ODE_STEPS['method']} train", zorder=3)
-        ax.set_xscale("log")
+            shown += [s for s, _ in pts]
+            ax.scatter([s for s, _ in pts], [v for _, (_, v) in pts], marker="x", color="black", zorder=3)
+            ax.scatter([s for s, _ in pts], [t for _, (t, _) in pts], marker="+", s=50, color="black", zorder=3)
+            paper = f"paper {ODE_STEPS['method']}"
+            handles += [Line2D([], [], color="black", marker="x", ls="none", label=f"{paper} val"),
+                        Line2D([], [], color="black", marker="+", ls="none", label=f"{paper} train")]
+        handles += [Line2D([], [], color="0.3", ls="-", label="val (band: 95% CI)"),
+                    Line2D([], [], color="0.3", ls="--", label="train (bars: 95% CI)")]
+        _step_ticks(ax, shown)
         ax.set_ylim(0, 1.05)
-        ax.set_xlabel("ODE steps")
+        ax.set_xlabel("ODE steps (log scale)")
         ax.set_ylabel("satisfaction")
         ax.set_title(env, fontsize=9)
-        ax.legend(fontsize=6)
+        ax.grid(alpha=0.25, lw=0.5)
+        ax.legend(handles=handles, fontsize=6.5, loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=3,
+                  frameon=False)  # below the panel: never over the curves
     _scale_title(fig, rows)
     fig.tight_layout()
     return Drawn("ode_steps", save_figure(fig, out, "ode_steps"), records=records)
@@ -287,4 +427,5 @@ def scenes(root: Path, out: Path, choice: Path | None = None) -> Drawn:
 
 
 FIGURES = {"main_comparison": main_comparison, "encoders": encoders, "templates": templates,
-           "ode_steps": ode_steps, "ood": ood}  # the data figures; scenes reads its own files
+           "templates_bars": templates_bars, "ode_steps": ode_steps, "ood": ood,
+           "learning_curves": learning_curves}  # the data figures; scenes reads its own files

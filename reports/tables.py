@@ -137,3 +137,26 @@ def scenes_table(records: list[dict]) -> str:
     return run + markdown(["spec", "template", "best robustness", "satisfied", "formula"],
                     [[r["spec"], r["template"], fmt(r["best_rho"]), "yes" if r["satisfied"] else "no",
                       f"`{r['formula']}`"] for r in records])
+
+
+def see_above(records: list[dict]) -> str:
+    """A figure that draws the numbers of the table before it (templates_bars: the templates')."""
+    return ""
+
+
+def curves_table(records: list[dict]) -> str:
+    """One row per run of the learning curves: its last losses and its best val loss."""
+    def last(losses: dict) -> str:
+        return f"{losses[max(losses)]:.4g} (epoch {max(losses)})" if losses else "–"
+
+    def best(losses: dict) -> str:
+        if not losses:
+            return "–"
+        epoch = min(losses, key=losses.get)
+        return f"{losses[epoch]:.4g} (epoch {epoch})"
+
+    return markdown(["sweep / folder", "env", "method", "seed", "run", "epochs", "last train loss", "last val loss",
+                     "best val loss"],
+                    [[r["group"], r["env"], r["label"], fmt(r["seed"], "d"), f"`{r['run']}`",
+                      len(set(r["train"]) | set(r["val"])), last(r["train"]), last(r["val"]), best(r["val"])]
+                     for r in records])

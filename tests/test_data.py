@@ -558,3 +558,42 @@ def test_an_unknown_device_is_refused_before_any_work(tmp_path, capsys) -> None:
     err = capsys.readouterr().err.strip()
     assert err == "ablate data: error: data setting device='gpu': must be one of auto, cpu, cuda"
     assert not (tmp_path / "data").exists()
+
+
+def test_show_titles_scenes_with_their_formula_and_names_what_it_draws(linear_root, tmp_path) -> None:
+    from matplotlib.figure import Figure
+
+    from ablate.data.show import LINES, WRAP, figure, legend_handles, read_scenes, title
+    from ablate.stl.polarity import atom_polarity
+
+    root, env, scenes = read_scenes(ShowConfig(path=str(linear_root), n=4))
+    assert root == linear_root and len(scenes) == 4
+    fig, labels = figure(env, scenes)
+    polarity = [v for s in scenes for v in atom_polarity(parse(s.formula)).values()]
+    expected = ["start", *(["goals"] if not all(polarity) else []), *(["obstacles"] if any(polarity) else []),
+                "demonstrations"]
+    assert labels == expected and [t.get_text() for t in fig.legends[0].get_texts()] == expected
+    drawn = [ax for ax in fig.axes if ax.axison]
+    assert len(drawn) == 4
+    for ax, scene in zip(drawn, scenes):
+        text = ax.get_title(loc="left")
+        head, *lines = text.split("\n")
+        demos = f"{len(scene.states)} demo" + ("" if len(scene.states) == 1 else "s")
+        assert head == f"#{scene.index} {scene.template}, {demos}"
+        assert "".join(lines).replace(" ", "") == scene.formula.replace(" ", "") or len(lines) == LINES
+        assert all(len(line) <= WRAP for line in lines) and len(lines) <= LINES
+        # the workspace's bounds as the axes' limits and ticks
+        lower, upper = env.scene.lower, env.scene.upper
+        assert ax.get_xlim() == (lower[0], upper[0]) and list(ax.get_xticks()) == [lower[0], upper[0]]
+        assert [t.get_text() for t in ax.get_yticklabels()] == [f"{lower[1]:g}", f"{upper[1]:g}"]
+    long = scenes[0].__class__(0, " & ".join(["F[0,10] circle(1.2345, -2.3456, 0.5)"] * 20), "multi", scenes[0].states)
+    assert len(title(long).split("\n")) == 1 + LINES and title(long).endswith(" ...")
+    out = show(ShowConfig(path=str(linear_root), n=4, out=str(tmp_path / "show.png")))
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # a maze draws walls, keys and doors: the legend names them
+    maze = envs.make("pointmaze")
+    formula = parse("!box(-4.5, 3, 1) U[0,100] box(-2.5, 3, 1) & F[0,511] box(-4.5, 3, 1)")
+    ax = Figure().subplots()
+    maze.draw(ax, formula, torch.zeros(2, 513, 4))
+    assert [h.get_label() for h in legend_handles([ax], [formula])] == \
+        ["start", "walls", "keys", "doors", "demonstrations"]  # its only goal is a door's key

@@ -75,6 +75,7 @@ def learned_run(root, name, env, encoder, backbone, seed=0, evals=(), scale="cpu
               "data": {"path": f"/nowhere/{env}", "n_specs": 2000, "seed": 0}, "model": {"dim": 16},
               "eval": {"n_specs": N_SPECS, "samples": 16, "ode_steps": 10, "ood": 0}, "run": {"dir": str(folder)}}
     (folder / "config.yaml").write_text(yaml.safe_dump(config))
+    write_metrics(folder, seed)  # its training log (defined at the end)
     for tag, steps, ood, splits in evals:
         write_results(folder, tag, {"n_specs": N_SPECS, "samples": 16, "ode_steps": steps, "ood": ood,
                                     "refine_steps": 0}, splits)
@@ -457,3 +458,91 @@ def test_report_cli_takes_a_scale_and_refuses_an_absent_one(tmp_path, capsys) ->
     assert main(["report", str(root), "--out", str(tmp_path / "r2"), "--no-scenes", "--scale", "paper"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "paper" in err and "cpu" in err
+
+
+# ----------------------------------------------------------------------------- learning curves
+
+EPOCHS = 4
+
+
+def train_loss(epoch: int, seed: int) -> float:
+    """The mean train/loss of an epoch in :func:`write_metrics`' files."""
+    return 2.0 * 0.5**epoch + 0.1 * seed + 0.01
+
+
+def val_loss(epoch: int, seed: int) -> float:
+    return 2.2 * 0.5**epoch + 0.1 * seed
+
+
+def write_metrics(folder, seed: int = 0, epochs: int = EPOCHS) -> None:
+    """``logs/metrics.csv`` as Lightning's CSVLogger writes it: train/loss on two steps of every
+    epoch (mean :func:`train_loss`), then a row with the epoch's val/loss."""
+    lines = ["epoch,step,train/loss,val/loss"]
+    for e in range(epochs):
+        for k in range(2):
+            lines.append(f"{e},{2 * e + k},{train_loss(e, seed) - 0.01 + 0.02 * k!r},")
+        lines.append(f"{e},{2 * e + 1},,{val_loss(e, seed)!r}")
+    (folder / "logs").mkdir(parents=True, exist_ok=True)
+    (folder / "logs" / "metrics.csv").write_text("\n".join(lines) + "\n")
+
+
+def test_learning_curves_are_drawn_from_every_trained_runs_metrics_csv(reported) -> None:
+    from reports import curves
+
+    out, stdout, _ = reported
+    assert f"figure: {out / 'figures' / 'learning_curves'}.png" in stdout
+    text = (out / "report.md").read_text()
+    section = text.split("## Learning curves")[1].split("\n## ")[0]
+    assert "`logs/metrics.csv`" in section and "](figures/learning_curves.png)" in section
+    assert "| sweep / folder | env | method | seed | run | epochs | last train loss | last val loss | best val loss |" \
+        in section
+    last = f"{train_loss(EPOCHS - 1, 1):.4g} (epoch {EPOCHS - 1})"
+    assert f"| runs | linear | gcn+flow | 1 | `gcn-flow-linear-cpu-s1` | {EPOCHS} | {last} |" in section
+    assert curves.train_label("gcn+flow (10 steps) + refine (8) [main]") == "gcn+flow [main]"
+
+
+def test_learning_curve_records_per_epoch_means_and_panels(synthetic, tmp_path) -> None:
+    rows = gather(synthetic).rows
+    drawn = figures.learning_curves(rows, tmp_path)
+    assert [p.name for p in drawn.paths] == ["learning_curves.pdf", "learning_curves.png"]
+    by_run = {c["run"]: c for c in drawn.records}
+    assert set(by_run) == {"gcn-flow-linear-cpu-s0", "gcn-flow-linear-cpu-s1", "gru-flow-linear-cpu-s0",
+                           "gcn-ddpm-linear-cpu-s0", "goal-ctg-linear-cpu-s0", "gcn-flow-dubins-cpu-s0"}
+    s1 = by_run["gcn-flow-linear-cpu-s1"]
+    assert (s1["group"], s1["env"], s1["label"], s1["seed"]) == ("runs", "linear", "gcn+flow", 1)
+    assert s1["train"] == pytest.approx({e: train_loss(e, 1) for e in range(EPOCHS)})
+    assert s1["val"] == pytest.approx({e: val_loss(e, 1) for e in range(EPOCHS)})
+    assert by_run["gcn-flow-linear-cpu-s0"]["label"] == "gcn+flow"  # one label for every step count evaluated
+
+
+def test_learning_curves_read_odd_files_and_say_why_they_are_skipped(tmp_path) -> None:
+    from reports.curves import read_losses
+
+    odd = tmp_path / "odd.csv"
+    odd.write_text("epoch,step,train/loss,val/loss,train/loss_epoch\n"
+                   ",5,9.0,9.0,\n"             # no epoch: left out
+                   "x,6,9.0,9.0,\n"            # an epoch that is not a number
+                   "0,0,1.0,,\n0,1,nan,,\n0,2,3.0,,\n"  # NaN left out of the mean
+                   "0,2,,inf,\n0,2,,2.5,\n"    # inf left out
+                   "1.0,3,oops,,\n1,4,,1.5\n"  # a loss that is not a number; a short row
+                   "2,5,0.5,,\n")
+    assert read_losses(odd) == {"train": {0: 2.0, 2: 0.5}, "val": {0: 2.5, 1: 1.5}}
+    odd.write_text("epoch,step,train/loss,train/loss_epoch\n0,0,5.0,\n0,1,5.0,1.0\n")
+    assert read_losses(odd) == {"train": {0: 1.0}}  # Lightning's epoch mean is preferred
+    for text in ("", "epoch,step\n", "no,header,at,all\n1,2,3,4\n"):
+        odd.write_text(text)
+        assert read_losses(odd) == {}
+    odd.write_bytes(b"\xff\xfe\x00bin")
+    assert read_losses(odd) == {} and read_losses(tmp_path / "nowhere.csv") == {}
+
+    learned_run(tmp_path, "a", "linear", "gcn", "flow", evals=[("", 10, 0, {"val": (0.5, 0.1)})])
+    metrics = tmp_path / "runs" / "a" / "logs" / "metrics.csv"
+    metrics.write_text("epoch,step,val/loss\n,0,1.0\n0,1,nan\n")
+    drawn = figures.learning_curves(gather(tmp_path / "runs").rows, tmp_path / "o")
+    assert drawn.paths is None and "hold no finite train/loss or val/loss with an epoch" in drawn.reason
+    metrics.unlink()
+    built = build(tmp_path / "runs", tmp_path / "report", scenes=False)
+    (curves,) = [d for d in built.figures if d.name == "learning_curves"]
+    assert curves.paths is None
+    assert curves.reason == "no trained run folder holds a logs/metrics.csv (ablate fit writes one)"
+    assert f"- learning_curves: {curves.reason}" in built.report.read_text()

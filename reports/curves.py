@@ -1,0 +1,85 @@
+"""Learning curves: the train and val loss per epoch of each trained run, read from the
+``logs/metrics.csv`` that ``ablate fit`` writes into its run folder (Lightning's CSVLogger:
+columns ``epoch``, ``step``, ``train/loss``, ``val/loss``, ...).
+
+The file is read leniently: rows without an epoch (or with one that is not a number) are
+skipped, as are empty, non-numeric and non-finite losses; a file that cannot be read at all
+counts as absent. A split's loss of an epoch is the mean of its finite values in that epoch
+(``train/loss`` is logged every few steps, ``val/loss`` once per validation);
+``<split>/loss_epoch`` is preferred where Lightning wrote one.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import re
+import statistics
+from pathlib import Path
+
+from reports.views import env_key
+
+METRICS = Path("logs") / "metrics.csv"
+COLUMNS = {"train": ("train/loss_epoch", "train/loss"), "val": ("val/loss_epoch", "val/loss")}  # preferred first
+
+
+def _number(text) -> float | None:
+    try:
+        value = float(text)
+    except (TypeError, ValueError):
+        return None
+    return value if math.isfinite(value) else None
+
+
+def read_losses(path: Path) -> dict[str, dict[int, float]]:
+    """``{"train": {epoch: loss}, "val": {epoch: loss}}`` from one metrics.csv (epochs sorted;
+    a split without a finite loss is absent; ``{}`` for a missing or unreadable file)."""
+    try:
+        with open(path, newline="") as f:
+            rows = list(csv.DictReader(f))
+    except (OSError, UnicodeDecodeError, csv.Error):
+        return {}
+    out: dict[str, dict[int, float]] = {}
+    for split, names in COLUMNS.items():
+        for name in names:
+            values: dict[int, list[float]] = {}
+            for row in rows:
+                epoch, value = _number(row.get("epoch")), _number(row.get(name))
+                if epoch is None or value is None or epoch < 0 or epoch != int(epoch):
+                    continue
+                values.setdefault(int(epoch), []).append(value)
+            if values:
+                out[split] = {e: statistics.fmean(v) for e, v in sorted(values.items())}
+                break
+    return out
+
+
+def train_label(label: str) -> str:
+    """The label of what a run trained: its evaluation settings (``(N steps)``, ``+ refine (K)``) dropped."""
+    return re.sub(r" \+ refine \(\d+\)", "", re.sub(r" \(\d+ steps\)", "", label))
+
+
+def group_name(row: dict) -> str:
+    """The sweep a run belongs to, else the folder its run folder is in."""
+    return row.get("sweep") or Path(row["run_dir"]).parent.name
+
+
+def runs(rows: list[dict]) -> list[dict]:
+    """One record per trained run of the rows (``encoder`` set) that has a metrics.csv: group
+    (sweep), env, label, seed, scale, run folder, ``train`` and ``val`` ({epoch: loss}, maybe
+    empty), ordered by group, env, label and seed."""
+    first: dict[str, dict] = {}
+    for r in rows:
+        if r.get("encoder") and r["run_dir"] not in first:
+            first[r["run_dir"]] = r
+    out = []
+    for run_dir, r in first.items():
+        path = Path(run_dir) / METRICS
+        if not path.is_file():
+            continue
+        losses = read_losses(path)
+        out.append({"group": group_name(r), "env": r["env"], "label": train_label(r["label"]), "seed": r.get("seed"),
+                    "scale": r.get("scale") or "", "run": Path(run_dir).name, "run_dir": run_dir,
+                    "train": losses.get("train", {}), "val": losses.get("val", {})})
+    return sorted(out, key=lambda c: (c["group"], env_key(c["env"]), c["label"],
+                                      c["seed"] if c["seed"] is not None else -1, c["run"]))

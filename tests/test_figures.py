@@ -1,0 +1,111 @@
+"""The figures people look at, read back through their matplotlib objects: the ODE-step curves
+(step counts as log-x ticks, a marker per step count, interval bands), the per-template grouped
+bars (error bars, n on every bar, a stub for a zero rate) and the learning curves (one colour
+per label, val solid, train dashed, log y). The data come from tests/test_report.py's
+synthetic runs root."""
+
+from __future__ import annotations
+
+import matplotlib
+import numpy as np
+import pytest
+from matplotlib.collections import PathCollection, PolyCollection
+from matplotlib.container import ErrorbarContainer
+
+from reports import figures, views
+from reports.gather import gather
+from test_report import EPOCHS, classical_root, learned_run, synthetic  # noqa: F401 (synthetic: a fixture)
+
+matplotlib.use("Agg")
+
+
+@pytest.fixture
+def drawn(monkeypatch) -> dict:
+    """The figures saved while the test runs, by name."""
+    kept, save = {}, figures.save_figure
+
+    def keep(fig, folder, name, dpi=110):
+        kept[name] = fig
+        return save(fig, folder, name, dpi)
+
+    monkeypatch.setattr(figures, "save_figure", keep)
+    return kept
+
+
+def legend_texts(ax) -> list[str]:
+    return [t.get_text() for t in ax.get_legend().get_texts()]
+
+
+def test_ode_steps_ticks_are_the_step_counts_with_markers_and_bands(synthetic, drawn, tmp_path) -> None:  # noqa: F811
+    rows = views.at_scale(gather(synthetic).rows, "cpu")
+    result = figures.ode_steps(rows, tmp_path)
+    linear, dubins = drawn["ode_steps"].axes
+    assert linear.get_title() == "linear" and linear.get_xscale() == "log"
+    assert [t.get_text() for t in linear.get_xticklabels()] == ["1", "2", "5", "10", "25", "50", "100"]
+    assert list(linear.get_xticks(minor=True)) == []
+    assert [t.get_text() for t in dubins.get_xticklabels()] == ["2", "100"]  # its run's and the paper's points
+    points = [r for r in result.records if (r["env"], r["series"]) == ("linear", "gcn+flow")]
+    assert [p["ode_steps"] for p in points] == [1, 2, 5, 10, 25, 50, 100]
+    val, train = [line for line in linear.lines if line.get_marker() in ("o", "s")]  # not the error bars' caps
+    assert (val.get_linestyle(), val.get_marker(), train.get_linestyle(), train.get_marker()) == ("-", "o", "--", "s")
+    assert list(val.get_xdata()) == [1, 2, 5, 10, 25, 50, 100]
+    assert list(val.get_ydata()) == pytest.approx([p["val"] for p in points])
+    (band,) = [c for c in linear.collections if isinstance(c, PolyCollection)]  # the val interval
+    ys = band.get_paths()[0].vertices[:, 1]
+    assert ys.min() == pytest.approx(min(p["val_ci"][0] for p in points))
+    assert ys.max() == pytest.approx(max(p["val_ci"][1] for p in points))
+    assert len([c for c in linear.containers if isinstance(c, ErrorbarContainer)]) == 1  # the train interval
+    assert legend_texts(linear) == ["gcn+flow", "val (band: 95% CI)", "train (bars: 95% CI)"]
+    assert "paper TeLoGraF val" in legend_texts(dubins)
+
+
+def test_template_bars_group_labels_with_error_bars_and_n(synthetic, drawn, tmp_path) -> None:  # noqa: F811
+    rows = views.at_scale(gather(synthetic).rows, "cpu")
+    result = figures.templates_bars(rows, tmp_path)
+    assert [p.name for p in result.paths] == ["templates_bars.pdf", "templates_bars.png"]
+    fig = drawn["templates_bars"]
+    linear = [ax for ax in fig.axes if ax.get_title() == "linear"][0]
+    recs = [r for r in result.records if r["env"] == "linear"]
+    assert [t.get_text() for t in linear.get_xticklabels()] == ["I single", "II multi", "III sequential", "IV partial"]
+    assert legend_texts(linear) == [r["label"] for r in recs]
+    assert len([c for c in linear.containers if isinstance(c, ErrorbarContainer)]) == len(recs)
+    # n on every bar, label by label, template by template
+    assert [t.get_text() for t in linear.texts] == [f"n={r[f'{t}_n']}" for r in recs for t in views.TEMPLATES]
+    (gcn,) = [r for r in recs if r["label"] == "gcn+flow (10 steps)"]
+    assert gcn["single_n"] == 10  # both seeds pooled
+    heights = [bar.get_height() for bar in linear.patches]
+    assert heights == pytest.approx([r[t] for r in recs for t in views.TEMPLATES])
+
+
+def test_a_zero_template_rate_is_a_stub_under_its_interval(tmp_path, drawn) -> None:
+    learned_run(tmp_path, "zero", "linear", "gcn", "flow", evals=[("", 10, 0, {"val": (0.0, 0.1)})])
+    result = figures.templates_bars(gather(tmp_path / "runs").rows, tmp_path / "o")
+    (rec,) = result.records
+    assert [rec[t] for t in views.TEMPLATES] == [0.0] * 4 and rec["single_ci"][1] > 0.4
+    (ax,) = drawn["templates_bars"].axes
+    (stubs,) = [c for c in ax.collections if isinstance(c, PathCollection)]
+    assert np.allclose(stubs.get_offsets()[:, 1], 0) and len(stubs.get_offsets()) == 4
+    assert [t.get_text() for t in ax.texts] == ["n=5"] * 4
+
+
+def test_learning_curves_one_colour_per_label_val_solid_train_dashed(synthetic, drawn, tmp_path) -> None:  # noqa: F811
+    result = figures.learning_curves(gather(synthetic).rows, tmp_path)
+    linear, dubins = drawn["learning_curves"].axes[:2]
+    assert (linear.get_title(), dubins.get_title()) == ("runs: linear", "runs: dubins")
+    assert linear.get_yscale() == "log"  # 2.2 down to 0.3: more than a factor of 5
+    runs = [c for c in result.records if c["env"] == "linear"]
+    assert len(linear.lines) == 2 * len(runs) and len(dubins.lines) == 2
+    assert {line.get_linestyle() for line in linear.lines} == {"-", "--"}
+    assert all(len(line.get_xdata()) == EPOCHS for line in linear.lines)
+    colours = {}
+    for c, (val, train) in zip(runs, zip(linear.lines[::2], linear.lines[1::2])):
+        assert (val.get_linestyle(), train.get_linestyle()) == ("-", "--") and val.get_color() == train.get_color()
+        colours.setdefault(c["label"], set()).add(val.get_color())
+    assert all(len(v) == 1 for v in colours.values()) and len({next(iter(v)) for v in colours.values()}) == len(colours)
+    assert "gcn+flow (2 runs)" in legend_texts(linear) and legend_texts(linear)[-2:] == ["val", "train"]
+
+
+def test_classical_methods_have_no_learning_curves(tmp_path) -> None:
+    root = classical_root(tmp_path / "runs")
+    result = figures.learning_curves(gather(root).rows, tmp_path / "o")
+    assert result.paths is None and "logs/metrics.csv" in result.reason
