@@ -8,7 +8,6 @@ best by val loss), ``results.json`` and ``eval.csv``; wandb writes under ``wandb
 from __future__ import annotations
 
 import difflib
-import inspect
 import logging
 import subprocess
 from pathlib import Path
@@ -16,16 +15,14 @@ from pathlib import Path
 import torch
 from omegaconf import DictConfig, OmegaConf, open_dict
 
-import backbones
-import encoders
-import envs
 from ablate import config_rules, run_folder
-from ablate.config import CONFIG_DIR, ConfigError, compose, group_kwargs, merge_typed, model_name
+from ablate.config import ConfigError, compose, merge_typed, model_name
 from ablate.data import generate
-from ablate.data.module import Normalizer, STLDataModule, load_dataset
+from ablate.data.module import load_dataset
 from ablate.data.shards import read_json, write_json, write_text
 from ablate.evaluate import eval_specs, evaluate, summarize, write_results
-from ablate.methods.learned import Learned, LearnedConfig
+from ablate.factory import (  # noqa: F401  (re-exported: where callers found them)
+    build_planner, data_module, dataset_root, eval_device, learned_config, learned_method)
 from ablate.planner import Planner
 from ablate.precision import trainer_precision
 from ablate.progress import epoch_lines, on_terminal
@@ -39,41 +36,6 @@ def run_dir(cfg: DictConfig) -> Path:
         return Path(cfg.run.dir)
     name = f"{cfg.encoder.name}-{model_name(cfg.backbone.name, cfg.model.net)}-{cfg.env.name}-{cfg.scale}-s{cfg.seed}"
     return generate.ablate_home() / "runs" / name
-
-
-def dataset_root(cfg: DictConfig) -> Path:
-    """The configured dataset folder, generated first if these settings have none yet."""
-    if cfg.data.path:
-        return Path(cfg.data.path)
-    return generate.run(generate.env_defaults(generate.DataConfig(
-        env=cfg.env.name, n_specs=cfg.data.n_specs, demos_per_spec=cfg.data.demos_per_spec,
-        seed=cfg.data.seed, workers=cfg.data.workers)), wait=True)  # sweep cells may share one dataset
-
-
-def build_planner(cfg: DictConfig, stats: dict) -> tuple[Planner, object]:
-    """The planner a config describes (the one factory that composes an encoder, a backbone
-    and an env's dimensions) and its env.
-
-    Backbone keys added since a run was made get their group file's defaults (an old run's
-    ``config.yaml`` builds the model its weights fit). A backbone with a ``score_encoder`` key
-    (ltldog) gets that encoder built here, ``hidden`` = ``out_dim`` = ``score_hidden`` and
-    ``layers`` = ``score_layers`` where the encoder takes layers, and the env's ``positions``."""
-    env = envs.make(cfg.env.name)
-    encoder = encoders.make(cfg.encoder.name, **group_kwargs(cfg.encoder))
-    defaults = OmegaConf.load(CONFIG_DIR / "backbone" / f"{cfg.backbone.name}.yaml")
-    kwargs = group_kwargs(OmegaConf.merge(defaults, cfg.backbone))
-    if "score_encoder" in kwargs:
-        name, layers, width = kwargs.pop("score_encoder"), kwargs.pop("score_layers"), kwargs["score_hidden"]
-        takes = inspect.signature(encoders.ENCODERS[name]).parameters if name in encoders.ENCODERS else {}
-        sizes = {"hidden": width, "out_dim": width, **({"layers": layers} if "layers" in takes else {})}
-        kwargs.update(score_encoder=encoders.make(name, **sizes), positions=env.positions)
-    backbone = backbones.make(
-        cfg.backbone.name, channels=env.state_dim + env.control_dim, horizon=env.horizon,
-        cond_dim=encoder.out_dim + cfg.model.x0_dim, dim=cfg.model.dim, net=cfg.model.net, **kwargs)
-    planner = Planner(encoder, backbone, Normalizer(stats), env.state_dim, env.control_dim,
-                      x0_dim=cfg.model.x0_dim, lr=cfg.optim.lr, final_lr=cfg.optim.final_lr,
-                      decay_fraction=cfg.optim.decay_fraction)
-    return planner, env
 
 
 def _git_commit() -> str:
@@ -117,14 +79,13 @@ def fit(overrides: list[str]) -> Path | None:
     manifest, _, _ = load_dataset(root)
     if manifest["settings"]["env"] != cfg.env.name:
         raise ValueError(f"{root} holds {manifest['settings']['env']} data, but env={cfg.env.name}")
-    precision = trainer_precision(cfg.trainer.precision, _device(cfg))  # "auto" -> what this machine runs
+    precision = trainer_precision(cfg.trainer.precision, eval_device(cfg))  # "auto" -> what this machine runs
     cfg = OmegaConf.merge(cfg, {"data": {"path": str(root)}, "trainer": {"precision": precision},
                                 "run": {"dir": str(folder)}})  # what the run reads and does from now on
     planner, env = build_planner(cfg, manifest["stats"])
     if cfg.trainer.compile:
         compile_for_training(planner.backbone)
-    module = STLDataModule(root, batch_size=cfg.trainer.batch_size, featurize=type(planner.encoder).featurize,
-                           collate=type(planner.encoder).collate, num_workers=cfg.trainer.num_workers)
+    module = data_module(cfg, root, planner)
     if not extra:
         folder.mkdir(parents=True, exist_ok=True)
         if checkpoint is not None:  # the rows of the epoch that was cut short are trained again
@@ -148,7 +109,7 @@ def fit(overrides: list[str]) -> Path | None:
         _finish_wandb(trainer)
     if not trainer.is_global_zero:  # a DDP worker: rank 0 evaluates and reports
         return None
-    evaluate_run(folder, planner=planner.to(_device(cfg)), env=env, cfg=cfg)
+    evaluate_run(folder, planner=planner.to(eval_device(cfg)), env=env, cfg=cfg)
     return folder
 
 
@@ -179,19 +140,6 @@ def _finish_wandb(trainer) -> None:
             logger.experiment.finish()
 
 
-def _device(cfg: DictConfig) -> torch.device:
-    """Where a run's planner evaluates and plans (and what ``precision: auto`` is chosen for):
-    ``eval.device`` (cpu | cuda | auto). auto: CUDA where available, but the CPU for a run
-    trained with ``trainer.accelerator`` cpu (or mps), as before the key existed. cuda on a
-    machine without CUDA is refused in one line naming eval.device."""
-    from ablate.solver import resolve_device
-
-    setting = OmegaConf.select(cfg, "eval.device", default="auto")
-    if setting == "auto" and cfg.trainer.accelerator not in ("auto", "gpu", "cuda"):
-        setting = "cpu"
-    return resolve_device(setting, "eval.device")
-
-
 def load_run(folder: Path) -> tuple[DictConfig, Planner, object]:
     """Config, planner (weights of the last checkpoint, ``weights_only``) and env of a run."""
     folder = Path(folder)
@@ -210,7 +158,7 @@ def load_run(folder: Path) -> tuple[DictConfig, Planner, object]:
     except RuntimeError as exc:  # e.g. a config.yaml that no longer describes these weights
         raise run_folder.CheckpointError(f"{folder / 'checkpoints' / 'last.ckpt'}: does not fit the model that "
                                          f"{folder / 'config.yaml'} describes: {str(exc).splitlines()[0]}") from None
-    return cfg, planner.to(_device(cfg)), env
+    return cfg, planner.to(eval_device(cfg)), env
 
 
 def compose_eval(cfg: DictConfig, overrides: list[str]) -> DictConfig:
@@ -232,14 +180,6 @@ def compose_eval(cfg: DictConfig, overrides: list[str]) -> DictConfig:
     return merged
 
 
-def learned_config(section: DictConfig) -> LearnedConfig:
-    """The sampling and refinement settings of an ``eval`` config section."""
-    return LearnedConfig(samples=section.samples, ode_steps=section.ode_steps, refine_steps=section.refine_steps,
-                         refine_keep=section.refine_keep, refine_lr=section.refine_lr,
-                         refine_stop_rho=section.refine_stop_rho, refine_check_every=section.refine_check_every,
-                         precision=section.precision)
-
-
 def evaluate_run(folder: Path, planner=None, env=None, cfg: DictConfig | None = None,
                  overrides: list[str] = (), tag: str = "") -> dict:
     """Evaluate a run (its config's ``eval`` section, overridable) and write its results."""
@@ -253,8 +193,11 @@ def evaluate_run(folder: Path, planner=None, env=None, cfg: DictConfig | None = 
                          "nothing evaluated; retrain (e.g. with a lower optim.lr)")
     _, specs, demos = load_dataset(dataset_root(cfg))
     items = [it for split in cfg.eval.splits for it in eval_specs(specs, demos, split, cfg.eval.n_specs)]
-    method = Learned(env, planner.eval(), learned_config(cfg.eval))
+    method = learned_method(cfg, planner, env)
     rows = evaluate(method, env, items, cfg.eval.ood, cfg.seed)
     summary = summarize(rows)
     write_results(folder, rows, summary, OmegaConf.to_container(cfg.eval), tag)
     return summary  # the commands print the rates (once)
+
+
+_device = eval_device  # the old name, for callers outside the package

@@ -18,8 +18,7 @@ from pathlib import Path
 import torch
 from omegaconf import OmegaConf
 
-import envs
-from ablate.config import ConfigError, apply_overrides, compose
+from ablate.config import ConfigError, compose
 from ablate.data import generate
 from ablate.data.module import load_dataset
 from ablate.evaluate import eval_specs, evaluate, summarize, write_results
@@ -50,18 +49,18 @@ def split_overrides(overrides: list[str]) -> tuple[list[str], list[str], list[st
 
 def evaluate_method(name: str, overrides: list[str], tag: str = "") -> tuple[Path, dict]:
     """Evaluate the classical method ``name``; returns its folder and per-split summary."""
-    from ablate.fit import _device, compose_eval, dataset_root
+    from ablate.factory import build_env, classical_method, dataset_root, eval_device
+    from ablate.fit import compose_eval
 
     if name not in METHODS or name == "learned":
         choices = sorted(set(METHODS) - {"learned"})
         raise ConfigError(f"unknown method {name!r}; choose one of {choices} (or run=<a trained run folder>)")
-    cls = METHODS[name]
     run, evals, rest = split_overrides(overrides)
     cfg = compose_eval(compose(run), evals)
-    device = _device(cfg)  # eval.device; cuda without CUDA is refused here, before any work
-    env = envs.make(cfg.env.name)
-    settings = apply_overrides(cls.defaults(env), rest)
-    method = cls(env, settings)
+    device = eval_device(cfg)  # eval.device; cuda without CUDA is refused here, before any work
+    env = build_env(cfg)
+    method = classical_method(name, env, rest)
+    settings = method.config
     folder = Path(cfg.run.dir) if cfg.run.dir else generate.ablate_home() / "runs" / f"{name}-{cfg.env.name}-s{cfg.seed}"
     refuse_other_method(folder, name, cfg.env.name)
     folder.mkdir(parents=True, exist_ok=True)

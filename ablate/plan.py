@@ -6,7 +6,7 @@ import math
 import re
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Optional
 
 import torch
 
@@ -22,8 +22,8 @@ class PlanConfig:
     # initial state [x, y] or the full state. Typed Any so that a bad value (x0=abc) reaches
     # check_config, which says what x0 must be, instead of an OmegaConf type error.
     x0: Any = None
-    samples: int = 256
-    ode_steps: int = 10
+    samples: Optional[int] = None  # default: the run's eval.samples
+    ode_steps: Optional[int] = None  # default: the run's eval.ode_steps
     precision: str = "auto"  # sampling: auto | bf16 | fp32
     device: str = "auto"  # auto: the run's (its eval.device: cuda where available) | cpu | cuda
     show: int = 8  # best rollouts drawn
@@ -62,6 +62,8 @@ def check_config(config: PlanConfig) -> list[float]:
     one-line ValueError names the key, its value and what is allowed."""
     for key, least in _COUNTS.items():
         value = getattr(config, key)
+        if value is None:  # the run's own setting
+            continue
         if isinstance(value, bool) or not isinstance(value, int) or value < least:
             raise ValueError(f"{key} must be an integer >= {least}, got {value!r}")
     if not 0 <= config.seed < _SEEDS:
@@ -89,7 +91,9 @@ def plan(text: str, config: PlanConfig) -> tuple[Path, float, str]:
 
     from ablate.fit import load_run
 
-    _, planner, env = load_run(Path(config.run))
+    cfg, planner, env = load_run(Path(config.run))
+    samples = config.samples or cfg.eval.samples
+    steps = config.ode_steps or cfg.eval.ode_steps
     if config.device != "auto":
         planner = planner.to(resolve_device(config.device, "device"))
     planar = env.scene.dim == 2  # the state starts with the (x, y) the predicates read
@@ -103,7 +107,7 @@ def plan(text: str, config: PlanConfig) -> tuple[Path, float, str]:
     cond = enc.to_device(enc.collate([enc.featurize(formula)]))
     generator = torch.Generator(device=planner.device).manual_seed(config.seed)
     dtype = sampling_dtype(config.precision, planner.device)
-    controls, predicted = planner.sample(cond, x0, config.samples, config.ode_steps, generator=generator, dtype=dtype)
+    controls, predicted = planner.sample(cond, x0, samples, steps, generator=generator, dtype=dtype)
     ranked = rank_plans(formula, env, x0, controls, predicted)  # as ablate eval ranks and scores
     states, order = ranked.planned, ranked.order[: config.show]  # NaN last
     best, executed = best_score(formula, env, x0, controls, predicted, ranked)

@@ -81,8 +81,8 @@ def write_scenes(folder: Path, n: int, overrides: list[str] = (), show: int = SH
     ``overrides`` (``ablate eval`` keys; split defaults to val) and write them; returns the
     file. Nothing else of the run is touched (no results file is written)."""
     from ablate.data.module import load_dataset
-    from ablate.fit import compose_eval, dataset_root, learned_config, load_run
-    from ablate.methods.learned import Learned
+    from ablate.factory import dataset_root, learned_method
+    from ablate.fit import compose_eval, load_run
 
     if isinstance(n, bool) or not isinstance(n, int) or n < 1:
         raise ValueError(f"scenes must be a whole number >= 1, got {n!r}")
@@ -94,7 +94,7 @@ def write_scenes(folder: Path, n: int, overrides: list[str] = (), show: int = SH
     items = [it for split in cfg.eval.splits for it in eval_specs(specs, demos, split, n)][:n]
     if not items:
         raise ValueError(f"{dataset_root(cfg)}: no {'/'.join(cfg.eval.splits)} specification with a demonstration")
-    method = Learned(env, planner.eval(), learned_config(cfg.eval))
+    method = learned_method(cfg, planner, env)
     scenes = plan_scenes(method, env, items, cfg.eval.ood, cfg.seed, show)
     path = scenes_path(folder, overrides)
     write_json(path, {"run": str(folder.resolve()), "env": env.name, "seed": cfg.seed,

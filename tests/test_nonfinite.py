@@ -214,7 +214,8 @@ class _Linear2D:
 def _fake_run(monkeypatch, states):
     env = _Linear2D(states)
     fit = types.ModuleType("ablate.fit")
-    fit.load_run = lambda folder: (None, _Planner(states), env)
+    cfg = types.SimpleNamespace(eval=types.SimpleNamespace(samples=len(states), ode_steps=1))  # the run's
+    fit.load_run = lambda folder: (cfg, _Planner(states), env)
     monkeypatch.setitem(sys.modules, "ablate.fit", fit)  # no Lightning import, no run folder
     return env
 

@@ -104,7 +104,7 @@ def register_plan(subs) -> None:
     p = subs.add_parser("plan", help='plan for a typed specification and draw it '
                         '(ablate plan "F[0,40] circle(2, 2, 0.6)" run=DIR x0=[-3,-3])')
     p.add_argument("formula", help="STL text")
-    p.add_argument("overrides", nargs="*", help="run=DIR x0=[x,y] samples=256 ode_steps=10 show=8 out=PNG")
+    p.add_argument("overrides", nargs="*", help="run=DIR x0=[x,y] samples=N ode_steps=N (default: the run's eval settings) show=8 out=PNG")
     p.set_defaults(func=run_plan)
 
 

@@ -167,7 +167,7 @@ def prepare_data(cells: list[Cell]) -> None:
     checked (:func:`check_settings`); a cell whose data settings still do not compose is left
     to fail on its own, with its log."""
     from ablate.config import compose
-    from ablate.fit import dataset_root
+    from ablate.factory import dataset_root
     from ablate.method_eval import RUN_KEYS
 
     seen = set()

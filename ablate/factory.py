@@ -1,0 +1,103 @@
+"""The one place a resolved config becomes objects: the env, the dataset folder, the planner
+(an encoder and a backbone composed), its data module, and the methods ``ablate eval`` runs.
+
+Every command (``fit``, ``eval``, ``plan``, ``compare``, ``sweep``, the example scenes) builds
+through these functions, so each default and each composition rule lives here once.
+"""
+
+from __future__ import annotations
+
+import inspect
+from pathlib import Path
+
+import torch
+from omegaconf import DictConfig, OmegaConf
+
+import backbones
+import encoders
+import envs
+from ablate.config import CONFIG_DIR, apply_overrides, group_kwargs
+from ablate.data import generate
+from ablate.data.module import Normalizer, STLDataModule
+from ablate.methods.base import METHODS, Method
+from ablate.methods.learned import Learned, LearnedConfig
+from ablate.planner import Planner
+from ablate.solver import resolve_device
+
+
+def build_env(cfg: DictConfig):
+    """The env ``env.name`` names."""
+    return envs.make(cfg.env.name)
+
+
+def dataset_root(cfg: DictConfig) -> Path:
+    """The configured dataset folder, generated first if these settings have none yet."""
+    if cfg.data.path:
+        return Path(cfg.data.path)
+    return generate.run(generate.env_defaults(generate.DataConfig(
+        env=cfg.env.name, n_specs=cfg.data.n_specs, demos_per_spec=cfg.data.demos_per_spec,
+        seed=cfg.data.seed, workers=cfg.data.workers)), wait=True)  # sweep cells may share one dataset
+
+
+def build_planner(cfg: DictConfig, stats: dict) -> tuple[Planner, object]:
+    """The planner a config describes (the one factory that composes an encoder, a backbone
+    and an env's dimensions) and its env.
+
+    Backbone keys added since a run was made get their group file's defaults (an old run's
+    ``config.yaml`` builds the model its weights fit). A backbone with a ``score_encoder`` key
+    (ltldog) gets that encoder built here, ``hidden`` = ``out_dim`` = ``score_hidden`` and
+    ``layers`` = ``score_layers`` where the encoder takes layers, and the env's ``positions``."""
+    env = build_env(cfg)
+    encoder = encoders.make(cfg.encoder.name, **group_kwargs(cfg.encoder))
+    defaults = OmegaConf.load(CONFIG_DIR / "backbone" / f"{cfg.backbone.name}.yaml")
+    kwargs = group_kwargs(OmegaConf.merge(defaults, cfg.backbone))
+    if "score_encoder" in kwargs:
+        name, layers, width = kwargs.pop("score_encoder"), kwargs.pop("score_layers"), kwargs["score_hidden"]
+        takes = inspect.signature(encoders.ENCODERS[name]).parameters if name in encoders.ENCODERS else {}
+        sizes = {"hidden": width, "out_dim": width, **({"layers": layers} if "layers" in takes else {})}
+        kwargs.update(score_encoder=encoders.make(name, **sizes), positions=env.positions)
+    backbone = backbones.make(
+        cfg.backbone.name, channels=env.state_dim + env.control_dim, horizon=env.horizon,
+        cond_dim=encoder.out_dim + cfg.model.x0_dim, dim=cfg.model.dim, net=cfg.model.net, **kwargs)
+    planner = Planner(encoder, backbone, Normalizer(stats), env.state_dim, env.control_dim,
+                      x0_dim=cfg.model.x0_dim, lr=cfg.optim.lr, final_lr=cfg.optim.final_lr,
+                      decay_fraction=cfg.optim.decay_fraction)
+    return planner, env
+
+
+def data_module(cfg: DictConfig, root: Path, planner: Planner) -> STLDataModule:
+    """Training batches of the dataset at ``root``, featurised by the planner's encoder."""
+    encoder = type(planner.encoder)
+    return STLDataModule(root, batch_size=cfg.trainer.batch_size, featurize=encoder.featurize,
+                         collate=encoder.collate, num_workers=cfg.trainer.num_workers)
+
+
+def eval_device(cfg: DictConfig) -> torch.device:
+    """Where a run's planner evaluates and plans (and what ``precision: auto`` is chosen for):
+    ``eval.device`` (cpu | cuda | auto). auto: CUDA where available, but the CPU for a run
+    trained with ``trainer.accelerator`` cpu (or mps), as before the key existed. cuda on a
+    machine without CUDA is refused in one line naming eval.device."""
+    setting = OmegaConf.select(cfg, "eval.device", default="auto")
+    if setting == "auto" and cfg.trainer.accelerator not in ("auto", "gpu", "cuda"):
+        setting = "cpu"
+    return resolve_device(setting, "eval.device")
+
+
+def learned_config(section: DictConfig) -> LearnedConfig:
+    """The sampling and refinement settings of an ``eval`` config section."""
+    return LearnedConfig(samples=section.samples, ode_steps=section.ode_steps, refine_steps=section.refine_steps,
+                         refine_keep=section.refine_keep, refine_lr=section.refine_lr,
+                         refine_stop_rho=section.refine_stop_rho, refine_check_every=section.refine_check_every,
+                         precision=section.precision)
+
+
+def learned_method(cfg: DictConfig, planner: Planner, env) -> Learned:
+    """A trained planner as the evaluation's method, with the ``eval`` section's settings."""
+    return Learned(env, planner.eval(), learned_config(cfg.eval))
+
+
+def classical_method(name: str, env, settings: list[str]) -> Method:
+    """The classical method ``name`` (grad, grad_lite, cem) with its env's defaults and the
+    ``key=value`` settings on top."""
+    cls = METHODS[name]
+    return cls(env, apply_overrides(cls.defaults(env), settings))
