@@ -323,7 +323,7 @@ def test_cli_rejects_unknown_keys_and_envs(tmp_path, capsys) -> None:
         apply_overrides(DataConfig(), ["nspecs=3"])
     assert main(["data", "env=walker", f"out={tmp_path / 'w'}"]) == 2
     err = capsys.readouterr().err
-    assert "ablate data: error:" in err and "'dubins'" in err and "'linear'" in err
+    assert "ablate data: error:" in err and "choose one of" in err and "dubins" in err and "linear" in err
 
 
 def test_other_settings_in_an_existing_folder_are_refused(linear_root, tmp_path, capsys) -> None:
