@@ -72,6 +72,10 @@ RULES: dict[str, Rule] = {
     "encoder.hidden": COUNT, "encoder.out_dim": COUNT, "encoder.layers": COUNT, "encoder.heads": COUNT,
     "encoder.ffn": COUNT, "encoder.max_len": COUNT, "encoder.attention": one_of("eager", "sdpa"),
     "encoder.dropout": ((lambda v: 0 <= v < 1), "in [0, 1)"),
+    "encoder.freeze": ((lambda v: isinstance(v, bool)), "true or false"),
+    "encoder.finetune_layers": ((lambda v: v is None or (not isinstance(v, bool) and isinstance(v, int) and v >= 1)),
+                                "null (all of the LM) or the number of its last layers to train, >= 1"),
+    "encoder.text": one_of("plain", "spelled"),
     "backbone.train_steps": COUNT, "backbone.steps": COUNT, "backbone.clip": positive(),
     "backbone.guide_steps": at_least(0), "backbone.guide_iters": at_least(0), "backbone.guide_lr": positive(),
     "backbone.guide_scale": non_negative(), "backbone.margin": non_negative(), "backbone.tau": positive(),
@@ -107,6 +111,10 @@ def check(cfg: DictConfig, prefix: str = "") -> None:
                                f"{UNET_GROUPS} (its GroupNorm groups); or use model.net=mlp")
     if not prefix and cfg.run.resume and cfg.run.overwrite:
         raise ConfigValueError("run.resume=true and run.overwrite=true: choose one (continue the run, or delete it)")
+    finetune = OmegaConf.select(cfg, "encoder.finetune_layers")
+    if not prefix and finetune is not None and OmegaConf.select(cfg, "encoder.freeze"):
+        raise ConfigValueError(f"encoder.finetune_layers={finetune}: needs encoder.freeze=false "
+                               "(with freeze=true nothing of the LM trains)")
     heads = OmegaConf.select(cfg, "encoder.heads")
     if not prefix and heads and cfg.encoder.hidden % heads:
         raise ConfigValueError(f"encoder.hidden={cfg.encoder.hidden}: must be a multiple of "

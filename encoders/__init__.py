@@ -2,14 +2,15 @@
 
 Config name = registry key = file name: ``gcn`` -> ``encoders/gcn.py`` -> ``GCNEncoder``.
 Every encoder has the same tiny interface (:class:`encoders.base.Encoder`): ``featurize`` one
-formula, ``collate`` a list of them, ``forward`` a batch to ``(B, out_dim)``. Members: GCN
-(graph), GRU and Transformer (token sequence), TreeLSTM (syntax tree) and goal (the objects only,
-for the goal-conditioned baselines).
+formula, ``collate`` a list of them, ``forward`` a batch to ``(B, out_dim)``. Members: GCN, GAT,
+GIN and graph_transformer (graph), GRU and Transformer (token sequence), TreeLSTM (syntax tree),
+lm (a pretrained sentence encoder over the formula text; its weights come with the ``lm``
+extra) and goal (the objects only, for the goal-conditioned baselines).
 """
 
 from __future__ import annotations
 
-from encoders import gcn, goal, gru, transformer, treelstm  # noqa: F401  (fill the registry)
+from encoders import gat, gcn, gin, goal, graph_transformer, gru, lm, transformer, treelstm  # noqa: F401  (fill the registry)
 from encoders.base import ENCODERS, Encoder, make, register, to_device
 
 __all__ = ["ENCODERS", "Encoder", "make", "register", "to_device"]

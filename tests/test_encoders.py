@@ -381,3 +381,100 @@ def test_sequence_tokens_are_the_documented_layout() -> None:
         tokens, lengths = cls.collate(items)
         assert lengths.tolist() == [2, 4, 1] and tokens.shape == (3, 4, 14)
         assert torch.equal(tokens[0, :2], expected[0]) and not tokens[0, 2:].any()
+
+
+# ----------------------------------------------------------------------------- #26: gat, gin, graph_transformer, lm
+
+GRAPH = ["gat", "gcn", "gin", "graph_transformer"]  # one GraphEncoder each: same features, readout
+NEW_GRAPH = ["gat", "gin", "graph_transformer"]
+
+
+def test_the_graph_encoders_share_gcns_features_depth_width_and_readout() -> None:
+    from torch_geometric.nn import GATv2Conv, GCNConv, GINConv, TransformerConv
+
+    from encoders.gcn import GraphEncoder
+
+    layer = {"gcn": GCNConv, "gat": GATv2Conv, "gin": GINConv, "graph_transformer": TransformerConv}
+    for name in GRAPH:
+        cls = ENCODERS[name]
+        assert issubclass(cls, GraphEncoder) and cls.featurize is GraphEncoder.featurize
+        assert cls.collate is GraphEncoder.collate and cls.forward is GraphEncoder.forward
+        enc = make(name)
+        assert len(enc.convs) == 4 and all(type(c) is layer[name] for c in enc.convs)
+        assert (enc.readout.in_features, enc.readout.out_features) == (256, 256)
+        h = enc.convs[0](torch.randn(3, 8), torch.tensor([[0, 1], [2, 2]]))
+        assert h.shape == (3, 256)  # 8 node features in, 256 out, in every layer after
+    assert [(c.heads, c.out_channels) for c in make("gat").convs] == [(4, 64)] * 4
+    assert [(c.heads, c.out_channels) for c in make("graph_transformer").convs] == [(4, 64)] * 4
+    assert all(c.nn[0].out_features == 256 and c.eps.item() == 0 for c in make("gin").convs)
+    for name in ("gat", "graph_transformer"):
+        with pytest.raises(ValueError, match="multiple of heads"):
+            make(name, hidden=30, heads=4)
+
+
+def test_gcn_keeps_its_state_dict_keys() -> None:
+    keys = [f"convs.{k}.{p}" for k in range(4) for p in ("bias", "lin.weight")] + ["readout.weight", "readout.bias"]
+    assert list(make("gcn").state_dict()) == keys
+
+
+def relabelled(data, rnd: random.Random):
+    """The same graph with its nodes renumbered by a random permutation."""
+    from torch_geometric.data import Data
+
+    n = data.num_nodes
+    new = torch.tensor(rnd.sample(range(n), n))  # node i becomes node new[i]
+    x = torch.empty_like(data.x)
+    x[new] = data.x
+    return Data(x=x, edge_index=new[data.edge_index], num_nodes=n)
+
+
+@pytest.mark.parametrize("name", GRAPH)
+def test_graph_encoders_ignore_the_node_numbering(name: str) -> None:
+    enc, rnd = small(name), random.Random(0)
+    for f in [*THREE, LONG, MIXED]:
+        data = enc.featurize(f)
+        batch = enc.collate([data, *(relabelled(data, rnd) for _ in range(3))])
+        with torch.no_grad():
+            out = enc(batch)
+        torch.testing.assert_close(out[1:], out[:1].expand(3, -1), atol=1e-5, rtol=0)
+
+
+@pytest.mark.parametrize("name", NEW_GRAPH)
+def test_new_graph_encoders_ignore_operand_order_hand_example(name: str) -> None:
+    out = embed(small(name), [MIXED, MIXED_PERMUTED])
+    torch.testing.assert_close(out[0], out[1], atol=1e-5, rtol=0)
+
+
+@settings(max_examples=10, deadline=None)
+@given(formulas, st.randoms(use_true_random=False))
+def test_new_graph_encoders_ignore_operand_order_random(f: Formula, rnd: random.Random) -> None:
+    g = permute(f, rnd)
+    for name in NEW_GRAPH:
+        out = embed(small(name), [f, g])
+        torch.testing.assert_close(out[0], out[1], atol=1e-5, rtol=0, msg=f"{name}: {f} vs {g}")
+
+
+@pytest.mark.parametrize("name", NEW_GRAPH)
+def test_new_graph_encoders_tell_until_sides_apart(name: str) -> None:
+    """Until is not commutative: its left operand carries the is-left feature."""
+    out = embed(small(name), [Until(0, 5, A, B), Until(0, 5, B, A)])
+    assert (out[0] - out[1]).abs().max() > 1e-4
+
+
+def test_lm_is_order_sensitive() -> None:
+    out = embed(small("lm"), [MIXED, MIXED_PERMUTED])
+    assert (out[0] - out[1]).abs().max() > 1e-4
+
+
+@pytest.mark.parametrize("name", NEW_GRAPH)
+def test_the_ood_duplication_changes_the_graph_encoders_input_and_output(name: str) -> None:
+    import numpy as np
+
+    from ablate.stl.augment import augment
+
+    enc = small(name)
+    for f in (MIXED, THREE[2]):
+        g = augment(f, 2, np.random.default_rng(0))
+        assert g != f and enc.featurize(g).num_nodes > enc.featurize(f).num_nodes
+        out = embed(enc, [f, g])
+        assert (out[0] - out[1]).abs().max() > 1e-4

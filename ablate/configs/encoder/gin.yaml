@@ -1,0 +1,4 @@
+name: gin
+hidden: 256
+out_dim: 256
+layers: 4

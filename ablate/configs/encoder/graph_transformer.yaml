@@ -1,0 +1,5 @@
+name: graph_transformer
+hidden: 256
+out_dim: 256
+layers: 4
+heads: 4
