@@ -105,7 +105,8 @@ def check(cfg: DictConfig, prefix: str = "") -> None:
         except (TypeError, ValueError):  # e.g. a string where a number is wanted (a key with a null default)
             allowed_value = False
         if not allowed_value:
-            raise ConfigValueError(f"{key}={plain}: must be {allowed}")
+            text = str(plain) if str(plain).isprintable() else repr(str(plain))
+            raise ConfigValueError(f"{key}={text}: must be {allowed}")
     if not prefix and cfg.model.net == "unet" and cfg.model.dim % UNET_GROUPS:
         raise ConfigValueError(f"model.dim={cfg.model.dim}: the U-Net (model.net=unet) needs a multiple of "
                                f"{UNET_GROUPS} (its GroupNorm groups); or use model.net=mlp")

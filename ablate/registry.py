@@ -4,7 +4,7 @@ A :class:`Registry` is a ``dict`` from names to classes (or builders). ``registe
 keyed by its ``name`` attribute or an explicit ``name=``, and refuses a name that another entry
 already has; an unknown name, looked up (``registry[name]``) or built (``registry.make(name)``),
 raises :class:`UnknownNameError`, which lists the choices and suggests the nearest one:
-``unknown encoder 'gnn'; choose one of gcn, goal, gru, transformer, treelstm (did you mean 'gcn'?)``.
+``unknown encoder 'gcm'; choose one of gat, gcn, gin, ... (did you mean 'gcn'?)``.
 ``get`` and ``in`` stay plain dict look-ups (``get`` of an unknown name is None).
 
 This module imports nothing of the project: it sits in the lowest layers, under every part

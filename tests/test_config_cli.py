@@ -34,7 +34,7 @@ def test_every_key_is_printed_with_its_value_type_and_comment(capsys) -> None:
     assert table["data.path"][:2] == ["''", "str"]
     assert table["model.dim"][0] == "16"  # the cpu scale preset's value
     assert "per split" in table["eval.n_specs"][2]  # base.yaml's comment
-    assert "one of gcn, goal, gru, transformer, treelstm" in table["encoder.name"][2]
+    assert "one of gat, gcn, gin, goal, graph_transformer, gru, lm, transformer, treelstm" in table["encoder.name"][2]
     assert "one of mlp, unet" in table["model.net"][2]
 
 
@@ -82,7 +82,7 @@ def test_groups_lists_every_groups_choices(capsys) -> None:
 def test_a_group_lists_its_choices_with_their_settings(capsys) -> None:
     assert main(["config", "encoder", "scale", "model.net"]) == 0
     out = capsys.readouterr().out
-    assert out.startswith("encoder: 5 choices, default gcn; choose one with encoder=NAME")
+    assert out.startswith("encoder: 9 choices, default gcn; choose one with encoder=NAME")
     line = next(line for line in out.splitlines() if line.strip().startswith("transformer "))
     assert "heads=2" in line and "attention=eager" in line
     assert "paper  data.n_specs=40000" in out and "The paper's sizes" in out

@@ -282,7 +282,7 @@ def test_any_encoder_is_a_score_encoder_with_its_own_features(name: str) -> None
 def test_an_unknown_score_encoder_is_refused_before_any_work() -> None:
     from ablate.config_rules import ConfigValueError
 
-    with pytest.raises(ConfigValueError, match="backbone.score_encoder=nope: must be one of gcn, goal"):
+    with pytest.raises(ConfigValueError, match="backbone.score_encoder=nope: must be one of gat, gcn, gin, goal"):
         compose([*TINY_LTLDOG, "backbone.score_encoder=nope"])
 
 

@@ -14,7 +14,7 @@ from backbones.networks import NETWORKS, make_network
 
 # registry, its kind, a misspelt name, the name it suggests, the public make of that name
 REGISTRIES = {
-    "encoders": (encoders.ENCODERS, "encoder", "gnn", "gcn", lambda name: encoders.make(name)),
+    "encoders": (encoders.ENCODERS, "encoder", "gcm", "gcn", lambda name: encoders.make(name)),
     "backbones": (backbones.BACKBONES, "backbone", "flw", "flow", lambda name: backbones.make(name)),
     "envs": (envs.ENVS, "env", "linaer", "linear", lambda name: envs.make(name)),
     "methods": (methods.METHODS, "method", "gard", "grad", lambda name: methods.make(name, envs.make("linear"))),

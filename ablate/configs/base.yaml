@@ -2,7 +2,7 @@
 # line; a bare group name (encoder=treelstm) selects configs/<group>/<name>.yaml.
 seed: 0
 scale: cpu            # preset applied first: cpu (small, minutes on a laptop) or paper
-encoder: gcn          # group: gcn | gru | transformer | treelstm | goal
+encoder: gcn          # group: gcn | gat | gin | graph_transformer | gru | transformer | treelstm | lm | goal
 backbone: flow        # group: flow | ddpm | ctg | ltldog
 env: linear           # group: linear | dubins | pointmaze | antmaze | panda (mazes: pip install -e ".[maze]"; panda: ".[panda]")
 data:

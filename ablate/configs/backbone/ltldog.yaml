@@ -9,7 +9,7 @@ guide_steps: 10     # guide during the last guide_steps Euler steps
 guide_iters: 3      # gradient steps per guided Euler step
 guide_lr: 0.1
 guide_scale: 1.0    # 0 reproduces the unguided samples exactly
-score_encoder: gcn  # its formula encoder: any encoder (gcn, goal, gru, transformer, treelstm)
+score_encoder: gcn  # its formula encoder: any encoder (gcn, gat, gin, graph_transformer, goal, gru, transformer, treelstm, lm)
 score_hidden: 64    # width of the score predictor (score encoder's hidden and output, conv, MLP)
 score_layers: 3     # layers of the score encoder (where it takes layers; treelstm has none)
 score_clip: 1.0     # labels: exact robustness clipped to [-score_clip, score_clip]
