@@ -66,6 +66,8 @@ RULES: dict[str, Rule] = {
     "eval.refine_stop_rho": ((lambda v: v is None or math.isfinite(v)), "a finite number (or null)"),
     "eval.refine_check_every": COUNT, "eval.precision": one_of("auto", "bf16", "fp32"),
     "eval.splits": (_splits, "a non-empty list of distinct splits from train, val"),
+    "data.device": ((lambda v: v in ("auto", "cpu") or (v == "cuda" and torch.cuda.is_available())),
+                    "auto or cpu, or cuda where torch sees a CUDA device (torch.cuda.is_available())"),
     "eval.device": ((lambda v: v in ("auto", "cpu") or (v == "cuda" and torch.cuda.is_available())),
                     "auto or cpu, or cuda where torch sees a CUDA device (torch.cuda.is_available())"),
     "logger.wandb": one_of("online", "offline", "disabled"),

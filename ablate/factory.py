@@ -36,7 +36,8 @@ def dataset_root(cfg: DictConfig) -> Path:
         return Path(cfg.data.path)
     return generate.run(generate.env_defaults(generate.DataConfig(
         env=cfg.env.name, n_specs=cfg.data.n_specs, demos_per_spec=cfg.data.demos_per_spec,
-        seed=cfg.data.seed, workers=cfg.data.workers)), wait=True)  # sweep cells may share one dataset
+        seed=cfg.data.seed, workers=cfg.data.workers, device=OmegaConf.select(cfg, "data.device", default="auto"))),
+        wait=True)  # sweep cells may share one dataset
 
 
 def build_planner(cfg: DictConfig, stats: dict) -> tuple[Planner, object]:

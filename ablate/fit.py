@@ -187,6 +187,7 @@ def evaluate_run(folder: Path, planner=None, env=None, cfg: DictConfig | None = 
         cfg, planner, env = load_run(folder)
     if overrides:
         cfg = compose_eval(cfg, overrides)
+        planner = planner.to(eval_device(cfg))  # an eval.device override is where it runs
     bad = [name for name, p in planner.named_parameters() if not torch.isfinite(p).all()]
     if bad:
         raise ValueError(f"{folder}: the model's weights are not finite ({len(bad)} tensors, e.g. {bad[0]}): "

@@ -256,3 +256,25 @@ def test_no_eval_value_gives_anything_but_a_one_line_value_error(key, value):
         assert str(exc) and "\n" not in str(exc)
     else:
         OmegaConf.to_container(cfg, resolve=True)
+
+
+def test_fit_builds_its_dataset_on_data_device(monkeypatch):
+    import ablate.factory as factory
+
+    seen = {}
+    monkeypatch.setattr(factory.generate, "run", lambda config, wait=False: seen.update(device=config.device) or "x")
+    factory.dataset_root(compose(["data.device=cpu"]))
+    assert seen == {"device": "cpu"}
+    if not torch.cuda.is_available():
+        with pytest.raises(ValueError, match=r"data.device=cuda: must be auto or cpu, or cuda where torch sees"):
+            compose(["data.device=cuda"])
+
+
+def test_an_eval_device_override_moves_the_planner(finished_run, tmp_path, monkeypatch):
+    import ablate.fit as fit
+
+    run = copy_of(finished_run, tmp_path)
+    moved = []
+    monkeypatch.setattr(fit, "eval_device", lambda cfg: moved.append(cfg.eval.device) or torch.device("cpu"))
+    fit.evaluate_run(run, overrides=["device=cpu", "n_specs=1", "samples=2", "ode_steps=1", "split=val"], tag="-d")
+    assert "cpu" in moved and (run / "results-d.json").exists()

@@ -11,6 +11,7 @@ data:
   demos_per_spec: 2
   seed: 0
   workers: 2
+  device: auto        # where the demonstration solver runs if the dataset is made: auto (cuda where available) | cpu | cuda
 model:
   net: unet           # the backbone's network: unet (the paper's temporal U-Net) | mlp (residual MLP, far cheaper per call)
   dim: 32             # base width: U-Net channels dim x (1, 2, 4, 8); MLP hidden width 16 x dim
