@@ -55,6 +55,7 @@ from ablate.data.shards import (
     write_json,
     write_shard,
 )
+from ablate.naming import ablate_home  # noqa: F401  (generate.ablate_home: its callers' name)
 from ablate.solver import DEVICES, DeviceError, SolverConfig, resolve_device, solve
 from ablate.stl.templates import TEMPLATES
 from envs.base import Solution
@@ -131,11 +132,6 @@ def data_config(overrides: list[str]) -> DataConfig:
     then the overrides (so ``solver.starts=8`` still wins over the env's)."""
     env = apply_overrides(DataConfig(), [o for o in overrides if o.split("=", 1)[0] == "env"]).env
     return apply_overrides(env_defaults(DataConfig(env=env)), overrides)
-
-
-def ablate_home() -> Path:
-    """Root for data and runs: ``$ABLATE_HOME``, default ``~/.cache/ablate``."""
-    return Path(os.environ.get("ABLATE_HOME", Path.home() / ".cache" / "ablate"))
 
 
 def dataset_dir(config: DataConfig) -> Path:
