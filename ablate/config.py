@@ -16,6 +16,7 @@ from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
 from ablate import config_rules
+from ablate.config_rules import first_line, shown
 from ablate.naming import model_name  # noqa: F401  (re-exported: it lives where reports can import it)
 
 T = TypeVar("T")
@@ -119,12 +120,6 @@ def compose(overrides: Sequence[str] = ()) -> DictConfig:
     return merged
 
 
-def shown(text) -> str:
-    """A value as an error quotes it: as typed where printable, else escaped (one line)."""
-    text = str(text)
-    return text if text.isprintable() else repr(text)
-
-
 def parse_value(key: str, text: str) -> DictConfig:
     """One ``key=text`` override as a config; the value is plain YAML: interpolations
     (``${...}``) and text YAML cannot read are refused, naming the key."""
@@ -133,7 +128,7 @@ def parse_value(key: str, text: str) -> DictConfig:
     try:
         return OmegaConf.from_dotlist([f"{key}={text}"])
     except (OmegaConfBaseException, yaml.YAMLError) as exc:
-        reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        reason = first_line(exc)
         raise ConfigError(f"{key}={shown(text)}: not a readable value ({reason})") from None
 
 
@@ -149,7 +144,7 @@ def merge_typed(cfg: DictConfig, dotted: Sequence[tuple[str, str]]) -> DictConfi
         except (OmegaConfBaseException, TypeError, ValueError) as exc:  # e.g. a mapping where a list is
             if isinstance(exc, ConfigError):
                 raise
-            reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+            reason = first_line(exc)
             raise ConfigError(f"{key}={shown(text)}: {reason}") from None
     for key, text in dict(dotted).items():  # the last value of each key: the one in use
         old, new = OmegaConf.select(cfg, key), OmegaConf.select(merged, key)

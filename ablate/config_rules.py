@@ -49,6 +49,8 @@ def _splits(value) -> bool:
 
 
 COUNT = at_least(1)
+DEVICE: Rule = ((lambda v: v in ("auto", "cpu") or (v == "cuda" and torch.cuda.is_available())),
+                "auto or cpu, or cuda where torch sees a CUDA device (torch.cuda.is_available())")
 RULES: dict[str, Rule] = {
     "seed": at_least(0),
     "data.n_specs": COUNT, "data.demos_per_spec": COUNT, "data.seed": at_least(0), "data.workers": COUNT,
@@ -66,10 +68,8 @@ RULES: dict[str, Rule] = {
     "eval.refine_stop_rho": ((lambda v: v is None or math.isfinite(v)), "a finite number (or null)"),
     "eval.refine_check_every": COUNT, "eval.precision": one_of("auto", "bf16", "fp32"),
     "eval.splits": (_splits, "a non-empty list of distinct splits from train, val"),
-    "data.device": ((lambda v: v in ("auto", "cpu") or (v == "cuda" and torch.cuda.is_available())),
-                    "auto or cpu, or cuda where torch sees a CUDA device (torch.cuda.is_available())"),
-    "eval.device": ((lambda v: v in ("auto", "cpu") or (v == "cuda" and torch.cuda.is_available())),
-                    "auto or cpu, or cuda where torch sees a CUDA device (torch.cuda.is_available())"),
+    "data.device": DEVICE,
+    "eval.device": DEVICE,
     "logger.wandb": one_of("online", "offline", "disabled"),
     "encoder.hidden": COUNT, "encoder.out_dim": COUNT, "encoder.layers": COUNT, "encoder.heads": COUNT,
     "encoder.ffn": COUNT, "encoder.max_len": COUNT, "encoder.attention": one_of("eager", "sdpa"),
@@ -86,6 +86,18 @@ RULES: dict[str, Rule] = {
     "backbone.noise_max": non_negative(), "backbone.score_weight": non_negative(),
     "backbone.score_margin": non_negative(),
 }
+
+
+def first_line(exc: BaseException) -> str:
+    """An exception's message as one line (its type's name where it has none)."""
+    text = str(exc).strip()
+    return text.splitlines()[0] if text else type(exc).__name__
+
+
+def shown(value) -> str:
+    """A value as an error quotes it: as typed where printable, else escaped (one line)."""
+    text = str(value)
+    return text if text.isprintable() else repr(text)
 
 
 class ConfigValueError(ValueError):
@@ -107,8 +119,7 @@ def check(cfg: DictConfig, prefix: str = "") -> None:
         except (TypeError, ValueError):  # e.g. a string where a number is wanted (a key with a null default)
             allowed_value = False
         if not allowed_value:
-            text = str(plain) if str(plain).isprintable() else repr(str(plain))
-            raise ConfigValueError(f"{key}={text}: must be {allowed}")
+            raise ConfigValueError(f"{key}={shown(plain)}: must be {allowed}")
     if not prefix and cfg.model.net == "unet" and cfg.model.dim % UNET_GROUPS:
         raise ConfigValueError(f"model.dim={cfg.model.dim}: the U-Net (model.net=unet) needs a multiple of "
                                f"{UNET_GROUPS} (its GroupNorm groups); or use model.net=mlp")

@@ -21,6 +21,7 @@ from pathlib import Path
 import torch
 from omegaconf import DictConfig, OmegaConf
 
+from ablate.config_rules import first_line
 from ablate.data.shards import write_text
 
 USED = ("config.yaml", "checkpoints", "results.json", "logs", "eval.csv", "cell.json")  # cell.json: a sweep cell
@@ -85,11 +86,11 @@ def load_checkpoint(path: Path) -> dict:
     try:
         state = torch.load(path, map_location="cpu", weights_only=True)
     except pickle.UnpicklingError as exc:
-        reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        reason = first_line(exc)
         raise CheckpointError(f"{path}: refused by weights-only loading (it holds more than tensors and plain "
                               f"data; only checkpoints written by ablate fit load): {reason}") from None
     except (RuntimeError, EOFError, OSError, ValueError) as exc:
-        reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        reason = first_line(exc)
         raise CheckpointError(f"{path}: not a readable checkpoint (truncated or corrupt?): {reason}") from None
     if not isinstance(state, dict) or "state_dict" not in state:
         raise CheckpointError(f"{path}: not a Lightning checkpoint (no state_dict)")

@@ -32,7 +32,7 @@ from ablate.stl.encode import node_features
 from encoders import ENCODERS, Encoder, make, to_device
 
 NAMES = sorted(ENCODERS)
-INVARIANT = ["gcn", "goal", "treelstm"]  # set/tree models: And/Or operand order is irrelevant
+INVARIANT = ["gcn", "gat", "gin", "graph_transformer", "goal", "treelstm"]  # set/tree models: And/Or operand order is irrelevant
 ORDERED = ["gru", "transformer"]  # sequence models read the infix order
 
 A, B, C = Circle(1, 2, 0.5), Box(-1, 0, 1), Circle(2, -2, 0.75)
@@ -437,21 +437,6 @@ def test_graph_encoders_ignore_the_node_numbering(name: str) -> None:
         with torch.no_grad():
             out = enc(batch)
         torch.testing.assert_close(out[1:], out[:1].expand(3, -1), atol=1e-5, rtol=0)
-
-
-@pytest.mark.parametrize("name", NEW_GRAPH)
-def test_new_graph_encoders_ignore_operand_order_hand_example(name: str) -> None:
-    out = embed(small(name), [MIXED, MIXED_PERMUTED])
-    torch.testing.assert_close(out[0], out[1], atol=1e-5, rtol=0)
-
-
-@settings(max_examples=10, deadline=None)
-@given(formulas, st.randoms(use_true_random=False))
-def test_new_graph_encoders_ignore_operand_order_random(f: Formula, rnd: random.Random) -> None:
-    g = permute(f, rnd)
-    for name in NEW_GRAPH:
-        out = embed(small(name), [f, g])
-        torch.testing.assert_close(out[0], out[1], atol=1e-5, rtol=0, msg=f"{name}: {f} vs {g}")
 
 
 @pytest.mark.parametrize("name", NEW_GRAPH)
