@@ -24,6 +24,7 @@ PRECISIONS = ("auto", "32-true", "32", "bf16-mixed", "bf16-true", "bf16", "16-mi
               "64-true", "64", "transformer-engine")
 ACCELERATORS = ("auto", "cpu", "gpu", "cuda", "mps")
 MAX_TIME = re.compile(r"\d{1,2}:\d{1,2}:\d{1,2}:\d{1,2}")
+CHECKPOINT = re.compile(r"last|best|epoch-\d{4,}")
 # the registered encoders, by their config files (config name = registry key), without importing them
 ENCODER_NAMES = tuple(sorted(p.stem for p in (Path(__file__).parent / "configs" / "encoder").glob("*.yaml")))
 
@@ -63,6 +64,7 @@ RULES: dict[str, Rule] = {
     "trainer.devices": ((lambda v: v >= 1 or v == -1), ">= 1 (or -1: every device)"),
     "trainer.precision": one_of(*PRECISIONS),
     "trainer.num_workers": at_least(0), "trainer.val_every_n_epochs": COUNT, "trainer.log_every_n_steps": COUNT,
+    "trainer.snapshot_every_n_epochs": at_least(0),
     "eval.n_specs": COUNT, "eval.samples": COUNT, "eval.ode_steps": COUNT, "eval.ood": at_least(0),
     "eval.refine_steps": at_least(0), "eval.refine_keep": COUNT, "eval.refine_lr": positive(),
     "eval.refine_stop_rho": ((lambda v: v is None or math.isfinite(v)), "a finite number (or null)"),
@@ -70,6 +72,8 @@ RULES: dict[str, Rule] = {
     "eval.splits": (_splits, "a non-empty list of distinct splits from train, val"),
     "data.device": DEVICE,
     "eval.device": DEVICE,
+    "eval.checkpoint": ((lambda v: isinstance(v, str) and bool(CHECKPOINT.fullmatch(v))),
+                        "last, best or epoch-NNNN (a snapshot's name in checkpoints/)"),
     "logger.wandb": one_of("online", "offline", "disabled"),
     "encoder.hidden": COUNT, "encoder.out_dim": COUNT, "encoder.layers": COUNT, "encoder.heads": COUNT,
     "encoder.ffn": COUNT, "encoder.max_len": COUNT, "encoder.attention": one_of("eager", "sdpa"),

@@ -94,7 +94,7 @@ def fit(overrides: list[str]) -> Path | None:
         max_epochs=cfg.trainer.max_epochs, max_time=cfg.trainer.max_time, accelerator=cfg.trainer.accelerator,
         check_val_every_n_epoch=cfg.trainer.val_every_n_epochs,
         devices=cfg.trainer.devices, precision=cfg.trainer.precision, logger=_loggers(cfg, folder),
-        callbacks=checkpoint_callbacks(folder) + ([] if on_terminal() else [epoch_lines()]),
+        callbacks=checkpoint_callbacks(folder, cfg.trainer.snapshot_every_n_epochs) + ([] if on_terminal() else [epoch_lines()]),
         enable_progress_bar=on_terminal(),  # a log file gets one line per epoch instead
         default_root_dir=folder, log_every_n_steps=cfg.trainer.log_every_n_steps,
         deterministic=False, enable_model_summary=False)
@@ -113,8 +113,10 @@ def fit(overrides: list[str]) -> Path | None:
     return folder
 
 
-def checkpoint_callbacks(folder: Path) -> list:
-    """``checkpoints/best.ckpt`` (lowest val loss) and ``checkpoints/last.ckpt`` (every epoch).
+def checkpoint_callbacks(folder: Path, snapshot_every: int = 0) -> list:
+    """``checkpoints/best.ckpt`` (lowest val loss), ``checkpoints/last.ckpt`` (every epoch) and,
+    with ``snapshot_every`` = N > 0, ``checkpoints/epoch-NNNN.ckpt`` after every N-th epoch
+    (counted from 1; kept, for learning curves: ``ablate eval run=DIR checkpoint=epoch-0040``).
 
     Two callbacks: Lightning's ``save_last=True`` writes last.ckpt only when a best checkpoint
     is written, so once the val loss stopped improving, "last" (what ``resume`` and
@@ -124,10 +126,24 @@ def checkpoint_callbacks(folder: Path) -> list:
     from lightning.pytorch.callbacks import ModelCheckpoint
 
     where = Path(folder) / "checkpoints"
-    return [ModelCheckpoint(dirpath=where, filename="best", monitor="val/loss", save_top_k=1,
+    kept = [ModelCheckpoint(dirpath=where, filename="best", monitor="val/loss", save_top_k=1,
                             save_on_train_epoch_end=False),
             ModelCheckpoint(dirpath=where, filename="last", monitor=None, save_top_k=1, every_n_epochs=1,
                             save_on_train_epoch_end=True)]
+    return kept + ([snapshots(where, snapshot_every)] if snapshot_every else [])
+
+
+def snapshots(where: Path, every: int):
+    """A callback writing ``where/epoch-NNNN.ckpt`` after every ``every``-th epoch (from 1)."""
+    from lightning.pytorch.callbacks import Callback
+
+    class Snapshots(Callback):
+        def on_train_epoch_end(self, trainer, pl_module) -> None:
+            epoch = trainer.current_epoch + 1
+            if epoch % every == 0:
+                trainer.save_checkpoint(where / f"epoch-{epoch:04d}.ckpt")
+
+    return Snapshots()
 
 
 def _finish_wandb(trainer) -> None:
@@ -140,8 +156,9 @@ def _finish_wandb(trainer) -> None:
             logger.experiment.finish()
 
 
-def load_run(folder: Path) -> tuple[DictConfig, Planner, object]:
-    """Config, planner (weights of the last checkpoint, ``weights_only``) and env of a run."""
+def load_run(folder: Path, overrides: list[str] = ()) -> tuple[DictConfig, Planner, object]:
+    """Config (with ``eval`` ``overrides``), planner and env of a run; the weights are
+    ``checkpoints/<eval.checkpoint>.ckpt`` (last unless overridden), read ``weights_only``."""
     folder = Path(folder)
     for needed in ("config.yaml", "stats.json", "checkpoints/last.ckpt"):
         if not (folder / needed).exists():
@@ -151,12 +168,19 @@ def load_run(folder: Path) -> tuple[DictConfig, Planner, object]:
         defaults = compose([])
         cfg.eval = OmegaConf.merge(defaults.eval, cfg.eval)
         cfg.model = OmegaConf.merge(defaults.model, cfg.model)
+    if overrides:
+        cfg = compose_eval(cfg, overrides)
+    weights = folder / "checkpoints" / f"{cfg.eval.checkpoint}.ckpt"
+    if not weights.exists():
+        kept = sorted(p.stem for p in weights.parent.glob("*.ckpt"))
+        raise FileNotFoundError(f"{weights}: no such checkpoint (eval.checkpoint={cfg.eval.checkpoint}); "
+                                f"this run has: {', '.join(kept)}")
     planner, env = build_planner(cfg, read_json(folder / "stats.json"))
-    state = run_folder.load_checkpoint(folder / "checkpoints" / "last.ckpt")
+    state = run_folder.load_checkpoint(weights)
     try:
         planner.load_state_dict(state["state_dict"])
     except RuntimeError as exc:  # e.g. a config.yaml that no longer describes these weights
-        raise run_folder.CheckpointError(f"{folder / 'checkpoints' / 'last.ckpt'}: does not fit the model that "
+        raise run_folder.CheckpointError(f"{weights}: does not fit the model that "
                                          f"{folder / 'config.yaml'} describes: {str(exc).splitlines()[0]}") from None
     return cfg, planner.to(eval_device(cfg)), env
 
@@ -184,8 +208,8 @@ def evaluate_run(folder: Path, planner=None, env=None, cfg: DictConfig | None = 
                  overrides: list[str] = (), tag: str = "") -> dict:
     """Evaluate a run (its config's ``eval`` section, overridable) and write its results."""
     if planner is None:
-        cfg, planner, env = load_run(folder)
-    if overrides:
+        cfg, planner, env = load_run(folder, overrides)
+    elif overrides:
         cfg = compose_eval(cfg, overrides)
         planner = planner.to(eval_device(cfg))  # an eval.device override is where it runs
     bad = [name for name, p in planner.named_parameters() if not torch.isfinite(p).all()]

@@ -81,16 +81,14 @@ def write_scenes(folder: Path, n: int, overrides: list[str] = (), show: int = SH
     ``overrides`` (``ablate eval`` keys; split defaults to val) and write them; returns the
     file. Nothing else of the run is touched (no results file is written)."""
     from ablate.data.module import load_dataset
-    from ablate.factory import dataset_root, eval_device, learned_method
-    from ablate.fit import compose_eval, load_run
+    from ablate.factory import dataset_root, learned_method
+    from ablate.fit import load_run
 
     if isinstance(n, bool) or not isinstance(n, int) or n < 1:
         raise ValueError(f"scenes must be a whole number >= 1, got {n!r}")
     folder = Path(folder)
     overrides = list(overrides)
-    cfg, planner, env = load_run(folder)
-    cfg = compose_eval(cfg, ["split=val", *overrides])  # a split= among the overrides wins
-    planner = planner.to(eval_device(cfg))  # an eval.device override is where it runs
+    cfg, planner, env = load_run(folder, ["split=val", *overrides])  # a split= among the overrides wins
     _, specs, demos = load_dataset(dataset_root(cfg))
     items = [it for split in cfg.eval.splits for it in eval_specs(specs, demos, split, n)][:n]
     if not items:

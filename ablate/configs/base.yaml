@@ -30,6 +30,7 @@ trainer:
   compile: false      # torch.compile the network for training steps (CPU bf16: ~1.2x faster steps, after 1-2.5 min of compiling)
   num_workers: 0
   val_every_n_epochs: 1  # val loss (and the best checkpoint) every N epochs; last.ckpt is written every epoch either way
+  snapshot_every_n_epochs: 0  # also keep checkpoints/epoch-NNNN.ckpt every N epochs (0: none), for learning curves
   log_every_n_steps: 10
 eval:
   n_specs: 64         # per split
@@ -44,6 +45,7 @@ eval:
   precision: auto     # sampling: auto | bf16 | fp32 (the network only; rollouts and scores are fp32)
   device: auto        # where eval, plan and the classical methods run: auto (cuda where available; cpu for trainer.accelerator=cpu) | cpu | cuda
   splits: [train, val]
+  checkpoint: last    # the weights evaluated: last | best | epoch-NNNN (a snapshot, see trainer.snapshot_every_n_epochs)
 logger:
   wandb: offline      # online | offline | disabled
 run:
