@@ -71,6 +71,7 @@ RULES: dict[str, Rule] = {
     "eval.refine_check_every": COUNT, "eval.precision": one_of("auto", "bf16", "fp32"),
     "eval.splits": (_splits, "a non-empty list of distinct splits from train, val"),
     "data.device": DEVICE,
+    "data.augment_k": at_least(0), "data.augment_variants": COUNT,
     "eval.device": DEVICE,
     "eval.checkpoint": ((lambda v: isinstance(v, str) and bool(CHECKPOINT.fullmatch(v))),
                         "last, best or epoch-NNNN (a snapshot's name in checkpoints/)"),

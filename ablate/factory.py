@@ -70,7 +70,10 @@ def data_module(cfg: DictConfig, root: Path, planner: Planner) -> STLDataModule:
     """Training batches of the dataset at ``root``, featurised by the planner's encoder."""
     encoder = type(planner.encoder)
     return STLDataModule(root, batch_size=cfg.trainer.batch_size, featurize=encoder.featurize,
-                         collate=encoder.collate, num_workers=cfg.trainer.num_workers)
+                         collate=encoder.collate, num_workers=cfg.trainer.num_workers,
+                         augment_k=OmegaConf.select(cfg, "data.augment_k", default=0),
+                         augment_variants=OmegaConf.select(cfg, "data.augment_variants", default=4),
+                         augment_seed=cfg.seed)
 
 
 def eval_device(cfg: DictConfig) -> torch.device:

@@ -12,6 +12,8 @@ data:
   seed: 0
   workers: 2
   device: auto        # where the demonstration solver runs if the dataset is made: auto (cuda where available) | cpu | cuda
+  augment_k: 0        # OOD augmentation in training: each train formula gets copies with 1..k duplicated &/| operands (0: none)
+  augment_variants: 4 # how many augmented copies per train formula (an item reads the original or one copy)
 model:
   net: unet           # the backbone's network: unet (the paper's temporal U-Net) | mlp (residual MLP, far cheaper per call)
   dim: 32             # base width: U-Net channels dim x (1, 2, 4, 8); MLP hidden width 16 x dim

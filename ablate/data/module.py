@@ -15,6 +15,7 @@ from torch.utils.data import DataLoader, Dataset
 
 from ablate.data.shards import MANIFEST, DatasetError, dataset_shards, read_json
 from ablate.stl import Formula, parse
+from ablate.stl.augment import augment
 from ablate.stl.encode import graph
 from encoders.collate import collate_graphs, collate_sequences  # noqa: F401 (re-exported)
 
@@ -43,21 +44,30 @@ class Normalizer:
 class DemoDataset(Dataset):
     """Demonstrations of one split. Item: dict with ``states`` (T+1, n) and ``controls``
     (T, m), normalised; ``x0`` (n,) normalised like the states; ``cond`` the formula's
-    features; ``spec`` the specification index; ``formula`` its STL text."""
+    features; ``spec`` the specification index; ``formula`` its STL text.
+
+    ``variants`` (spec index -> features of OOD-augmented copies of its formula, the same
+    meaning): each item then draws its ``cond`` uniformly from the original and those copies,
+    anew every time it is read; ``formula`` stays the original text."""
 
     def __init__(self, demos: dict[str, np.ndarray], features: dict[int, Any], norm: Normalizer,
-                 formulas: dict[int, str]):
+                 formulas: dict[int, str], variants: dict[int, list] | None = None):
         self.states = norm.encode("states", torch.from_numpy(demos["states"]))
         self.controls = norm.encode("controls", torch.from_numpy(demos["controls"]))
         self.spec = demos["spec_index"]
-        self.features, self.formulas = features, formulas
+        self.features, self.formulas, self.variants = features, formulas, variants or {}
+
+    def cond(self, spec: int) -> Any:
+        extra = self.variants.get(spec, ())
+        pick = int(torch.randint(len(extra) + 1, ())) if extra else 0
+        return extra[pick - 1] if pick else self.features[spec]
 
     def __len__(self) -> int:
         return len(self.spec)
 
     def __getitem__(self, i: int) -> dict:
         return {"states": self.states[i], "controls": self.controls[i], "x0": self.states[i, 0],
-                "cond": self.features[int(self.spec[i])], "spec": int(self.spec[i]),
+                "cond": self.cond(int(self.spec[i])), "spec": int(self.spec[i]),
                 "formula": self.formulas[int(self.spec[i])]}
 
 
@@ -81,13 +91,21 @@ def load_dataset(root: Path) -> tuple[dict, dict[str, np.ndarray], dict[str, np.
 
 class STLDataModule(L.LightningDataModule):
     """Train/val loaders over a dataset folder. ``featurize`` turns a formula into encoder
-    input (default: PyG graph) and ``collate`` batches those (default: PyG ``Batch``)."""
+    input (default: PyG graph) and ``collate`` batches those (default: PyG ``Batch``).
+
+    OOD augmentation in training (``augment_k`` > 0): every training formula also gets
+    ``augment_variants`` copies whose ``&``/``|`` nodes carry 1..k duplicated operands, k drawn
+    from 1..``augment_k`` per copy (:func:`ablate.stl.augment.augment`; robustness unchanged),
+    made once from ``augment_seed``; a training item reads the original or one copy at random.
+    Validation formulas are never augmented."""
 
     def __init__(self, root: str | Path, batch_size: int = 256, featurize: Featurize = graph,
-                 collate: Collate = collate_graphs, num_workers: int = 0) -> None:
+                 collate: Collate = collate_graphs, num_workers: int = 0, augment_k: int = 0,
+                 augment_variants: int = 4, augment_seed: int = 0) -> None:
         super().__init__()
         self.root, self.batch_size, self.num_workers = Path(root), batch_size, num_workers
         self.featurize, self.collate_cond = featurize, collate
+        self.augment_k, self.augment_variants, self.augment_seed = augment_k, augment_variants, augment_seed
         self.datasets: dict[str, DemoDataset] = {}
 
     def setup(self, stage: str | None = None) -> None:
@@ -104,9 +122,21 @@ class STLDataModule(L.LightningDataModule):
         formulas = {i: str(t) for i, t in zip(specs["spec_index"].tolist(), specs["formula"])}
         split_of = dict(zip(specs["spec_index"].tolist(), specs["split"].tolist()))
         in_val = np.array([split_of[i] == 1 for i in demos["spec_index"].tolist()], dtype=bool)
+        variants = self._variants(formulas, split_of) if self.augment_k else None
         for name, mask in (("train", ~in_val), ("val", in_val)):
             part = {k: v[mask] for k, v in demos.items()}
-            self.datasets[name] = DemoDataset(part, cache, self.normalizer, formulas)
+            self.datasets[name] = DemoDataset(part, cache, self.normalizer, formulas,
+                                              variants if name == "train" else None)
+
+    def _variants(self, formulas: dict[int, str], split_of: dict[int, int]) -> dict[int, list]:
+        """Features of ``augment_variants`` augmented copies of each training formula."""
+        rng = np.random.default_rng(self.augment_seed)
+        out = {}
+        for index in sorted(i for i, s in split_of.items() if s == 0):
+            formula = parse(formulas[index])
+            ks = rng.integers(1, self.augment_k + 1, size=self.augment_variants)
+            out[index] = [self.featurize(augment(formula, int(k), rng)) for k in ks]
+        return out
 
     def collate(self, items: list[dict]) -> dict:
         out = {k: torch.stack([it[k] for it in items]) for k in ("states", "controls", "x0")}
