@@ -157,3 +157,31 @@ def format_runs(root: Path, runs: list[RunLine]) -> str:
     count = f"{len(runs)} run folder{'' if len(runs) == 1 else 's'}"
     return "\n".join([f"{count} under {root}", line(HEADER),
                       line(tuple("-" * w for w in widths)), *map(line, rows)])
+
+
+# what `ablate report` and `ablate runs` read of a run folder: everything but its weights and logs' extras
+EXPORTED = ("config.yaml", "cell.json", "git.txt", "stats.json", "results*.json", "eval*.csv", "scenes*.json",
+            "logs/metrics.csv")
+
+
+def export(root: Path, dest: Path) -> list[Path]:
+    """Copy the result files (:data:`EXPORTED`) of every run folder under ``root`` to the same
+    relative place under ``dest``, each written atomically; checkpoints and wandb stay behind.
+    Returns the files written. A newer copy in ``dest`` is replaced, so rerunning as results
+    arrive keeps ``dest`` current."""
+    import shutil
+
+    root, dest = Path(root), Path(dest)
+    if dest.resolve() == root.resolve() or root.resolve() in dest.resolve().parents:
+        raise ValueError(f"--export {dest}: must be outside the runs root {root}")
+    written = []
+    for folder in find_runs(root):
+        for pattern in EXPORTED:
+            for source in sorted(folder.glob(pattern)):
+                target = dest / source.relative_to(root)
+                target.parent.mkdir(parents=True, exist_ok=True)
+                partial = target.with_name(target.name + ".partial")
+                shutil.copy2(source, partial)
+                os.replace(partial, target)
+                written.append(target)
+    return written

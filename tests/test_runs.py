@@ -104,3 +104,33 @@ def test_the_default_root_and_a_missing_one(tmp_path, monkeypatch, capsys) -> No
     trained(tmp_path / "runs" / "r", "gcn", "flow", "unet", "linear", 0, [1.0])
     assert main(["runs"]) == 0
     assert "1 run folder under" in capsys.readouterr().out
+
+
+def test_export_copies_the_result_files_and_leaves_the_weights(root, tmp_path, capsys) -> None:
+    b = root / "sweeps" / "enc" / "gru-s1-0123abcd"
+    (b / "checkpoints").mkdir()
+    (b / "checkpoints" / "last.ckpt").write_bytes(b"weights")
+    (b / "eval.csv").write_text("split,nodes\nval,3\n")
+    (b / "cell.json").write_text("{}")
+    dest = tmp_path / "exported"
+    assert main(["runs", str(root), "--export", str(dest)]) == 0
+    assert "copied to" in capsys.readouterr().out
+    copied = sorted(p.relative_to(dest).as_posix() for p in dest.rglob("*") if p.is_file())
+    assert "sweeps/enc/gru-s1-0123abcd/eval.csv" in copied and "sweeps/enc/gru-s1-0123abcd/cell.json" in copied
+    assert "gcn-flow-linear-cpu-s0/results-splitval-ode_steps100.json" in copied
+    assert "gcn-flow-linear-cpu-s0/logs/metrics.csv" in copied
+    assert not [p for p in copied if p.endswith(".ckpt") or "wandb" in p or p.endswith(".partial")]
+    assert (dest / "gcn-flow-linear-cpu-s0" / "results.json").read_text() == (
+        root / "gcn-flow-linear-cpu-s0" / "results.json").read_text()
+    assert [line.split()[0] for line in main_lines(dest, capsys)] == [line.split()[0] for line in main_lines(root, capsys)]
+
+
+def main_lines(root: Path, capsys) -> list[str]:
+    assert main(["runs", str(root)]) == 0
+    return capsys.readouterr().out.splitlines()[2:]
+
+
+def test_export_into_the_runs_root_is_refused(root, capsys) -> None:
+    assert main(["runs", str(root), "--export", str(root / "copy")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "outside the runs root" in err, err

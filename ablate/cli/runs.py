@@ -1,4 +1,4 @@
-"""``ablate runs [ROOT]``: one line per run folder under ROOT."""
+"""``ablate runs [ROOT]``: one line per run folder under ROOT; ``--export DEST`` copies their result files."""
 
 from __future__ import annotations
 
@@ -11,12 +11,20 @@ def register(subs) -> None:
     p.add_argument("root", nargs="?", default=None,
                    help="runs root, searched recursively for folders holding config.yaml "
                    "(default: $ABLATE_HOME/runs)")
+    p.add_argument("--export", default=None, metavar="DEST",
+                   help="copy every run's result files (config, results, eval csv, scenes, metrics.csv; "
+                   "no checkpoints) to the same places under DEST, e.g. to commit them; ablate report DEST "
+                   "then rebuilds the report from them")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    from ablate.runs import format_runs, list_runs, runs_root
+    from ablate.runs import export, format_runs, list_runs, runs_root
 
     root = runs_root(args.root)
+    if args.export:
+        written = export(root, args.export)
+        print(f"{len(written)} files of {len(list_runs(root))} runs copied to {args.export}")
+        return 0
     print(format_runs(root, list_runs(root)))
     return 0
