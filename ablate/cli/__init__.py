@@ -7,6 +7,7 @@ import logging
 import os
 import sys
 
+from ablate import threads
 from ablate.cli import config, data, fit, report, runs, stl, sweep
 
 
@@ -16,6 +17,10 @@ class CLIError(Exception):
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="ablate", description=__doc__)
+    parser.add_argument("--threads", default=None, metavar="N",
+                        help="torch threads of this command: auto (default: the cores this process may use, "
+                        "from its CPU affinity and cgroup quota; $ABLATE_THREADS where set) or N; "
+                        "ablate sweep --workers K gives each worker its share")
     subs = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     stl.register(subs)
     data.register(subs)
@@ -35,6 +40,7 @@ def main(argv: list[str] | None = None) -> int:
     logging.getLogger("lightning").propagate = False  # it has its own handler: print its lines once
     args = build_parser().parse_args(argv)
     try:
+        threads.apply(threads.configured() if args.threads is None else threads.parse_threads(args.threads, "--threads"))
         return int(args.func(args) or 0)
     except (CLIError, ValueError, OSError) as exc:  # OSError: FileNotFoundError, IsADirectoryError, ...
         if os.environ.get("ABLATE_DEBUG"):

@@ -67,7 +67,10 @@ def main(argv: list[str]) -> int:
     """``python -m ablate.sweep.cell CELL_JSON``: run the cell described in a ``cell.json``."""
     import logging
 
+    from ablate import threads
+
     logging.basicConfig(level=logging.INFO, format="%(message)s")
+    threads.apply(threads.configured())  # the share its executor gave it ($ABLATE_THREADS)
     path = Path(argv[0])
     record = json.loads(path.read_text())
     cell = Cell(**{k: record[k] for k in ("id", "label", "overrides", "evals", "method", "values")})

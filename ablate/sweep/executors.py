@@ -17,6 +17,8 @@ from pathlib import Path
 from tqdm import tqdm
 
 from ablate.sweep.cell import CELL_FILE
+from ablate.threads import ENV as THREADS_ENV
+from ablate.threads import share
 
 LOG_FILE = "log.txt"
 
@@ -38,8 +40,10 @@ def _gpu_count() -> int:
         return 0
 
 
-def _run_one(folder: Path, gpus: queue.Queue | None) -> Outcome:
+def _run_one(folder: Path, gpus: queue.Queue | None, threads: int | None = None) -> Outcome:
     env = dict(os.environ)
+    if threads is not None:  # this worker's share of the cores (ablate.threads)
+        env[THREADS_ENV] = env["OMP_NUM_THREADS"] = str(threads)
     gpu = gpus.get() if gpus is not None else None
     if gpu is not None:
         env["CUDA_VISIBLE_DEVICES"] = str(gpu)
@@ -58,16 +62,19 @@ def _run_one(folder: Path, gpus: queue.Queue | None) -> Outcome:
 
 
 def run_local(folders: list[Path], workers: int = 1, progress: bool = True) -> list[Outcome]:
-    """Run each cell folder's ``cell.json`` with ``workers`` processes at a time."""
+    """Run each cell folder's ``cell.json`` with ``workers`` processes at a time, each with its
+    share of this process's cores as torch threads (:func:`ablate.threads.share`)."""
     gpus = None
     if (count := _gpu_count()) > 0:
         gpus = queue.Queue()
         for i in range(count):
             gpus.put(i)
         workers = min(workers, count)
+    workers = max(1, min(workers, len(folders)))
+    each = share(workers)
     out = []
-    with ThreadPoolExecutor(max_workers=max(1, workers)) as pool:
-        futures = [pool.submit(_run_one, folder, gpus) for folder in folders]
+    with ThreadPoolExecutor(max_workers=workers) as pool:
+        futures = [pool.submit(_run_one, folder, gpus, each) for folder in folders]
         for future in tqdm(as_completed(futures), total=len(futures), desc="cells", unit="cell", disable=not progress):
             out.append(future.result())
     return out
