@@ -89,10 +89,7 @@ def eval_device(cfg: DictConfig) -> torch.device:
 
 def learned_config(section: DictConfig) -> LearnedConfig:
     """The sampling and refinement settings of an ``eval`` config section."""
-    return LearnedConfig(samples=section.samples, ode_steps=section.ode_steps, refine_steps=section.refine_steps,
-                         refine_keep=section.refine_keep, refine_lr=section.refine_lr,
-                         refine_stop_rho=section.refine_stop_rho, refine_check_every=section.refine_check_every,
-                         precision=section.precision)
+    return LearnedConfig.from_eval(section)
 
 
 def learned_method(cfg: DictConfig, planner: Planner, env) -> Learned:

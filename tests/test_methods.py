@@ -4,6 +4,7 @@ every method through ``ablate eval`` with the same result fields."""
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 
 import pytest
@@ -24,6 +25,20 @@ EASY = parse("F[0,63] circle(2, 2, 0.8)")
 HARD = parse("F[0,30] circle(2, -2, 0.6) & F[31,63] circle(-2, 2, 0.6) & G[0,63] !circle(0, 0, 1)")
 FAST = {"grad": GradConfig(inits=16, iterations=30), "grad_lite": GradConfig(inits=16, iterations=10),
         "cem": CEMConfig(population=32, elites=6, iterations=20)}
+
+
+def learned_settings(**changes) -> LearnedConfig:
+    """The default eval settings (the composed config's) with ``changes``."""
+    return dataclasses.replace(Learned.base_defaults(), **changes)
+
+
+def test_learned_settings_have_no_defaults_but_the_configs():
+    from ablate.config import compose
+
+    assert all(f.default is dataclasses.MISSING for f in dataclasses.fields(LearnedConfig))
+    section = compose(["eval.ode_steps=7", "eval.samples=9"]).eval
+    assert LearnedConfig.from_eval(section) == dataclasses.replace(Learned.base_defaults(), ode_steps=7, samples=9)
+    assert Learned.base_defaults().ode_steps == compose([]).eval.ode_steps
 
 
 def best(formula, controls) -> float:
@@ -82,7 +97,7 @@ def test_cem_rejects_more_elites_than_population() -> None:
 
 def test_refinement_never_lowers_the_best_and_raises_it_on_random_plans() -> None:
     controls = 0.3 * torch.randn((32, ENV.horizon, 2), generator=torch.Generator().manual_seed(0))
-    config = LearnedConfig(refine_steps=40, refine_keep=8, refine_lr=0.05)
+    config = learned_settings(refine_steps=40, refine_keep=8, refine_lr=0.05)
     refined, states, steps = refine(ENV, HARD, X0, controls, config)
     assert refined.shape == (8, ENV.horizon, 2) and states.shape == (8, ENV.horizon + 1, 2)
     assert steps == 40  # no stop: every step runs
@@ -92,19 +107,19 @@ def test_refinement_never_lowers_the_best_and_raises_it_on_random_plans() -> Non
 
 def test_refinement_stops_early_once_a_plan_reaches_stop_rho() -> None:
     controls = 0.3 * torch.randn((32, ENV.horizon, 2), generator=torch.Generator().manual_seed(0))
-    full = LearnedConfig(refine_steps=40, refine_keep=8)
-    early = LearnedConfig(refine_steps=40, refine_keep=8, refine_stop_rho=0.05, refine_check_every=2)
+    full = learned_settings(refine_steps=40, refine_keep=8)
+    early = learned_settings(refine_steps=40, refine_keep=8, refine_stop_rho=0.05, refine_check_every=2)
     refined_full = refine(ENV, EASY, X0, controls, full)[0]
     refined, _, steps = refine(ENV, EASY, X0, controls, early)
     assert best(EASY, controls) < 0.05 <= best(EASY, refined)  # it refined, and reached the level
     assert not torch.equal(refined, refined_full)  # ... and stopped before the 40 steps
     assert 2 <= steps < 40 and steps % 2 == 0  # at a check, every 2 steps
-    check_every_step = LearnedConfig(refine_steps=40, refine_keep=8, refine_stop_rho=0.05, refine_check_every=1)
+    check_every_step = learned_settings(refine_steps=40, refine_keep=8, refine_stop_rho=0.05, refine_check_every=1)
     first = refine(ENV, EASY, X0, controls, check_every_step)[2]
     assert steps - 2 < first <= steps  # the first step at which a plan reached the level
-    torch.testing.assert_close(refine(ENV, EASY, X0, controls, LearnedConfig(refine_steps=first, refine_keep=8))[0],
+    torch.testing.assert_close(refine(ENV, EASY, X0, controls, learned_settings(refine_steps=first, refine_keep=8))[0],
                                refine(ENV, EASY, X0, controls, check_every_step)[0])  # = that many plain steps
-    done = LearnedConfig(refine_steps=40, refine_keep=8, refine_stop_rho=best(EASY, refined) - 1e-4)
+    done = learned_settings(refine_steps=40, refine_keep=8, refine_stop_rho=best(EASY, refined) - 1e-4)
     nothing, _, none = refine(ENV, EASY, X0, refined, done)
     assert nothing.shape[0] == 0 and none == 0  # already there: nothing refined, no steps
 
@@ -123,8 +138,8 @@ def test_grad_early_stop_matches_the_full_run_until_it_stops() -> None:
 
 def test_learned_refinement_adds_refined_plans_and_zero_steps_changes_nothing(tiny_data) -> None:
     planner, env = tiny_planner(tiny_data, "flow")
-    plain = Learned(env, planner, LearnedConfig(samples=16, ode_steps=2))
-    refined = Learned(env, planner, LearnedConfig(samples=16, ode_steps=2, refine_steps=5, refine_keep=4))
+    plain = Learned(env, planner, learned_settings(samples=16, ode_steps=2))
+    refined = Learned(env, planner, learned_settings(samples=16, ode_steps=2, refine_steps=5, refine_keep=4))
     a = plain.plan(HARD, X0, torch.Generator().manual_seed(0))
     b = refined.plan(HARD, X0, torch.Generator().manual_seed(0))
     assert b.controls.shape[0] == 20 and torch.equal(b.controls[:16], a.controls)

@@ -5,6 +5,8 @@ plan``), and non-finite inputs (x0, counts) are refused up front with a one-line
 
 from __future__ import annotations
 
+import dataclasses
+
 import sys
 import types
 
@@ -17,7 +19,7 @@ from ablate.cli import main
 from ablate.evaluate import EvalSpec, evaluate
 from ablate.methods.base import Plans
 from ablate.methods.cem import CEM, CEMConfig
-from ablate.methods.learned import LearnedConfig, refine
+from ablate.methods.learned import Learned, LearnedConfig, refine
 from ablate.plan import PlanConfig, plan
 from ablate.solver import SolverConfig, best_per_start
 from ablate.stl import finite_or_lowest, parse, robustness
@@ -26,6 +28,11 @@ ENV = envs.make("linear")
 X0 = torch.tensor([-3.0, -3.0])
 EASY = parse("F[0,63] circle(2, 2, 0.8)")
 NAN, INF = float("nan"), float("inf")
+
+
+def learned_settings(**changes) -> LearnedConfig:
+    """The default eval settings (the composed config's) with ``changes``."""
+    return dataclasses.replace(Learned.base_defaults(), **changes)
 
 
 def test_finite_or_lowest_ranks_nan_and_inf_below_every_real_score():
@@ -78,7 +85,7 @@ def test_refinement_keeps_the_best_finite_plan_not_a_nan_one(monkeypatch):
     controls = (0.3 * torch.randn((12, ENV.horizon, 2), generator=torch.Generator().manual_seed(0))).clamp(-0.9, 0.9)
     real = robustness(EASY, ENV.positions(ENV.rollout(X0[None].expand(12, -1), controls)))
     monkeypatch.setattr("ablate.methods.learned.robustness", _poisoned(robustness, [int(real.argmin())]))
-    refined, _, steps = refine(ENV, EASY, X0, controls, LearnedConfig(refine_steps=0, refine_keep=1))
+    refined, _, steps = refine(ENV, EASY, X0, controls, learned_settings(refine_steps=0, refine_keep=1))
     assert steps == 0
     torch.testing.assert_close(refined[0], controls[int(real.argmax())], atol=1e-5, rtol=0)
 

@@ -11,7 +11,7 @@ refined plan reaches it (checked every ``refine_check_every`` steps)."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import torch
 from torch import Tensor
@@ -24,14 +24,22 @@ from ablate.stl import Formula, finite_or_lowest, robustness
 
 @dataclass(frozen=True)
 class LearnedConfig:
-    samples: int = 256
-    ode_steps: int = 10
-    refine_steps: int = 0
-    refine_keep: int = 64
-    refine_lr: float = 0.05
-    refine_stop_rho: float | None = None  # stop refining at this exact robustness (None: never)
-    refine_check_every: int = 5
-    precision: str = "auto"  # sampling: auto | bf16 | fp32 (ablate.precision)
+    """Sampling and refinement settings: the ``eval`` keys of the same names. No defaults of its
+    own: :meth:`Learned.base_defaults` is the composed config's ``eval`` section."""
+
+    samples: int
+    ode_steps: int
+    refine_steps: int
+    refine_keep: int
+    refine_lr: float
+    refine_stop_rho: float | None  # stop refining at this exact robustness (None: never)
+    refine_check_every: int
+    precision: str  # sampling: auto | bf16 | fp32 (ablate.precision)
+
+    @classmethod
+    def from_eval(cls, section) -> "LearnedConfig":
+        """The settings of an ``eval`` config section (a DictConfig or a mapping)."""
+        return cls(**{f.name: section[f.name] for f in fields(cls)})
 
 
 @register
@@ -39,8 +47,15 @@ class Learned(Method):
     name = "learned"
     Config = LearnedConfig
 
+    @classmethod
+    def base_defaults(cls) -> LearnedConfig:
+        """The ``eval`` defaults of the composed default config (``ablate/configs``)."""
+        from ablate.config import compose
+
+        return LearnedConfig.from_eval(compose([]).eval)
+
     def __init__(self, env, planner, config: LearnedConfig | None = None) -> None:
-        self.env, self.planner, self.config = env, planner, config or self.Config()
+        self.env, self.planner, self.config = env, planner, config or self.defaults(env)
         self.device = planner.device
         self.dtype = sampling_dtype(self.config.precision, self.device)
         if self.config.refine_steps > 0 and env.simulated:
