@@ -22,7 +22,7 @@ from ablate.config import ConfigError, compose
 from ablate.data import generate
 from ablate.data.module import load_dataset
 from ablate.evaluate import eval_specs, evaluate, summarize, write_results
-from ablate.methods.base import METHODS
+from ablate.methods.base import classical
 from ablate.run_folder import RunFolderError, save_config
 
 log = logging.getLogger(__name__)
@@ -52,9 +52,8 @@ def evaluate_method(name: str, overrides: list[str], tag: str = "") -> tuple[Pat
     from ablate.factory import build_env, classical_method, dataset_root, eval_device
     from ablate.fit import compose_eval
 
-    if name not in METHODS or name == "learned":
-        choices = sorted(set(METHODS) - {"learned"})
-        raise ConfigError(f"unknown method {name!r}; choose one of {choices} (or run=<a trained run folder>)")
+    if name not in classical():
+        raise ConfigError(f"unknown method {name!r}; choose one of {classical()} (or run=<a trained run folder>)")
     run, evals, rest = split_overrides(overrides)
     cfg = compose_eval(compose(run), evals)
     device = eval_device(cfg)  # eval.device; cuda without CUDA is refused here, before any work

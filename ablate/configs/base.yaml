@@ -1,7 +1,7 @@
 # Defaults of `ablate fit` and `ablate eval`. Override any key as key=value on the command
 # line; a bare group name (encoder=treelstm) selects configs/<group>/<name>.yaml.
 seed: 0
-scale: cpu            # preset applied first: cpu (small, minutes on a laptop) or paper
+scale: cpu            # preset applied first: cpu (small, minutes on a laptop), study (the encoder study, hours) or paper
 encoder: gcn          # group: gcn | gat | gin | graph_transformer | gru | transformer | treelstm | lm | goal
 backbone: flow        # group: flow | ddpm | ctg | ltldog
 env: linear           # group: linear | dubins | pointmaze | antmaze | panda (mazes: pip install -e ".[maze]"; panda: ".[panda]")

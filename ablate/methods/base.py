@@ -25,6 +25,9 @@ class Plans:
     solver_iterations: int | None = None
 
 
+TRAINED = "learned"  # the name of the one method that plans with a trained run (Learned)
+
+
 class Method:
     """Base class: subclasses set ``name`` and ``Config`` (a dataclass of settings) and
     implement :meth:`plan`."""
@@ -52,6 +55,11 @@ class Method:
 
 METHODS: Registry[type[Method]] = Registry("method", base=Method)
 """Every method, by ``name``; ``METHODS[name]`` of an unknown name lists the choices."""
+
+
+def classical() -> list[str]:
+    """The methods that plan without a trained run (grad, grad_lite, cem), sorted."""
+    return sorted(name for name in METHODS if name != TRAINED)
 
 register = METHODS.register
 """Class decorator: add a method (a :class:`Method`) under ``cls.name``; a name another method

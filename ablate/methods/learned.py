@@ -16,7 +16,7 @@ from dataclasses import dataclass, fields
 import torch
 from torch import Tensor
 
-from ablate.methods.base import Method, Plans, register
+from ablate.methods.base import TRAINED, Method, Plans, register
 from ablate.precision import sampling_dtype
 from ablate.solver import SolverConfig, optimize_counted, stop_at
 from ablate.stl import Formula, finite_or_lowest, robustness
@@ -44,7 +44,7 @@ class LearnedConfig:
 
 @register
 class Learned(Method):
-    name = "learned"
+    name = TRAINED
     Config = LearnedConfig
 
     @classmethod

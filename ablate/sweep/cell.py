@@ -21,7 +21,7 @@ CELL_FILE = "cell.json"
 def result_files(cell: Cell, folder: Path) -> list[Path]:
     """The files a finished cell has: its fit's ``results.json`` (trained cells) and one
     ``results<tag>.json`` per evaluation."""
-    files = [folder / "results.json"] if cell.method == "learned" else []
+    files = [folder / "results.json"] if cell.trained else []
     return files + [folder / f"results{result_tag(e)}.json" for e in cell.evals]
 
 
@@ -47,7 +47,7 @@ def run_cell(cell: Cell, folder: Path) -> Path:
     from ablate.fit import evaluate_run, fit
     from ablate.method_eval import evaluate_method
 
-    if cell.method == "learned":
+    if cell.trained:
         if not (folder / "results.json").exists():
             if fit([*cell.overrides, f"run.dir={folder}", "run.resume=true"]) is None:
                 return folder  # a DDP worker process: rank 0 runs the evaluations

@@ -11,7 +11,7 @@ from pathlib import Path
 from ablate.config import GROUPS, ConfigError
 from ablate.data import generate
 from ablate.data.shards import write_json
-from ablate.methods.base import METHODS
+from ablate.methods.base import METHODS, classical
 from ablate.sweep.cell import CELL_FILE, classical_overrides, is_done, result_files
 from ablate.sweep.executors import run_local, run_submitit
 from ablate.sweep.spec import Cell, Sweep, load, settings_key
@@ -49,7 +49,7 @@ def check_settings(sweep: Sweep, folders: dict[str, Path]) -> None:
     refused = []
     for cell in sweep.cells:
         try:
-            if cell.method == "learned":
+            if cell.trained:
                 _check_learned(cell, folders[cell.id])
             else:
                 _check_classical(cell, folders[cell.id])
@@ -92,8 +92,7 @@ def _check_classical(cell: Cell, folder: Path) -> None:
 
     cls = METHODS[cell.method]
     kept = classical_overrides(cell)
-    settings = {f.name for name, other in METHODS.items() if name != "learned"
-                for f in dataclasses.fields(other.base_defaults())}
+    settings = {f.name for name in classical() for f in dataclasses.fields(METHODS[name].base_defaults())}
     own = [f.name for f in dataclasses.fields(cls.base_defaults())]
     fit_only = []
     for item in cell.overrides:
@@ -172,7 +171,7 @@ def prepare_data(cells: list[Cell]) -> None:
 
     seen = set()
     for c in cells:
-        keys = c.overrides if c.method == "learned" else [
+        keys = c.overrides if c.trained else [
             o for o in c.overrides if o.split("=", 1)[0] in RUN_KEYS or o.startswith("data.")]
         try:
             cfg = compose(keys)

@@ -34,7 +34,7 @@ from pathlib import Path
 import yaml
 
 from ablate.config import ConfigError
-from ablate.methods.base import METHODS
+from ablate.methods.base import TRAINED, classical
 
 LEARNED_ONLY_EVAL_KEYS = ("samples", "ode_steps", "refine_steps", "refine_keep", "refine_lr", "refine_stop_rho",
                           "refine_check_every", "precision")
@@ -51,7 +51,12 @@ class Cell:
     label: str
     overrides: list[str]  # fit overrides, seed included (classical: env/data/method settings)
     evals: list[list[str]]  # one list of eval overrides per evaluation
-    method: str = "learned"  # or a classical method's name
+    method: str = TRAINED  # or a classical method's name
+
+    @property
+    def trained(self) -> bool:
+        """A cell that trains a planner (``ablate fit``), not a classical method."""
+        return self.method == TRAINED
     values: dict = field(default_factory=dict)  # the grid's choices: key -> value or label
 
     def to_json(self) -> dict:
@@ -190,10 +195,10 @@ def _check_unique(path: Path, cells: list[Cell]) -> None:
 def _method_of(path: Path, where: str, overrides: list[str]) -> str:
     names = [o.split("=", 1)[1] for o in overrides if o.startswith("method=")]
     if not names:
-        return "learned"
+        return TRAINED
     name = names[-1]
-    if name not in METHODS or name == "learned":
-        raise _err(path, where, f"unknown method {name!r}; choose one of {sorted(set(METHODS) - {'learned'})}")
+    if name not in classical():
+        raise _err(path, where, f"unknown method {name!r}; choose one of {classical()}")
     return name
 
 
@@ -253,7 +258,7 @@ def load(path: str | Path, extra: list[str] = ()) -> Sweep:
             where = "grid " + ", ".join(f"{k}={v[0]}" for k, v in choice.items())
             method = _method_of(path, where, overrides)
             label = "-".join([*labels, f"s{seed}"])
-            mine = evals if method == "learned" else classical_evals(evals)
+            mine = evals if method == TRAINED else classical_evals(evals)
             cells.append(Cell(cell_id(label, overrides, mine), label, overrides, mine, method,
                               {k: v[0] for k, v in choice.items()}))
     if not cells:
