@@ -12,7 +12,7 @@ Output folder (default ``<runs root>/../report``)::
 
 Scales are never mixed: each figure is drawn from the runs of one scale (and the classical
 methods, which have none): ``scale`` where given (``ablate report --scale cpu``), else the
-largest scale present that gives the figure data (paper, then cpu, then smoke).
+largest scale present that gives the figure data (paper, then study, then cpu, then smoke).
 """
 
 from __future__ import annotations

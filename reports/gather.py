@@ -43,7 +43,7 @@ from reports.stats import successes, wilson
 
 COLUMNS = ["sweep", "cell", "label", "run_dir", "results_file", "method", "encoder", "backbone", "env",
            "seed", "scale", "split", "n_specs", "samples", "ode_steps", "ood", "refine_steps", "metric", "value",
-           "successes", "trials", "ci_low", "ci_high"]
+           "successes", "trials", "ci_low", "ci_high", "checkpoint"]
 INTS = ("seed", "n_specs", "samples", "ode_steps", "ood", "refine_steps", "successes", "trials")
 FLOATS = ("value", "ci_low", "ci_high")
 RATES = ("satisfaction", "satisfaction_predicted_states")  # and template_<name>: satisfaction-type metrics
@@ -143,6 +143,7 @@ def read_record(results: Path) -> dict:
         "ode_steps": None if classical else settings.get("ode_steps"),
         "ood": settings.get("ood", 0),
         "refine_steps": None if classical else settings.get("refine_steps", 0),
+        "checkpoint": "" if classical else settings.get("checkpoint", "last"),
         "signature": _signature(config, method if classical else None, env),
         "cell_label": cell.get("label", ""), "metrics": metrics, "nodes": nodes, "templates": templates,
     }
@@ -188,6 +189,8 @@ def base_label(record: dict) -> str:
             label += f" ({record['ode_steps']} steps)"
         if record["refine_steps"]:
             label += f" + refine ({record['refine_steps']})"
+        if record.get("checkpoint") not in (None, "", "last"):
+            label += f" @{record['checkpoint']}"  # a snapshot's evaluation: never pooled with the final
     return label
 
 

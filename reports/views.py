@@ -30,7 +30,7 @@ METHOD_ORDER = ["grad_lite", "grad", "cem", "ctg", "ltldog", "ddpm", "flow"]
 ENCODER_ORDER = ["goal", "gcn", "gru", "transformer", "treelstm"]
 TEMPLATES = ["single", "multi", "sequential", "partial"]
 HEADLINE_STEPS = (10, 100)
-SCALE_ORDER = ["paper", "cpu", "smoke"]  # largest first; other names after these
+SCALE_ORDER = ["paper", "study", "cpu", "smoke"]  # largest first; other names after these
 
 
 def scales(rows: list[dict]) -> list[str]:
@@ -72,8 +72,10 @@ def learned(row: dict) -> bool:
 
 
 def most_samples(rows: list[dict]) -> list[dict]:
-    """Rows less those of evaluations that the same run also has with more samples at the same
-    ODE steps, OOD k and refinement."""
+    """Rows of the runs' final weights (an evaluation of a learning-curve snapshot, ``eval
+    checkpoint=epoch-NNNN`` or ``best``, is in table.csv only), less those of evaluations that
+    the same run also has with more samples at the same ODE steps, OOD k and refinement."""
+    rows = [r for r in rows if (r.get("checkpoint") or "last") == "last"]
     def key(r: dict) -> tuple:
         return r["run_dir"], r.get("ode_steps"), r.get("ood") or 0, r.get("refine_steps") or 0
 

@@ -338,7 +338,7 @@ OLD_COLUMNS = ["sweep", "cell", "label", "run_dir", "results_file", "method", "e
 
 def test_rate_rows_carry_their_counts_and_wilson_interval(synthetic) -> None:
     assert COLUMNS[:len(OLD_COLUMNS)] == OLD_COLUMNS  # the old columns first, in their order
-    assert COLUMNS[len(OLD_COLUMNS):] == ["successes", "trials", "ci_low", "ci_high"]
+    assert COLUMNS[len(OLD_COLUMNS):] == ["successes", "trials", "ci_low", "ci_high", "checkpoint"]
     rows = gather(synthetic).rows
     (grad,) = find(rows, env="linear", method="grad", split="val", metric="satisfaction")
     assert (grad["successes"], grad["trials"]) == (18, 20)
@@ -546,3 +546,23 @@ def test_learning_curves_read_odd_files_and_say_why_they_are_skipped(tmp_path) -
     assert curves.paths is None
     assert curves.reason == "no trained run folder holds a logs/metrics.csv (ablate fit writes one)"
     assert f"- learning_curves: {curves.reason}" in built.report.read_text()
+
+
+def test_a_snapshot_evaluation_is_tabled_but_never_pooled_with_the_final_weights(tmp_path) -> None:
+    from reports import paired, views
+
+    root = tmp_path / "home"
+    for encoder, final in (("gcn", 0.8), ("gru", 0.6)):
+        learned_run(root, f"{encoder}-flow-linear-cpu-s0", "linear", encoder, "flow", 0,
+                    [("", 10, 0, {"train": (final, 0.5), "val": (final, 0.5)})])
+        write_results(root / "runs" / f"{encoder}-flow-linear-cpu-s0", "-~checkpoint~3depoch~2d0010",
+                      {"n_specs": N_SPECS, "samples": 16, "ode_steps": 10, "ood": 0, "refine_steps": 0,
+                       "checkpoint": "epoch-0010"}, {"train": (0.1, 0.5), "val": (0.1, 0.5)})
+    rows = gather(root / "runs").rows
+    snapshot = find(rows, encoder="gcn", split="train", metric="satisfaction", checkpoint="epoch-0010")
+    assert len(snapshot) == 1 and snapshot[0]["label"].endswith("@epoch-0010") and snapshot[0]["value"] == 0.1
+    assert {r["checkpoint"] for r in views.most_samples(rows)} == {"last"}
+    by_encoder = {r["encoder"]: r for r in views.encoders(rows)}
+    assert by_encoder["gcn"]["train"] == pytest.approx(0.8) and by_encoder["gru"]["train"] == pytest.approx(0.6)
+    (gru,) = [r for r in paired.paired(rows) if r["encoder"] == "gru" and r["split"] == "val"]
+    assert (gru["rate"], gru["reference_rate"]) == (pytest.approx(0.6), pytest.approx(0.8))
