@@ -47,6 +47,11 @@ SECTIONS = {  # figure -> (title, what it shows, table of its records)
                         "from its `logs/metrics.csv` (the Lightning CSV log `ablate fit` writes), one panel per sweep "
                         "and env, runs overlaid, one colour per method (seeds share it); rows without an epoch and "
                         "non-finite losses are left out."), tables.curves_table),
+    "satisfaction_curves": ("Satisfaction against epochs", (
+        "Satisfaction of the runs whose learning-curve snapshots were evaluated (`trainer.snapshot_every_n_epochs`, "
+        "`ablate eval run=DIR checkpoint=epoch-NNNN`), train dashed and val solid with 95% Wilson bands, the "
+        "final weights at the run's last epoch; these evaluations appear in no other figure."),
+        tables.satisfaction_curves_table),
     "scenes": ("Example scenes", ("Val specifications of one trained run with their best planned trajectories "
                "(goals green, obstacles red; mazes: the executed path dashed black), from the run's "
                "`scenes*.json` (made by `ablate eval run=DIR scenes=8`; the report plans nothing)."),

@@ -83,3 +83,48 @@ def runs(rows: list[dict]) -> list[dict]:
                     "train": losses.get("train", {}), "val": losses.get("val", {})})
     return sorted(out, key=lambda c: (c["group"], env_key(c["env"]), c["label"],
                                       c["seed"] if c["seed"] is not None else -1, c["run"]))
+
+
+SNAPSHOT = re.compile(r"epoch-(\d+)")
+
+
+def satisfaction(rows: list[dict]) -> list[dict]:
+    """Satisfaction against epochs trained, for each trained run with evaluations of its
+    learning-curve snapshots (``ablate eval run=DIR checkpoint=epoch-NNNN``): one record per run
+    with group, env, label (less ``@epoch-NNNN``), seed, run and, per split, ``{epoch: (rate,
+    interval, trials)}``. A snapshot's epoch is in its name; the final weights' (``last``) is
+    the run's highest epoch in ``logs/metrics.csv`` (counted from 1). Only evaluations at the
+    snapshots' sampling settings (their most common ODE steps and samples) without OOD or
+    refinement are counted."""
+    from reports.stats import wilson
+
+    chosen = [r for r in rows if r.get("encoder") and r["metric"] == "satisfaction" and not r.get("ood")
+              and not r.get("refine_steps")]
+    by_run: dict[str, list[dict]] = {}
+    for r in chosen:
+        by_run.setdefault(r["run_dir"], []).append(r)
+    out = []
+    for run_dir, part in by_run.items():
+        snaps = [r for r in part if SNAPSHOT.fullmatch(r.get("checkpoint") or "")]
+        if not snaps:
+            continue
+        settings = statistics.mode((r.get("ode_steps"), r.get("samples")) for r in snaps)
+        losses = read_losses(Path(run_dir) / METRICS)
+        last = max((max(v) for v in losses.values() if v), default=None)
+        series: dict[str, dict[int, tuple]] = {}
+        for r in part:
+            if (r.get("ode_steps"), r.get("samples")) != settings:
+                continue
+            match = SNAPSHOT.fullmatch(r.get("checkpoint") or "")
+            epoch = int(match.group(1)) if match else (last + 1 if last is not None and
+                                                       (r.get("checkpoint") or "last") == "last" else None)
+            if epoch is None or r.get("successes") is None or not r.get("trials"):
+                continue
+            series.setdefault(r["split"], {})[epoch] = (r["successes"] / r["trials"],
+                                                       wilson(r["successes"], r["trials"]), r["trials"])
+        first = part[0]
+        out.append({"group": group_name(first), "env": first["env"], "seed": first.get("seed"),
+                    "label": train_label(re.sub(r" @\S+$", "", first["label"])), "run": Path(run_dir).name,
+                    "ode_steps": settings[0], "samples": settings[1], "scale": first.get("scale") or "",
+                    **{split: dict(sorted(v.items())) for split, v in series.items()}})
+    return sorted(out, key=lambda c: (c["group"], env_key(c["env"]), c["label"], c["run"]))

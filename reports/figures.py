@@ -283,6 +283,46 @@ def learning_curves(rows: list[dict], out: Path) -> Drawn:
     return Drawn("learning_curves", save_figure(fig, out, "learning_curves"), records=records)
 
 
+def satisfaction_curves(rows: list[dict], out: Path) -> Drawn:
+    """Satisfaction (train dashed, val solid, 95% Wilson bands) against epochs trained, for the
+    runs whose learning-curve snapshots were evaluated (:func:`reports.curves.satisfaction`):
+    one panel per sweep (else folder) and env, one colour per run. Records: one per run."""
+    records = [c for c in curves.satisfaction(rows) if c.get("train") or c.get("val")]
+    if not records:
+        return _skip("satisfaction_curves", "no run has evaluations of its snapshots "
+                     "(fit with trainer.snapshot_every_n_epochs=N, then ablate eval run=DIR checkpoint=epoch-NNNN)")
+    panels: dict[tuple, list[dict]] = {}
+    for c in records:
+        panels.setdefault((c["group"], c["env"]), []).append(c)
+    colors = _label_colors([f"{c['label']} ({c['run']})" for c in records])
+    cols = min(len(panels), 3)
+    fig = Figure(figsize=(5.2 * cols, 3.6 * -(-len(panels) // cols)))
+    axes = fig.subplots(-(-len(panels) // cols), cols, squeeze=False).ravel()
+    for ax, ((group, env), runs) in zip(axes, panels.items()):
+        for c in runs:
+            color = colors[f"{c['label']} ({c['run']})"]
+            for split, style in (("val", "-"), ("train", "--")):
+                if not c.get(split):
+                    continue
+                epochs = list(c[split])
+                rates = [c[split][e][0] for e in epochs]
+                ax.plot(epochs, rates, style, marker="o", ms=3, color=color, lw=1.3,
+                        label=f"{c['label']} ({c['run']}), {split}")
+                ax.fill_between(epochs, [c[split][e][1][0] for e in epochs], [c[split][e][1][1] for e in epochs],
+                                color=color, alpha=0.12, lw=0)
+        ax.set_ylim(0, 1.02)
+        ax.set_xlabel("epochs trained")
+        ax.set_ylabel("satisfaction")
+        ax.set_title(f"{group}: {env}", fontsize=9)
+        ax.legend(fontsize=6)
+        ax.grid(alpha=0.25, lw=0.5)
+    for ax in axes[len(panels):]:
+        ax.set_visible(False)
+    _scale_title(fig, rows)
+    fig.tight_layout()
+    return Drawn("satisfaction_curves", save_figure(fig, out, "satisfaction_curves"), records=records)
+
+
 def _step_ticks(ax, steps) -> None:
     """Log x with exactly the step counts drawn as its ticks, written out (no 10^k, no minor ticks)."""
     ticks = sorted({int(s) for s in steps if s})
@@ -428,4 +468,4 @@ def scenes(root: Path, out: Path, choice: Path | None = None) -> Drawn:
 
 FIGURES = {"main_comparison": main_comparison, "encoders": encoders, "templates": templates,
            "templates_bars": templates_bars, "ode_steps": ode_steps, "ood": ood,
-           "learning_curves": learning_curves}  # the data figures; scenes reads its own files
+           "learning_curves": learning_curves, "satisfaction_curves": satisfaction_curves}  # the data figures; scenes reads its own files

@@ -160,3 +160,14 @@ def curves_table(records: list[dict]) -> str:
                     [[r["group"], r["env"], r["label"], fmt(r["seed"], "d"), f"`{r['run']}`",
                       len(set(r["train"]) | set(r["val"])), last(r["train"]), last(r["val"]), best(r["val"])]
                      for r in records])
+
+
+def satisfaction_curves_table(records: list[dict]) -> str:
+    """One row per (run, split, epoch) of the satisfaction curves, with the 95% interval."""
+    rows = []
+    for r in records:
+        for split in ("train", "val"):
+            for epoch, (value, ci, n) in r.get(split, {}).items():
+                rows.append([r["group"], r["env"], r["label"], f"`{r['run']}`", split, epoch,
+                             f"{value:.3f} [{ci[0]:.2f}, {ci[1]:.2f}]", n])
+    return markdown(["sweep / folder", "env", "method", "run", "split", "epochs", "satisfaction", "n"], rows)

@@ -566,3 +566,30 @@ def test_a_snapshot_evaluation_is_tabled_but_never_pooled_with_the_final_weights
     assert by_encoder["gcn"]["train"] == pytest.approx(0.8) and by_encoder["gru"]["train"] == pytest.approx(0.6)
     (gru,) = [r for r in paired.paired(rows) if r["encoder"] == "gru" and r["split"] == "val"]
     assert (gru["rate"], gru["reference_rate"]) == (pytest.approx(0.6), pytest.approx(0.8))
+
+
+def test_satisfaction_against_epochs_from_snapshot_evaluations(tmp_path) -> None:
+    from reports import curves
+
+    root = tmp_path / "home"
+    learned_run(root, "gcn-flow-linear-cpu-s0", "linear", "gcn", "flow", 0,
+                [("", 10, 0, {"train": (0.8, 0.5), "val": (0.6, 0.5)})])
+    folder = root / "runs" / "gcn-flow-linear-cpu-s0"
+    for epoch, rate in ((1, 0.2), (2, 0.5)):  # the final weights: epoch EPOCHS
+        write_results(folder, f"-~checkpoint~3depoch~2d{epoch:04d}-splittrain",
+                      {"n_specs": N_SPECS, "samples": 16, "ode_steps": 10, "ood": 0, "refine_steps": 0,
+                       "checkpoint": f"epoch-{epoch:04d}"}, {"train": (rate, 0.5)})
+    learned_run(root, "gru-flow-linear-cpu-s0", "linear", "gru", "flow", 0,  # no snapshots: no curve
+                [("", 10, 0, {"train": (0.9, 0.5), "val": (0.3, 0.5)})])
+    rows = gather(root / "runs").rows
+    (record,) = curves.satisfaction(rows)
+    assert record["run"] == "gcn-flow-linear-cpu-s0" and record["label"] == "gcn+flow"
+    assert {e: v[0] for e, v in record["train"].items()} == {1: pytest.approx(0.2), 2: pytest.approx(0.5),
+                                                             EPOCHS: pytest.approx(0.8)}
+    assert {e: v[0] for e, v in record["val"].items()} == {EPOCHS: pytest.approx(0.6)}
+    rate, (low, high), n = record["train"][1]
+    assert (low, high) == pytest.approx(wilson_by_hand(round(0.2 * N_SPECS), N_SPECS)) and n == N_SPECS
+    built = build(root / "runs", tmp_path / "out", scenes=False)
+    drawn = {d.name: d for d in built.figures}
+    assert drawn["satisfaction_curves"].paths is not None
+    assert "| train | 1 | 0.200 [" in built.report.read_text()
