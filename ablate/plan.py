@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import re
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Optional
@@ -11,6 +12,7 @@ from typing import Any, Optional
 import torch
 
 from ablate.evaluate import best_score, rank_plans
+from ablate.plan_figure import caption, highlight
 from ablate.precision import SAMPLING, sampling_dtype
 from ablate.solver import resolve_device
 from ablate.stl import parse
@@ -104,6 +106,7 @@ def plan(text: str, config: PlanConfig) -> tuple[Path, float, str]:
         raise ValueError(f"x0 needs {' or '.join(choices)} for {env.name}, got {len(x0)}")
     x0 = torch.tensor(x0 + [0.0] * (env.state_dim - len(x0)), device=planner.device)
     enc = planner.encoder
+    start = time.perf_counter()
     cond = enc.to_device(enc.collate([enc.featurize(formula)]))
     generator = torch.Generator(device=planner.device).manual_seed(config.seed)
     dtype = sampling_dtype(config.precision, planner.device)
@@ -111,14 +114,25 @@ def plan(text: str, config: PlanConfig) -> tuple[Path, float, str]:
     ranked = rank_plans(formula, env, x0, controls, predicted)  # as ablate eval ranks and scores
     states, order = ranked.planned, ranked.order[: config.show]  # NaN last
     best, executed = best_score(formula, env, x0, controls, predicted, ranked)
+    seconds = time.perf_counter() - start
     what = "best robustness"
     if executed is not None:  # the best plan as executed, drawn in place of its plan
         what = "executed robustness"
         states = torch.cat([executed[None], states[order[1:]]])
         order = torch.arange(len(states))
-    fig, ax = plt.subplots(figsize=(5, 5))
-    env.draw(ax, formula, states[order].cpu(), x0=x0.cpu().numpy(),
-             title=f"{what} {best:.3f} ({'satisfied' if best > 0 else 'violated'})")
+    title = f"{what} {best:.3f} ({'satisfied' if best > 0 else 'violated'})"
+    fig, ax = plt.subplots(figsize=(5.6, 5))
+    shown = states[order].cpu()
+    if planar:  # the others faint under the best, which is coloured by time
+        env.draw(ax, formula, shown[1:], x0=x0.cpu().numpy(), title=title)
+        for line in ax.get_lines():
+            line.set_alpha(0.3)
+        marks = highlight(ax, formula, shown[0].numpy())
+    else:
+        env.draw(ax, formula, shown, x0=x0.cpu().numpy(), title=title)
+        marks = []
+    fig.text(0.5, -0.01, caption(formula, marks, seconds, samples, steps), ha="center", va="top", fontsize=6.5,
+             family="monospace")
     out = Path(config.out) if config.out else Path(config.run) / "plan.png"
     fig.savefig(out, dpi=120, bbox_inches="tight")
     plt.close(fig)
