@@ -70,3 +70,32 @@ def epoch_lines():
                      "  ".join(losses), duration(elapsed), duration(eta))
 
     return EpochLines()
+
+
+class Counter:
+    """Progress of work that arrives in pieces of uneven size (``update(n)``): a tqdm bar on a
+    terminal, else a line at about every tenth of the work left at the start
+    (``ablate data linear: 640/2000 specs, 9.8 specs/s, elapsed 1m05s, eta 2m19s``)."""
+
+    def __init__(self, total: int, what: str, unit: str, initial: int = 0, enabled: bool = True) -> None:
+        self.total, self.what, self.unit, self.done, self.enabled = total, what, unit, initial, enabled
+        self.bar = tqdm(total=total, initial=initial, desc=what, unit=unit) if enabled and on_terminal() else None
+        self.start, self.first = time.perf_counter(), initial
+        self.every, self.next = max(1, (total - initial) // 10), initial + max(1, (total - initial) // 10)
+
+    def update(self, n: int) -> None:
+        self.done += n
+        if self.bar is not None:
+            self.bar.update(n)
+        elif self.enabled and (self.done >= self.next or self.done >= self.total):
+            while self.next <= self.done:
+                self.next += self.every
+            elapsed = time.perf_counter() - self.start
+            rate = (self.done - self.first) / elapsed if elapsed > 0 else 0.0
+            eta = (self.total - self.done) / rate if rate > 0 else 0.0
+            log.info("%s: %d/%d %ss, %.1f %ss/s, elapsed %s, eta %s", self.what, self.done, self.total, self.unit,
+                     rate, self.unit, duration(elapsed), duration(eta))
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()

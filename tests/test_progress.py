@@ -28,6 +28,24 @@ def test_tracked_work_logs_a_line_every_tenth_and_at_the_end_without_a_terminal(
     assert not caplog.records
 
 
+def test_work_in_uneven_pieces_logs_about_ten_lines_from_where_it_resumed(monkeypatch, caplog):
+    monkeypatch.setattr(progress, "on_terminal", lambda: False)
+    with caplog.at_level(logging.INFO, logger="ablate.progress"):
+        counter = progress.Counter(1000, "ablate data linear", "spec", initial=200)
+        for n in [64] * 12 + [32]:  # 800 specs left, in shards of 64 and a last one of 32
+            counter.update(n)
+        counter.close()
+    lines = [r.getMessage() for r in caplog.records]
+    assert lines[0].startswith("ablate data linear: 328/1000 specs, ") and lines[-1].startswith(
+        "ablate data linear: 1000/1000 specs, ")
+    assert 8 <= len(lines) <= 11 and all(" specs/s, elapsed " in line and ", eta " in line for line in lines)
+    caplog.clear()
+    with caplog.at_level(logging.INFO, logger="ablate.progress"):
+        quiet = progress.Counter(10, "quiet", "spec", enabled=False)
+        quiet.update(10)
+    assert not caplog.records
+
+
 def test_a_fit_into_a_log_file_prints_one_line_per_epoch_and_its_rates_once(tiny_data, tmp_path, capsys, caplog):
     args = ["fit", f"data.path={tiny_data}", f"run.dir={tmp_path / 'run'}", "trainer.max_epochs=2", "logger.wandb=disabled",
             "eval.n_specs=1", "eval.samples=2", "eval.ode_steps=1", "trainer.batch_size=8", *SMALL]

@@ -37,7 +37,6 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from tqdm import tqdm
 
 import envs
 from ablate.config import ConfigError, apply_overrides, to_dict
@@ -56,6 +55,7 @@ from ablate.data.shards import (
     write_shard,
 )
 from ablate.naming import ablate_home  # noqa: F401  (generate.ablate_home: its callers' name)
+from ablate.progress import Counter
 from ablate.solver import DEVICES, DeviceError, SolverConfig, resolve_device, solve
 from ablate.stl.templates import TEMPLATES
 from envs.base import Solution
@@ -321,8 +321,7 @@ def _generate(root: Path, config: DataConfig, todo: list[int], progress: bool) -
         min(config.shard_size, config.n_specs - i * config.shard_size) for i in todo
     )
     start = time.perf_counter()
-    bar = tqdm(total=config.n_specs, initial=done, unit="spec", disable=not progress,
-               desc=f"ablate data {config.env}")
+    bar = Counter(config.n_specs, f"ablate data {config.env}", "spec", initial=done, enabled=progress)
     jobs = [(config, root, i) for i in todo]
     if config.workers > 1 and len(jobs) > 1:
         ctx = multiprocessing.get_context("spawn")
