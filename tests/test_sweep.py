@@ -98,6 +98,24 @@ def test_every_shipped_sweep_file_expands(capsys) -> None:
     assert len(load(SWEEPS / "ode_steps.yaml").cells) == 1  # eval-only grid: trained once
     assert len(load(SWEEPS / "ode_steps.yaml").cells[0].evals) == 8
     assert len(load(SWEEPS / "ood.yaml").cells) == 4 and len(load(SWEEPS / "ood.yaml").cells[0].evals) == 5
+    study = load(SWEEPS / "study_encoders.yaml").cells  # 4 encoders x 2 seeds; OOD k = 1, 3, 5, 8 each
+    assert len(study) == 8 and all(len(c.evals) == 4 and "scale=study" in c.overrides for c in study)
+    assert [len(load(SWEEPS / f"study_{n}.yaml").cells) for n in ("ode_steps", "augment")] == [1, 4]
+
+
+def test_only_keeps_the_cells_matching_a_pattern(tmp_path, capsys) -> None:
+    path = write(tmp_path, {"name": "x", "fixed": ["env=linear"], "grid": {"encoder": ["gcn", "gru"]},
+                            "seeds": [0, 1]})
+    root = str(tmp_path / "runs")
+    assert main(["sweep", str(path), "--root", root, "--dry-run", "--only", "*-s0"]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("x: 2 cells") and "gcn-s0-" in out and "gru-s0-" in out and "-s1-" not in out
+    assert main(["sweep", str(path), "--root", root, "--dry-run", "--only", "gru-s1", "--only", "gcn-*"]) == 0
+    assert capsys.readouterr().out.startswith("x: 3 cells")
+    assert main(["sweep", str(path), "--root", root, "--only", "treelstm*"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--only 'treelstm*' matches no cell; cells: gcn-s0, gcn-s1, gru-s0, gru-s1" in err
+    assert not (tmp_path / "runs").exists()
 
 
 # ----------------------------------------------------------------------------- settings checked first

@@ -21,6 +21,9 @@ def register(subs) -> None:
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override for every cell, after the file's fixed ones (e.g. --set scale=paper)")
     p.add_argument("--root", help="runs root (default: $ABLATE_HOME/runs)")
+    p.add_argument("--only", action="append", default=[], metavar="PATTERN",
+                   help="run (or list) only the cells whose label or id matches this shell pattern, "
+                   "e.g. --only '*-s0' for seed 0 of every cell; repeatable")
     p.set_defaults(func=run)
 
 
@@ -28,8 +31,9 @@ def run(args: argparse.Namespace) -> int:
     from ablate.sweep.run import dry_run, run_sweep
 
     if args.dry_run:
-        print(dry_run(args.file, args.root, args.set))
+        print(dry_run(args.file, args.root, args.set, args.only))
         return 0
-    summary, failed = run_sweep(args.file, args.root, args.executor, args.workers, args.cluster, args.set)
+    summary, failed = run_sweep(args.file, args.root, args.executor, args.workers, args.cluster, args.set,
+                                patterns=args.only)
     print(summary)
     return 1 if failed else 0

@@ -146,10 +146,28 @@ def table(rows: list[tuple[str, ...]], header: tuple[str, ...]) -> str:
     return "\n".join([line(header), line(tuple("-" * w for w in widths)), *map(line, rows)])
 
 
-def dry_run(path: str | Path, root: str | Path | None = None, extra: list[str] = ()) -> str:
+def only(sweep: Sweep, patterns: list[str]) -> Sweep:
+    """The sweep with the cells whose label or id matches one of the shell-style ``patterns``
+    (``--only '*-s0'``: seed 0 of every cell); all cells without patterns. A pattern that
+    matches nothing is refused, with the labels there are."""
+    if not patterns:
+        return sweep
+    import fnmatch
+
+    for pattern in patterns:
+        if not any(fnmatch.fnmatchcase(c.label, pattern) or fnmatch.fnmatchcase(c.id, pattern) for c in sweep.cells):
+            raise ConfigError(f"{sweep.path}: --only {pattern!r} matches no cell; cells: "
+                              f"{', '.join(c.label for c in sweep.cells)}")
+    kept = [c for c in sweep.cells if any(fnmatch.fnmatchcase(c.label, p) or fnmatch.fnmatchcase(c.id, p)
+                                          for p in patterns)]
+    return dataclasses.replace(sweep, cells=kept)
+
+
+def dry_run(path: str | Path, root: str | Path | None = None, extra: list[str] = (),
+            patterns: list[str] = ()) -> str:
     """The cells of a sweep file and their status, as a table, once every cell's settings
-    compose (:func:`check_settings`)."""
-    sweep = load(path, extra)
+    compose (:func:`check_settings`); only those matching ``patterns`` (:func:`only`) if given."""
+    sweep = only(load(path, extra), list(patterns))
     root = Path(root) if root else generate.ablate_home() / "runs"
     folders = {c.id: cell_folder(root, sweep, c) for c in sweep.cells}
     check_settings(sweep, folders)
@@ -185,11 +203,11 @@ def prepare_data(cells: list[Cell]) -> None:
 
 def run_sweep(path: str | Path, root: str | Path | None = None, executor: str | None = None,
               workers: int | None = None, cluster: str | None = None, extra: list[str] = (),
-              progress: bool = True) -> tuple[str, int]:
-    """Run every unfinished cell; returns the summary table and the number of failed cells.
-    Every cell's settings are checked first (:func:`check_settings`): one bad cell refuses
-    the sweep before any folder is made."""
-    sweep = load(path, extra)
+              progress: bool = True, patterns: list[str] = ()) -> tuple[str, int]:
+    """Run every unfinished cell (of those matching ``patterns``, :func:`only`); returns the
+    summary table and the number of failed cells. Every cell's settings are checked first
+    (:func:`check_settings`): one bad cell refuses the sweep before any folder is made."""
+    sweep = only(load(path, extra), list(patterns))
     root = Path(root) if root else generate.ablate_home() / "runs"
     options = dict(sweep.executor)
     name = executor or options.pop("name", "local")
