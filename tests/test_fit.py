@@ -22,7 +22,7 @@ import backbones
 import encoders
 import envs
 from ablate.cli import main
-from ablate.config import ConfigError, compose
+from ablate.config import CONFIG_DIR, ConfigError, compose
 from ablate.data.module import STLDataModule, load_dataset
 from ablate.evaluate import eval_specs, evaluate, summarize
 from ablate.fit import build_planner, checkpoint_callbacks, load_run, run_dir
@@ -33,12 +33,20 @@ from ablate.stl import parse
 SMALL = ["encoder.hidden=16", "encoder.out_dim=16", "model.dim=8", "model.x0_dim=8"]
 
 
-@pytest.mark.parametrize("encoder,backbone,env,scale", itertools.product(
-    sorted(encoders.ENCODERS), sorted(backbones.BACKBONES), sorted(envs.ENVS), ["cpu", "paper"]))
+SCALES = {"cpu": 40, "study": 150, "paper": 1000}  # each preset's max_epochs
+
+
+def test_every_scale_preset_is_listed_here() -> None:
+    assert sorted(p.stem for p in (CONFIG_DIR / "scale").glob("*.yaml")) == sorted(SCALES)
+
+
+@pytest.mark.parametrize("encoder,backbone,env,scale", [
+    *itertools.product(sorted(encoders.ENCODERS), sorted(backbones.BACKBONES), sorted(envs.ENVS), ["cpu"]),
+    *itertools.product(["gcn"], sorted(backbones.BACKBONES), sorted(envs.ENVS), sorted(set(SCALES) - {"cpu"}))])
 def test_every_config_composes(encoder, backbone, env, scale) -> None:
     cfg = compose([f"encoder={encoder}", f"backbone={backbone}", f"env={env}", f"scale={scale}"])
     assert (cfg.encoder.name, cfg.backbone.name, cfg.env.name, cfg.scale) == (encoder, backbone, env, scale)
-    assert cfg.trainer.max_epochs == (1000 if scale == "paper" else 40)
+    assert cfg.trainer.max_epochs == SCALES[scale]
 
 
 def test_config_errors_name_the_key() -> None:

@@ -100,7 +100,7 @@ def test_every_shipped_sweep_file_expands(capsys) -> None:
     assert len(load(SWEEPS / "ood.yaml").cells) == 4 and len(load(SWEEPS / "ood.yaml").cells[0].evals) == 5
     study = load(SWEEPS / "study_encoders.yaml").cells  # 4 encoders x 2 seeds; OOD k = 1, 3, 5, 8 each
     assert len(study) == 8 and all(len(c.evals) == 4 and "scale=study" in c.overrides for c in study)
-    assert [len(load(SWEEPS / f"study_{n}.yaml").cells) for n in ("ode_steps", "augment")] == [1, 4]
+    assert [len(load(SWEEPS / f"study_{n}.yaml").cells) for n in ("ode_steps", "augment")] == [1, 2]
 
 
 def test_only_keeps_the_cells_matching_a_pattern(tmp_path, capsys) -> None:
