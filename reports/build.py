@@ -49,7 +49,7 @@ SECTIONS = {  # figure -> (title, what it shows, table of its records)
                         "non-finite losses are left out."), tables.curves_table),
     "satisfaction_curves": ("Satisfaction against epochs", (
         "Satisfaction of the runs whose learning-curve snapshots were evaluated (`trainer.snapshot_every_n_epochs`, "
-        "`ablate eval run=DIR checkpoint=epoch-NNNN`), train dashed and val solid with 95% Wilson bands, the "
+        "`ablate eval run=DIR checkpoint=epoch-NNNN`), train dashed (squares) and val solid (circles) with 95% Wilson error bars, the "
         "final weights at the run's last epoch; these evaluations appear in no other figure."),
         tables.satisfaction_curves_table),
     "scenes": ("Example scenes", ("Val specifications of one trained run with their best planned trajectories "

@@ -55,7 +55,9 @@ def read_losses(path: Path) -> dict[str, dict[int, float]]:
 
 
 def train_label(label: str) -> str:
-    """The label of what a run trained: its evaluation settings (``(N steps)``, ``+ refine (K)``) dropped."""
+    """The label of what a run trained: its evaluation settings (``(N steps)``, ``+ refine (K)``,
+    ``@epoch-NNNN``) dropped."""
+    label = re.sub(r" @\S+$", "", label)
     return re.sub(r" \+ refine \(\d+\)", "", re.sub(r" \(\d+ steps\)", "", label))
 
 
@@ -124,7 +126,7 @@ def satisfaction(rows: list[dict]) -> list[dict]:
                                                        wilson(r["successes"], r["trials"]), r["trials"])
         first = part[0]
         out.append({"group": group_name(first), "env": first["env"], "seed": first.get("seed"),
-                    "label": train_label(re.sub(r" @\S+$", "", first["label"])), "run": Path(run_dir).name,
+                    "label": train_label(first["label"]), "run": Path(run_dir).name,
                     "ode_steps": settings[0], "samples": settings[1], "scale": first.get("scale") or "",
                     **{split: dict(sorted(v.items())) for split, v in series.items()}})
     return sorted(out, key=lambda c: (c["group"], env_key(c["env"]), c["label"], c["run"]))

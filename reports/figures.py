@@ -284,7 +284,7 @@ def learning_curves(rows: list[dict], out: Path) -> Drawn:
 
 
 def satisfaction_curves(rows: list[dict], out: Path) -> Drawn:
-    """Satisfaction (train dashed, val solid, 95% Wilson bands) against epochs trained, for the
+    """Satisfaction (train dashed, val solid, 95% Wilson error bars) against epochs trained, for the
     runs whose learning-curve snapshots were evaluated (:func:`reports.curves.satisfaction`):
     one panel per sweep (else folder) and env, one colour per run. Records: one per run."""
     records = [c for c in curves.satisfaction(rows) if c.get("train") or c.get("val")]
@@ -306,10 +306,12 @@ def satisfaction_curves(rows: list[dict], out: Path) -> Drawn:
                     continue
                 epochs = list(c[split])
                 rates = [c[split][e][0] for e in epochs]
-                ax.plot(epochs, rates, style, marker="o", ms=3, color=color, lw=1.3,
-                        label=f"{c['label']} ({c['run']}), {split}")
-                ax.fill_between(epochs, [c[split][e][1][0] for e in epochs], [c[split][e][1][1] for e in epochs],
-                                color=color, alpha=0.12, lw=0)
+                low = [r - c[split][e][1][0] for r, e in zip(rates, epochs)]
+                high = [c[split][e][1][1] - r for r, e in zip(rates, epochs)]
+                shift = 0.006 * (max(epochs) or 1) * (1 if split == "val" else -1)  # train and val side by side
+                ax.errorbar([e + shift for e in epochs], rates, yerr=[low, high], fmt=style,
+                            marker="o" if split == "val" else "s", ms=3.5, color=color, lw=1.3, capsize=2.5,
+                            elinewidth=0.9, label=f"{c['label']} ({c['run']}), {split}")
         ax.set_ylim(0, 1.02)
         ax.set_xlabel("epochs trained")
         ax.set_ylabel("satisfaction")

@@ -584,6 +584,7 @@ def test_satisfaction_against_epochs_from_snapshot_evaluations(tmp_path) -> None
     rows = gather(root / "runs").rows
     (record,) = curves.satisfaction(rows)
     assert record["run"] == "gcn-flow-linear-cpu-s0" and record["label"] == "gcn+flow"
+    assert {c["label"] for c in curves.runs(rows)} == {"gcn+flow", "gru+flow"}  # no @epoch-NNNN
     assert {e: v[0] for e, v in record["train"].items()} == {1: pytest.approx(0.2), 2: pytest.approx(0.5),
                                                              EPOCHS: pytest.approx(0.8)}
     assert {e: v[0] for e, v in record["val"].items()} == {EPOCHS: pytest.approx(0.6)}
