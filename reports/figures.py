@@ -231,6 +231,22 @@ def templates_bars(rows: list[dict], out: Path) -> Drawn:
     return Drawn("templates_bars", save_figure(fig, out, "templates_bars"), records=records)
 
 
+def _run_panels(n: int) -> tuple[Figure, list]:
+    """A figure of ``n`` panels, up to three a row (the per-run curve figures)."""
+    cols = min(n, 3)
+    fig = Figure(figsize=(5.2 * cols, 3.6 * -(-n // cols)))
+    return fig, fig.subplots(-(-n // cols), cols, squeeze=False).ravel()
+
+
+def _finish_panels(fig: Figure, axes, used: int, rows: list[dict], out: Path, name: str, records: list) -> Drawn:
+    """Hide the unused panels, title the scale, lay out and save the figure ``name``."""
+    for ax in axes[used:]:
+        ax.set_visible(False)
+    _scale_title(fig, rows)
+    fig.tight_layout()
+    return Drawn(name, save_figure(fig, out, name), records=records)
+
+
 def learning_curves(rows: list[dict], out: Path) -> Drawn:
     """Train (dashed) and val (solid) loss per epoch of each trained run, from its
     ``logs/metrics.csv`` (:mod:`reports.curves`): one panel per sweep (else the folder holding
@@ -251,9 +267,7 @@ def learning_curves(rows: list[dict], out: Path) -> Drawn:
     for c in records:
         panels.setdefault((c["group"], c["env"]), []).append(c)
     colors = _label_colors(list(dict.fromkeys(c["label"] for c in records)))
-    cols = min(len(panels), 3)
-    fig = Figure(figsize=(5.2 * cols, 3.6 * -(-len(panels) // cols)))
-    axes = fig.subplots(-(-len(panels) // cols), cols, squeeze=False).ravel()
+    fig, axes = _run_panels(len(panels))
     for ax, ((group, env), runs) in zip(axes, panels.items()):
         losses = []
         for c in runs:
@@ -276,11 +290,7 @@ def learning_curves(rows: list[dict], out: Path) -> Drawn:
         ax.set_ylabel("loss" + (" (log scale)" if ax.get_yscale() == "log" else ""))
         ax.set_title(f"{group}: {env}", fontsize=9)
         ax.grid(alpha=0.25, lw=0.5)
-    for ax in axes[len(panels):]:
-        ax.set_visible(False)
-    _scale_title(fig, rows)
-    fig.tight_layout()
-    return Drawn("learning_curves", save_figure(fig, out, "learning_curves"), records=records)
+    return _finish_panels(fig, axes, len(panels), rows, out, "learning_curves", records)
 
 
 def satisfaction_curves(rows: list[dict], out: Path) -> Drawn:
@@ -295,9 +305,7 @@ def satisfaction_curves(rows: list[dict], out: Path) -> Drawn:
     for c in records:
         panels.setdefault((c["group"], c["env"]), []).append(c)
     colors = _label_colors([f"{c['label']} ({c['run']})" for c in records])
-    cols = min(len(panels), 3)
-    fig = Figure(figsize=(5.2 * cols, 3.6 * -(-len(panels) // cols)))
-    axes = fig.subplots(-(-len(panels) // cols), cols, squeeze=False).ravel()
+    fig, axes = _run_panels(len(panels))
     for ax, ((group, env), runs) in zip(axes, panels.items()):
         for c in runs:
             color = colors[f"{c['label']} ({c['run']})"]
@@ -318,11 +326,7 @@ def satisfaction_curves(rows: list[dict], out: Path) -> Drawn:
         ax.set_title(f"{group}: {env}", fontsize=9)
         ax.legend(fontsize=6)
         ax.grid(alpha=0.25, lw=0.5)
-    for ax in axes[len(panels):]:
-        ax.set_visible(False)
-    _scale_title(fig, rows)
-    fig.tight_layout()
-    return Drawn("satisfaction_curves", save_figure(fig, out, "satisfaction_curves"), records=records)
+    return _finish_panels(fig, axes, len(panels), rows, out, "satisfaction_curves", records)
 
 
 def _step_ticks(ax, steps) -> None:
