@@ -123,7 +123,8 @@ def classical_root(root):
 
 @pytest.fixture(scope="module")
 def synthetic(tmp_path_factory):
-    """Several methods, two envs, three encoders, ODE steps 1..100, OOD k 0/1/3; one corrupt file."""
+    """Several methods, two envs, three encoders, ODE steps 1..100, OOD k 0/1/3, a snapshot's
+    evaluation; one corrupt file."""
     root = classical_root(tmp_path_factory.mktemp("home"))
     steps = [("", 10, 0, {"train": (0.8, 0.5), "val": (0.6, 0.5)})]
     steps += [(f"-ode_steps{n}", n, 0, {"train": (0.5 + n / 250, 0.05 * n), "val": (0.3 + n / 500, 0.05 * n)})
@@ -142,6 +143,9 @@ def synthetic(tmp_path_factory):
     learned_run(root, "gcn-flow-dubins-cpu-s0", "dubins", "gcn", "flow", 0,
                 [(f"-ode_steps{n}", n, 0, {"train": (0.9, 0.1 * n), "val": (0.4, 0.1 * n)}) for n in (2, 100)])
     write_scenes(root / "runs" / "gcn-flow-linear-cpu-s0")
+    write_results(root / "runs" / "gcn-flow-linear-cpu-s0", "-~checkpoint~3depoch~2d0002-splittrain",  # a snapshot
+                  {"n_specs": N_SPECS, "samples": 16, "ode_steps": 10, "ood": 0, "refine_steps": 0,
+                   "checkpoint": "epoch-0002"}, {"train": (0.5, 0.5)})
     (root / "runs" / "broken").mkdir()
     (root / "runs" / "broken" / "results.json").write_text("{not json")
     return root
@@ -162,11 +166,11 @@ def find(rows, **where) -> list[dict]:
 
 def test_tidy_table_rows_columns_and_hand_checked_values(synthetic) -> None:
     g = gather(synthetic)
-    assert len(g.files) == 1 + 4 + 9 + 1 + 3 + 1 + 1 + 2  # broken + classical + learned files
+    assert len(g.files) == 1 + 4 + 10 + 1 + 3 + 1 + 1 + 2  # broken + classical + learned files (gcn s0: a snapshot too)
     assert len(g.problems) == 1 and "broken" in g.problems[0]
     assert all(list(r) == COLUMNS for r in g.rows)
     # 9 metrics per (file, split): 4 base, 4 templates, nodes_mean
-    n_splits = 4 + (7 * 2 + 2) + 2 + (2 + 2) + 2 + 2 + 2 * 2  # classical, gcn s0, s1, gru, ddpm, ctg, dubins
+    n_splits = 4 + (7 * 2 + 2 + 1) + 2 + (2 + 2) + 2 + 2 + 2 * 2  # classical, gcn s0 (+ its snapshot), s1, gru, ddpm, ctg, dubins
     assert len(g.rows) == 9 * n_splits
     (grad,) = find(g.rows, env="linear", method="grad", split="val", metric="satisfaction")
     assert grad["value"] == 0.9 and grad["label"] == "grad" and grad["encoder"] == "" and grad["seed"] == 0
