@@ -102,6 +102,17 @@ def together(kind: str, threads: int, processes: int, repeats: int, data: str, t
     return out
 
 
+def cpu_name() -> str:
+    """The CPU's model name (/proc/cpuinfo), else what platform knows."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--data", default="", help="dataset folder (default: the default dataset, built if missing)")
@@ -129,7 +140,7 @@ def main() -> None:
                          "seconds_each": each, "throughput": sum(1 / s for s in each)})
             print(f"{kind:5s}  {label:30s}  threads {threads}  s/unit per process "
                   f"{', '.join(f'{s:.3f}' for s in each)}  machine {rows[-1]['throughput']:.2f}/s", flush=True)
-    print(f"cpu: {platform.processor() or platform.machine()}, {cores} cores available")
+    print(f"cpu: {cpu_name()}, {cores} cores available")
     if args.json:
         Path(args.json).write_text(json.dumps(rows, indent=1))
 
