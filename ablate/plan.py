@@ -123,14 +123,12 @@ def plan(text: str, config: PlanConfig) -> tuple[Path, float, str]:
     title = f"{what} {best:.3f} ({'satisfied' if best > 0 else 'violated'})"
     fig, ax = plt.subplots(figsize=(5.6, 5))
     shown = states[order].cpu()
-    if planar:  # the others faint under the best, which is coloured by time
-        env.draw(ax, formula, shown[1:], x0=x0.cpu().numpy(), title=title)
+    env.draw(ax, formula, shown, x0=x0.cpu().numpy(), title=title)  # best first
+    marks = []
+    if planar:  # every path faint, the best drawn over them coloured by time
         for line in ax.get_lines():
             line.set_alpha(0.3)
         marks = highlight(ax, formula, shown[0].numpy())
-    else:
-        env.draw(ax, formula, shown, x0=x0.cpu().numpy(), title=title)
-        marks = []
     fig.text(0.5, -0.01, caption(formula, marks, seconds, samples, steps), ha="center", va="top", fontsize=6.5,
              family="monospace")
     out = Path(config.out) if config.out else Path(config.run) / "plan.png"
