@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import platform
 import statistics
 import time
 from pathlib import Path
@@ -28,16 +27,7 @@ import torch
 
 import encoders
 from ablate.stl.templates import TEMPLATES, SceneConfig, sample_template
-
-
-def cpu_model() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown CPU"
+from machine import cpu_model  # bench/machine.py (python bench/bench_lm.py puts bench/ on the path)
 
 
 def sync(device: torch.device) -> None:

@@ -25,7 +25,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import statistics
 import subprocess
 import sys
@@ -102,17 +101,6 @@ def together(kind: str, threads: int, processes: int, repeats: int, data: str, t
     return out
 
 
-def cpu_name() -> str:
-    """The CPU's model name (/proc/cpuinfo), else what platform knows."""
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--data", default="", help="dataset folder (default: the default dataset, built if missing)")
@@ -126,6 +114,7 @@ def main() -> None:
         return
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
     from ablate.threads import available_cores, share
+    from machine import cpu_model  # bench/machine.py
 
     cores = available_cores()
     tmp = Path(os.environ.get("TMPDIR", "/tmp"))
@@ -140,7 +129,7 @@ def main() -> None:
                          "seconds_each": each, "throughput": sum(1 / s for s in each)})
             print(f"{kind:5s}  {label:30s}  threads {threads}  s/unit per process "
                   f"{', '.join(f'{s:.3f}' for s in each)}  machine {rows[-1]['throughput']:.2f}/s", flush=True)
-    print(f"cpu: {cpu_name()}, {cores} cores available")
+    print(f"cpu: {cpu_model()}, {cores} cores available")
     if args.json:
         Path(args.json).write_text(json.dumps(rows, indent=1))
 
