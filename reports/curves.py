@@ -98,8 +98,6 @@ def satisfaction(rows: list[dict]) -> list[dict]:
     the run's highest epoch in ``logs/metrics.csv`` (counted from 1). Only evaluations at the
     snapshots' sampling settings (their most common ODE steps and samples) without OOD or
     refinement are counted."""
-    from reports.stats import wilson
-
     chosen = [r for r in rows if r.get("encoder") and r["metric"] == "satisfaction" and not r.get("ood")
               and not r.get("refine_steps")]
     by_run: dict[str, list[dict]] = {}
@@ -120,10 +118,9 @@ def satisfaction(rows: list[dict]) -> list[dict]:
             match = SNAPSHOT.fullmatch(r.get("checkpoint") or "")
             epoch = int(match.group(1)) if match else (last + 1 if last is not None and
                                                        (r.get("checkpoint") or "last") == "last" else None)
-            if epoch is None or r.get("successes") is None or not r.get("trials"):
-                continue
-            series.setdefault(r["split"], {})[epoch] = (r["successes"] / r["trials"],
-                                                       wilson(r["successes"], r["trials"]), r["trials"])
+            if epoch is None or r.get("ci_low") is None or not r.get("trials"):
+                continue  # gather's rows carry the Wilson interval of their counts
+            series.setdefault(r["split"], {})[epoch] = (r["value"], (r["ci_low"], r["ci_high"]), r["trials"])
         first = part[0]
         out.append({"group": group_name(first), "env": first["env"], "seed": first.get("seed"),
                     "label": train_label(first["label"]), "run": Path(run_dir).name,
