@@ -15,7 +15,7 @@ from pathlib import Path
 import torch
 from omegaconf import DictConfig, OmegaConf, open_dict
 
-from ablate import config_rules, run_folder
+from ablate import config_rules, run_folder, threads
 from ablate.config import ConfigError, compose, merge_typed, model_name
 from ablate.data import generate
 from ablate.data.module import load_dataset
@@ -86,6 +86,11 @@ def fit(overrides: list[str]) -> Path | None:
     if cfg.trainer.compile:
         compile_for_training(planner.backbone)
     module = data_module(cfg, root, planner)
+    processes = cpu_processes(cfg)
+    threads_before = torch.get_num_threads()
+    if processes > 1:  # every DDP process would otherwise take every core
+        print(f"DDP on the CPU: {processes} processes, rank {run_folder.process_rank()} "
+              f"trains with {threads.for_cpu_processes(processes)} torch thread(s)", flush=True)
     if not extra:
         folder.mkdir(parents=True, exist_ok=True)
         if checkpoint is not None:  # the rows of the epoch that was cut short are trained again
@@ -109,8 +114,16 @@ def fit(overrides: list[str]) -> Path | None:
         _finish_wandb(trainer)
     if not trainer.is_global_zero:  # a DDP worker: rank 0 evaluates and reports
         return None
+    threads.apply(threads_before)  # the evaluation alone again
     evaluate_run(folder, planner=planner.to(eval_device(cfg)), env=env, cfg=cfg)
     return folder
+
+
+def cpu_processes(cfg: DictConfig) -> int:
+    """How many training processes share this machine's CPU: ``trainer.devices`` when they
+    train on the CPU (``trainer.accelerator`` cpu, or auto without CUDA), else 1."""
+    on_cpu = cfg.trainer.accelerator == "cpu" or (cfg.trainer.accelerator == "auto" and not torch.cuda.is_available())
+    return cfg.trainer.devices if on_cpu and cfg.trainer.devices > 1 else 1
 
 
 def checkpoint_callbacks(folder: Path, snapshot_every: int = 0) -> list:

@@ -43,6 +43,12 @@ def is_extra_process() -> bool:
     return any(os.environ.get(name, "0").strip() not in ("", "0") for name in RANK_VARIABLES)
 
 
+def process_rank() -> int:
+    """This process's local rank among Lightning's DDP processes (0 outside DDP)."""
+    rank = os.environ.get("LOCAL_RANK", "0").strip()
+    return int(rank) if rank.isdigit() else 0
+
+
 def is_used(folder: Path) -> bool:
     return any((Path(folder) / name).exists() for name in USED)
 

@@ -75,3 +75,12 @@ def apply(threads: int) -> int:
 def share(workers: int, cores: int | None = None) -> int:
     """Threads for each of ``workers`` processes sharing ``cores`` (default: this process's)."""
     return max(1, (configured() if cores is None else cores) // max(1, workers))
+
+
+def for_cpu_processes(processes: int) -> int:
+    """Split this process's threads between ``processes`` CPU training processes (DDP with
+    ``trainer.devices=N`` on the CPU: Lightning starts N-1 more, each inheriting the split
+    through ``ABLATE_THREADS``/``OMP_NUM_THREADS``). Returns the threads each now uses."""
+    threads = apply(share(processes))
+    os.environ["OMP_NUM_THREADS"] = str(threads)
+    return threads

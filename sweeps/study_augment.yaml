@@ -4,7 +4,7 @@
 # val at k = 0 by the fit, val at k = 1, 3, 5, 8 here), so the two files' OOD curves compare.
 # `ablate sweep sweeps/study_augment.yaml`, resumable.
 name: study-augment
-fixed: [env=linear, backbone=flow, scale=study, data.augment_k=3, logger.wandb=disabled]
+fixed: [env=linear, backbone=flow, scale=study, encoder.hidden=64, encoder.out_dim=64, data.augment_k=3, logger.wandb=disabled]
 grid:
   encoder: [gcn, gru]
 eval:

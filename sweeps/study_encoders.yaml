@@ -5,7 +5,7 @@
 # the same trained models on val formulas whose and/or nodes carry k duplicated operands.
 # `ablate sweep sweeps/study_encoders.yaml`, resumable; docs/study.md says what it measured.
 name: study-encoders
-fixed: [env=linear, backbone=flow, scale=study, logger.wandb=disabled]
+fixed: [env=linear, backbone=flow, scale=study, encoder.hidden=64, encoder.out_dim=64, logger.wandb=disabled]
 grid:
   encoder:                 # OOD k = 8 gives Linear val formulas of up to ~1,450 tokens: the
     gcn: [encoder=gcn]     # transformer's position table is made long enough (positions past

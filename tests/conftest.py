@@ -1,3 +1,4 @@
+import os
 import sys
 from pathlib import Path
 
@@ -5,6 +6,17 @@ import pytest
 
 # Lets test modules import the shared hypothesis strategies as ``strategies``.
 sys.path.insert(0, str(Path(__file__).parent))
+
+
+def pytest_configure(config) -> None:
+    """Each pytest-xdist worker (``-n auto``, the default: one per core) takes its share of
+    the cores as torch threads, as ``ablate sweep --workers`` does: N workers of N threads on
+    N cores ran 2.3-4x slower (docs/benchmarks.md). Subprocesses inherit it (ABLATE_THREADS)."""
+    workers = os.environ.get("PYTEST_XDIST_WORKER_COUNT")
+    if workers and os.environ.get("PYTEST_XDIST_WORKER"):
+        from ablate import threads
+
+        threads.apply(threads.share(int(workers)))
 
 
 def pytest_collection_modifyitems(config, items) -> None:

@@ -263,9 +263,12 @@ def test_two_process_ddp_fit_trains_together_and_evaluates_once(tiny_data, tmp_p
     command = [sys.executable, "-m", "ablate", "fit", f"data.path={tiny_data}", f"run.dir={run_dir}",
                "trainer.accelerator=cpu", "trainer.devices=2", "trainer.max_epochs=2", "trainer.batch_size=4",
                "logger.wandb=disabled", "eval.n_specs=2", "eval.samples=4", "eval.ode_steps=2", *SMALL]
-    env = {**os.environ, "PYTHONPATH": str(repo), "OMP_NUM_THREADS": "1"}
+    env = {k: v for k, v in os.environ.items() if k != "OMP_NUM_THREADS"}
+    env.update(PYTHONPATH=str(repo), ABLATE_THREADS="2")  # as on 2 cores: each process gets 1
     out = subprocess.run(command, cwd=repo, env=env, capture_output=True, text=True, timeout=300, check=False)
     assert out.returncode == 0, out.stderr[-3000:]
+    for rank in (0, 1):  # not 2 each: two processes of 2 threads on 2 cores ran 2.3x slower
+        assert f"DDP on the CPU: 2 processes, rank {rank} trains with 1 torch thread(s)" in out.stdout, out.stdout
     assert out.stdout.count(f"run: {run_dir}") == 1  # one report, from rank 0
     assert "train: satisfaction" in out.stdout and "val: satisfaction" in out.stdout
     with open(run_dir / "eval.csv") as f:

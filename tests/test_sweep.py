@@ -176,10 +176,6 @@ def test_a_sweep_runs_skips_finished_cells_and_reports_failures(tiny_data, tmp_p
             "grid": {"method": {"flow": ["encoder=gcn", "backbone=flow"], "cem": ["method=cem", "iterations=2"],
                                 "broken": ["encoder=gcn", "backbone=flow", f"data.path={tmp_path / 'no-data'}"]}},
             "eval": {"fixed": ["split=val", "n_specs=1", "samples=4"], "grid": {"ode_steps": [1, 2]}}}
-    from ablate.data.generate import DataConfig, run
-    from ablate.solver import SolverConfig
-    run(DataConfig(env="linear", n_specs=10, shard_size=5, workers=1, out=str(tmp_path / "data"),
-                   solver=SolverConfig(starts=2, inits=2, iterations=40)), progress=False)
     path = write(tmp_path, spec)
     root = tmp_path / "runs"
     summary, failed = run_sweep(path, root, workers=2, progress=False)
@@ -204,7 +200,7 @@ def test_a_sweep_runs_skips_finished_cells_and_reports_failures(tiny_data, tmp_p
 
 
 def test_a_cell_killed_mid_training_resumes_from_its_checkpoint(tiny_data, tmp_path) -> None:
-    fixed = ["env=linear", f"data.path={tiny_data}", *TINY[2:6], "trainer.max_epochs=20",
+    fixed = ["env=linear", f"data.path={tiny_data}", *TINY[2:6], "trainer.max_epochs=10",
              "trainer.batch_size=8", "eval.n_specs=1", "eval.samples=2", "eval.ode_steps=1", "logger.wandb=disabled"]
     path = write(tmp_path, {"name": "k", "fixed": fixed, "grid": {"encoder": ["gcn"]}})
     root = tmp_path / "runs"
@@ -223,7 +219,7 @@ def test_a_cell_killed_mid_training_resumes_from_its_checkpoint(tiny_data, tmp_p
     assert not is_done(cell, folder)
     import torch
     epoch_killed = torch.load(ckpt, map_location="cpu", weights_only=True)["epoch"]
-    assert epoch_killed < 19
+    assert epoch_killed < 9
     _, failed = run_sweep(path, root, progress=False)  # Lightning restores it, trains on
     assert failed == 0 and is_done(cell, folder)
     log = (folder / "log.txt").read_text()
