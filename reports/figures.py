@@ -406,7 +406,7 @@ def ode_steps(rows: list[dict], out: Path) -> Drawn:
 
 def ood(rows: list[dict], out: Path) -> Drawn:
     """Val satisfaction against mean nodes per specification, one line per label (encoder),
-    points annotated with the OOD k."""
+    points annotated with the OOD k, each with its 95% Wilson interval as an error bar."""
     records = views.ood(rows)
     if not records:
         return _skip("ood", "no label evaluated at two or more OOD k values (with eval csv)")
@@ -417,7 +417,10 @@ def ood(rows: list[dict], out: Path) -> Drawn:
             lines.setdefault(r["label"], []).append(r)
         for name, points in lines.items():
             points = sorted(points, key=lambda p: p["nodes_mean"])
-            ax.plot([p["nodes_mean"] for p in points], [p["val"] for p in points], marker="o", ms=3, label=name)
+            line, = ax.plot([p["nodes_mean"] for p in points], [p["val"] for p in points], marker="o", ms=3,
+                            label=name)
+            ax.errorbar([p["nodes_mean"] for p in points], [p["val"] for p in points], yerr=_yerr(points, "val"),
+                        fmt="none", ecolor=line.get_color(), elinewidth=0.8, capsize=2, alpha=0.7)
             for p in points:
                 ax.annotate(f"k={p['ood']}", (p["nodes_mean"], p["val"]), fontsize=6,
                             xytext=(2, 3), textcoords="offset points")
