@@ -164,11 +164,17 @@ EXPORTED = ("config.yaml", "cell.json", "git.txt", "stats.json", "results*.json"
             "logs/metrics.csv")
 
 
+def is_finished(folder: Path) -> bool:
+    """A run whose fit has evaluated (its ``results.json`` is written)."""
+    return (Path(folder) / "results.json").is_file()
+
+
 def export(root: Path, dest: Path) -> list[Path]:
-    """Copy the result files (:data:`EXPORTED`) of every run folder under ``root`` to the same
-    relative place under ``dest``, each written atomically; checkpoints and wandb stay behind.
-    Returns the files written. A newer copy in ``dest`` is replaced, so rerunning as results
-    arrive keeps ``dest`` current."""
+    """Copy the result files (:data:`EXPORTED`) of every finished run folder under ``root``
+    (one with its fit's ``results.json``; one still training is left for a later export) to
+    the same relative place under ``dest``, each written atomically; checkpoints and wandb stay
+    behind. Returns the files written. A newer copy in ``dest`` is replaced, so rerunning as
+    results arrive keeps ``dest`` current."""
     import shutil
 
     root, dest = Path(root), Path(dest)
@@ -176,6 +182,8 @@ def export(root: Path, dest: Path) -> list[Path]:
         raise ValueError(f"--export {dest}: must be outside the runs root {root}")
     written = []
     for folder in find_runs(root):
+        if not is_finished(folder):
+            continue
         for pattern in EXPORTED:
             for source in sorted(folder.glob(pattern)):
                 target = dest / source.relative_to(root)

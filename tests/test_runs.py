@@ -112,9 +112,14 @@ def test_export_copies_the_result_files_and_leaves_the_weights(root, tmp_path, c
     (b / "checkpoints" / "last.ckpt").write_bytes(b"weights")
     (b / "eval.csv").write_text("split,nodes\nval,3\n")
     (b / "cell.json").write_text("{}")
+    still_training = trained(root / "sweeps" / "enc" / "gcn-s1-4567cdef", "gcn", "flow", "mlp", "dubins", 1, [3.0])
     dest = tmp_path / "exported"
     assert main(["runs", str(root), "--export", str(dest)]) == 0
-    assert "copied to" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "of 3 finished runs copied to" in out and "(1 unfinished left out)" in out, out
+    assert not (dest / still_training.relative_to(root)).exists()  # exported once it has results
+    import shutil
+    shutil.rmtree(still_training)
     copied = sorted(p.relative_to(dest).as_posix() for p in dest.rglob("*") if p.is_file())
     assert "sweeps/enc/gru-s1-0123abcd/eval.csv" in copied and "sweeps/enc/gru-s1-0123abcd/cell.json" in copied
     assert "gcn-flow-linear-cpu-s0/results-splitval-ode_steps100.json" in copied

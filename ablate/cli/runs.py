@@ -19,12 +19,15 @@ def register(subs) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ablate.runs import export, format_runs, list_runs, runs_root
+    from ablate.runs import export, find_runs, format_runs, is_finished, list_runs, runs_root
 
     root = runs_root(args.root)
     if args.export:
         written = export(root, args.export)
-        print(f"{len(written)} files of {len(list_runs(root))} runs copied to {args.export}")
+        folders = find_runs(root)
+        finished = sum(map(is_finished, folders))
+        print(f"{len(written)} files of {finished} finished runs copied to {args.export} "
+              f"({len(folders) - finished} unfinished left out)")
         return 0
     print(format_runs(root, list_runs(root)))
     return 0
