@@ -4,6 +4,7 @@ satisfaction), unreadable files shown as ?, never a traceback."""
 from __future__ import annotations
 
 import json
+import shutil
 from pathlib import Path
 
 import pytest
@@ -118,7 +119,6 @@ def test_export_copies_the_result_files_and_leaves_the_weights(root, tmp_path, c
     out = capsys.readouterr().out
     assert "of 3 finished runs copied to" in out and "(1 unfinished left out)" in out, out
     assert not (dest / still_training.relative_to(root)).exists()  # exported once it has results
-    import shutil
     shutil.rmtree(still_training)
     copied = sorted(p.relative_to(dest).as_posix() for p in dest.rglob("*") if p.is_file())
     assert "sweeps/enc/gru-s1-0123abcd/eval.csv" in copied and "sweeps/enc/gru-s1-0123abcd/cell.json" in copied
