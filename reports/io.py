@@ -33,7 +33,9 @@ def save_figure(fig, folder: Path, name: str, dpi: int = 110) -> list[Path]:
     for ext in ("pdf", "png"):
         path = folder / f"{name}.{ext}"
         tmp = _tmp(path)
-        fig.savefig(tmp, format=ext, dpi=dpi, bbox_inches="tight")
+        # no creation date in the PDF: the same results give the same bytes (no churn in git)
+        metadata = {"CreationDate": None} if ext == "pdf" else None
+        fig.savefig(tmp, format=ext, dpi=dpi, bbox_inches="tight", metadata=metadata)
         os.replace(tmp, path)
         paths.append(path)
     return paths

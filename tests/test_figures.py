@@ -109,3 +109,16 @@ def test_classical_methods_have_no_learning_curves(tmp_path) -> None:
     root = classical_root(tmp_path / "runs")
     result = figures.learning_curves(gather(root).rows, tmp_path / "o")
     assert result.paths is None and "logs/metrics.csv" in result.reason
+
+
+def test_a_saved_figure_has_the_same_bytes_each_time(tmp_path) -> None:
+    import matplotlib.pyplot as plt
+
+    from reports.io import save_figure
+
+    fig, ax = plt.subplots()
+    ax.plot([0, 1], [1, 0])
+    first = [p.read_bytes() for p in save_figure(fig, tmp_path / "a", "f")]
+    second = [p.read_bytes() for p in save_figure(fig, tmp_path / "b", "f")]
+    plt.close(fig)
+    assert first == second and b"CreationDate" not in first[0]
