@@ -101,6 +101,11 @@ def test_every_shipped_sweep_file_expands(capsys) -> None:
     study = load(SWEEPS / "study_encoders.yaml").cells  # 4 encoders x 2 seeds; OOD k = 1, 3, 5, 8 each
     assert len(study) == 8 and all(len(c.evals) == 4 and "scale=study" in c.overrides for c in study)
     assert [len(load(SWEEPS / f"study_{n}.yaml").cells) for n in ("ode_steps", "augment")] == [1, 2]
+    envs = load(SWEEPS / "study_envs.yaml").cells  # gcn + flow on the four other envs; classical where they apply
+    learned = {c.values["env"]: c.overrides for c in envs if c.values["method"] == "telograf"}
+    assert sorted(learned) == ["antmaze", "dubins", "panda", "pointmaze"] and len(envs) == 10
+    assert "data.n_specs=8000" in learned["antmaze"] and all("scale=study" in o for o in learned.values())
+    assert not [c for c in envs if c.values["env"] in ("pointmaze", "antmaze") and c.values["method"] != "telograf"]
 
 
 def test_only_keeps_the_cells_matching_a_pattern(tmp_path, capsys) -> None:

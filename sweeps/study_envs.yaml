@@ -1,0 +1,25 @@
+# Learned planners on every environment (#24), scale=study: GCN + flow on Dubins, PointMaze,
+# AntMaze and Panda, each on its own generated dataset (sizes beside the env below: what the
+# 2-core CPU generates in the budget; docs/study.md), the encoder 64 wide as in the encoder
+# study. Each fit ends with 256 train and 256 val specifications at 1024 samples, 10 Euler
+# steps (mazes: the best plan executed in the simulator). The classical planners beside them
+# where they apply (not on the simulated mazes, as in the paper's Fig. 2).
+# `ablate sweep sweeps/study_envs.yaml [--only 'pointmaze-*']`, resumable.
+name: study-envs
+fixed: [scale=study, encoder.hidden=64, encoder.out_dim=64, logger.wandb=disabled]
+grid:
+  env: [dubins, pointmaze, antmaze, panda]
+  data.n_specs: [10000, 10000, 8000, 4000]
+  method:
+    telograf: [encoder=gcn, backbone=flow]
+    grad: [method=grad]
+    grad_lite: [method=grad_lite]
+    cem: [method=cem]
+zip: [[env, data.n_specs]]
+exclude:
+  - {env: pointmaze, method: grad}
+  - {env: pointmaze, method: grad_lite}
+  - {env: pointmaze, method: cem}
+  - {env: antmaze, method: grad}
+  - {env: antmaze, method: grad_lite}
+  - {env: antmaze, method: cem}
