@@ -43,6 +43,9 @@ class SolverConfig:
     margin: float = 0.5
     control_cost: float = 0.01
     init_scale: float = 0.1  # std of the initial tanh pre-activations (small: smooth demos)
+    # 0: an independent draw per step; k >= 1: a piecewise-linear curve through k draws spread
+    # over the horizon (large init_scale stays smooth: candidates start on distinct paths)
+    init_knots: int = 0
     # Early stop: a task stops once this many of its start states reach exact robustness
     # >= stop_rho (checked every check_every iterations); 0 runs every task to the end.
     stop_starts: int = 0
@@ -91,6 +94,21 @@ def start_states(env: Env, task: Task, count: int, rng: np.random.Generator) -> 
     return np.stack([task.x0, *extra])
 
 
+def initial_controls(rng: np.random.Generator, shape: tuple[int, int, int], config: SolverConfig) -> np.ndarray:
+    """Initial tanh pre-activations (P, T, m): N(0, init_scale) at each step, or with
+    ``init_knots`` = k >= 1 linear between k such draws at evenly spread steps (the first at
+    step 0, the last at T - 1)."""
+    if config.init_knots == 0:
+        return rng.normal(0.0, config.init_scale, shape)
+    count, horizon, dim = shape
+    knots = rng.normal(0.0, config.init_scale, (count, config.init_knots, dim))
+    at = np.linspace(0.0, config.init_knots - 1, horizon)  # each step's place between the knots
+    lo = np.floor(at).astype(int)
+    hi = np.minimum(lo + 1, config.init_knots - 1)
+    w = (at - lo)[None, :, None]
+    return knots[:, lo] * (1.0 - w) + knots[:, hi] * w
+
+
 def solve(
     env: Env, tasks: list[Task], rngs: list[np.random.Generator], config: SolverConfig = SolverConfig(),
     device: torch.device | str = "cpu",
@@ -99,7 +117,7 @@ def solve(
     and inits (on the CPU, the same draws whatever the device). The solution is on ``device``."""
     K, P, T = config.starts, config.starts * config.inits, env.horizon
     x0 = np.stack([start_states(env, t, K, r) for t, r in zip(tasks, rngs)])  # (S, K, n)
-    z0 = np.stack([r.normal(0.0, config.init_scale, (P, T, env.control_dim)) for r in rngs])
+    z0 = np.stack([initial_controls(r, (P, T, env.control_dim), config) for r in rngs])
     # rounded to float32 on the CPU, then moved: the same float32 numbers on every device
     x0_all = torch.as_tensor(np.repeat(x0, config.inits, axis=1), dtype=torch.float32).to(device)
     formulas = [t.formula for t in tasks]

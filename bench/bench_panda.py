@@ -7,9 +7,11 @@
    (the baseline, measured in the same run on the same configurations);
 2. demonstrations: ``--specs`` specifications (a quarter per template) solved as one shard by
    the data generator (``generate_shard``: early stop at 2 demos, feasibility filter), with
-   the solver's defaults (8 starts x 8 inits, early stop at robustness 0.25), with 4 x 4, and
-   with 4 x 4 stopping at 0.1; solved specifications per second and the solve rate per
-   template;
+   the solver's defaults (8 starts x 8 inits, early stop at robustness 0.25), with 4 x 4,
+   with 4 x 4 stopping at 0.1, that with initial controls 10x larger (init_scale 1.0), and
+   that with the large init drawn as a smooth curve through 8 knots (Panda's ``solver_defaults``);
+   solved specifications per second, the solve rate per template and the demonstrations'
+   mean step-to-step control change (smoothness); ``--demos-only`` runs this part alone;
 3. Grad-lite / Grad / CEM at the paper's Panda iterations (50 / 150 / 200), seconds per
    specification (the eval protocol's clock) and satisfaction on ``--plan-specs``
    specifications.
@@ -74,19 +76,23 @@ def fk_rows(repeats: int) -> list[tuple[str, float, str]]:
 
 def demo_rows(specs: int) -> tuple[list[tuple[str, float, str]], list[str]]:
     rows, lines = [], []
-    for starts, inits, stop_rho in ((8, 8, 0.25), (4, 4, 0.25), (4, 4, 0.1)):
-        config = DataConfig(env="panda", n_specs=specs, shard_size=specs, workers=1, device="cpu",
-                            solver=SolverConfig(starts=starts, inits=inits, stop_rho=stop_rho))
+    settings = ((8, 8, 0.25, 0.1, 0), (4, 4, 0.25, 0.1, 0), (4, 4, 0.1, 0.1, 0), (4, 4, 0.1, 1.0, 0),
+                (4, 4, 0.1, 1.0, 8))  # the last: Panda's solver_defaults
+    for starts, inits, stop_rho, init_scale, init_knots in settings:
+        solver = SolverConfig(starts=starts, inits=inits, stop_rho=stop_rho, init_scale=init_scale, init_knots=init_knots)
+        config = DataConfig(env="panda", n_specs=specs, shard_size=specs, workers=1, device="cpu", solver=solver)
         start = time.perf_counter()
         shard = generate_shard(config, 0)
         seconds = time.perf_counter() - start
         solved = shard.specs["n_demos"] > 0
-        tag = f"{starts} x {inits} inits, stop_rho {stop_rho}"
+        tag = f"{starts} x {inits} inits, stop_rho {stop_rho}, init_scale {init_scale}, init_knots {init_knots}"
         rows += [(f"demos, {specs} specs, {tag}: time", seconds, "s"),
                  (f"demos, {specs} specs, {tag}: solved specs", solved.sum() / seconds, "spec/s"),
                  (f"demos, {specs} specs, {tag}: demos", len(shard.demos["spec_index"]) / seconds, "demo/s")]
         rates = ", ".join(f"{t} {solved[shard.specs['template'] == k].mean():.2f}" for k, t in enumerate(TEMPLATES))
-        lines.append(f"solve rate ({tag}): all {solved.mean():.2f}; {rates}")
+        jerk = np.abs(np.diff(shard.demos["controls"], axis=1)).mean() if len(shard.demos["controls"]) else float("nan")
+        lines.append(f"solve rate ({tag}): all {solved.mean():.2f}; {rates}; "
+                     f"mean |u_t+1 - u_t| of the demos {jerk:.3f} rad/s")
     return rows, lines
 
 
@@ -114,9 +120,17 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--specs", type=int, default=32)
     parser.add_argument("--plan-specs", type=int, default=4)
+    parser.add_argument("--demos-only", action="store_true", help="only part 2, the demonstrations")
     args = parser.parse_args()
     torch.set_num_threads(1)
     torch.manual_seed(0)
+    if args.demos_only:
+        rows, lines = demo_rows(args.specs)
+        for name, value, unit in rows:
+            print(f"{name}: {value:.3f} {unit}")
+        for line in lines:
+            print(line)
+        return
     rows = fk_rows(args.repeats)
     ours, theirs = rows[0][1], rows[2][1]
     ours_bw, theirs_bw = rows[1][1], rows[3][1]

@@ -553,6 +553,16 @@ def test_the_device_is_not_a_content_setting(tmp_path) -> None:
     assert apply_overrides(DataConfig(), ["device=cpu"]).device == "cpu" and DataConfig().device == "auto"
 
 
+def test_a_solver_field_added_later_is_recorded_only_away_from_the_old_behaviour(tmp_path) -> None:
+    before = {"starts", "inits", "iterations", "lr", "tau", "margin", "control_cost", "init_scale",
+              "stop_starts", "stop_rho", "check_every"}  # the solver's settings when init_knots came
+    assert set(generate.content_settings(small(tmp_path))["solver"]) == before  # older datasets still match
+    knotted = generate.content_settings(apply_overrides(small(tmp_path), ["solver.init_knots=8"]))
+    assert knotted["solver"]["init_knots"] == 8
+    panda = generate.data_config(["env=panda"])
+    assert (panda.solver.init_knots, panda.solver.init_scale) == (8, 1.0)  # envs.panda.solver_defaults
+
+
 def test_an_unknown_device_is_refused_before_any_work(tmp_path, capsys) -> None:
     assert main(["data", "device=gpu", f"out={tmp_path / 'data'}", "n_specs=2"]) == 2
     err = capsys.readouterr().err.strip()

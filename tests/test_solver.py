@@ -8,7 +8,7 @@ import pytest
 import torch
 
 import envs
-from ablate.solver import SolverConfig, optimize, optimize_counted, solve
+from ablate.solver import SolverConfig, initial_controls, optimize, optimize_counted, solve
 from ablate.stl import batch_robustness
 
 SMALL = SolverConfig(starts=2, inits=4, iterations=100)
@@ -111,3 +111,15 @@ def test_optimize_refuses_tensors_on_two_devices() -> None:
     z0 = torch.zeros(1, 2, env.horizon, 2)
     with pytest.raises(ValueError, match="x0_all is on meta, z0 on cpu; put both on one device"):
         optimize(env, [tasks[0].formula], x0, z0, SolverConfig(starts=1, inits=2, iterations=1))
+
+
+def test_initial_controls_per_step_by_default_and_linear_between_knots() -> None:
+    shape = (3, 10, 2)
+    plain = initial_controls(np.random.default_rng(5), shape, SolverConfig(init_scale=0.3))
+    assert np.array_equal(plain, np.random.default_rng(5).normal(0.0, 0.3, shape))  # as before the knots
+    curve = initial_controls(np.random.default_rng(5), shape, SolverConfig(init_scale=0.3, init_knots=4))
+    knots = np.random.default_rng(5).normal(0.0, 0.3, (3, 4, 2))  # at steps 0, 3, 6 and 9 of 10
+    assert np.allclose(curve[:, [0, 3, 6, 9]], knots)
+    assert np.allclose(curve[:, 1], knots[:, 0] + (knots[:, 1] - knots[:, 0]) / 3)
+    flat = initial_controls(np.random.default_rng(5), shape, SolverConfig(init_knots=1))
+    assert np.allclose(flat, flat[:, :1])  # one knot: a constant control

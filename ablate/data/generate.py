@@ -65,8 +65,10 @@ VAL_EVERY = 5  # spec i is in the validation split iff i % VAL_EVERY == VAL_EVER
 LOCK = ".ablate-data.lock"
 # smallest allowed value of each setting that counts something (seed: default_rng needs >= 0)
 MINIMUM = {"n_specs": 1, "demos_per_spec": 1, "workers": 1, "seed": 0, "shard_size": 1,
-           "solver.starts": 1, "solver.inits": 1, "solver.iterations": 1, "solver.check_every": 1}
+           "solver.starts": 1, "solver.inits": 1, "solver.iterations": 1, "solver.check_every": 1,
+           "solver.init_knots": 0}
 POSITIVE = ("solver.lr", "solver.tau")  # must be > 0
+ADDED_LATER = {"init_knots": 0}  # solver field -> the value that reproduces the datasets before it
 
 
 @dataclass
@@ -146,6 +148,11 @@ def content_settings(config: DataConfig) -> dict:
     settings = to_dict(config)
     for key in ("workers", "device", "out"):
         settings.pop(key)
+    # Solver fields added after datasets were made are recorded only when they differ from
+    # the behaviour those datasets had, so the older datasets keep their settings.
+    for key, before in ADDED_LATER.items():
+        if settings["solver"][key] == before:
+            settings["solver"].pop(key)
     return settings
 
 
