@@ -21,8 +21,8 @@ penetration of obstacle spheres by points along the links); a demonstration is k
 The classical methods default to the paper's Panda iterations here (``method_defaults``:
 Grad-lite 50, Grad 150, CEM 200), and ``ablate data env=panda`` to 4 starts x 4 inits with an
 early stop at robustness 0.1 and smooth, large initial controls (``solver_defaults``: 8 knots
-at scale 1.0): about 4.8x the generic 8 x 8's solved specifications per second, and the
-partial-order template solved 0.62 of the time instead of 0.12 (the small default init sends
+at scale 1.0): about 3.9x the generic 8 x 8's solved specifications per second, and the
+partial-order template solved 10 of 16 times instead of 2 (the small default init sends
 every candidate to the nearest goal first: docs/benchmarks.md).
 
 pybullet and pytorch-kinematics (the ``[panda]`` extra) are imported only when needed, so
@@ -203,8 +203,8 @@ class PandaEnv(Env):
     method_defaults: ClassVar[dict[str, dict]] = {
         "grad_lite": {"iterations": 50}, "grad": {"iterations": 150}, "cem": {"iterations": 200}}
     # Demonstrations: 4 starts x 4 inits, early stop at robustness 0.1, initial controls a smooth
-    # curve through 8 draws of std 1 (bench/bench_panda.py: solved specs/s 4.8x the generic 8 x 8's,
-    # partial order 0.62 solved against 0.12 with the small default init, as smooth demos).
+    # curve through 8 draws of std 1 (bench/bench_panda.py: solved specs/s 3.9x the generic 8 x 8's,
+    # partial order 10 of 16 solved against 2 with the small default init, demos as smooth).
     solver_defaults: ClassVar[dict] = {"starts": 4, "inits": 4, "stop_rho": 0.1, "init_scale": 1.0, "init_knots": 8}
     dt: float = 0.05
     horizon: int = 64

@@ -4,7 +4,8 @@ into its two halves on the solver's best trajectory.
     python tools/panda_partial.py [--specs 12] [key=value ...]   # SolverConfig overrides
 
 Draws ``--specs`` partial-order tasks as the data generator does (seed 0, spec ids 3, 7, ...),
-solves them with the generator's Panda settings (``Env.solver_defaults``: 4 x 4, stop at 0.1), and for
+solves them with the generator's Panda settings (``Env.solver_defaults``; ``init_scale=0.1
+init_knots=0`` gives the settings before the smooth large init), and for
 each violated Until prints its robustness, that of reaching q at all (``F[0,T] q``) and that of
 never entering p (``G[0,T] !p``). q reached but p grazed (both near 0) means the solver visits
 the goals in the wrong order; q not reached is a reach failure. One torch thread; a tool like
