@@ -2,7 +2,7 @@
 # gcn, gat, gin, graph_transformer and lm (frozen all-MiniLM-L6-v2, plain text; needs the lm
 # extra) with flow matching on the default 2,000-specification Linear dataset (scale=cpu, the
 # default: U-Net width 16, 40 epochs), train and val satisfaction of 64 specifications each at
-# 1024 samples and 10 Euler steps. Not run yet (docs/results.md):
+# 1024 samples and 10 Euler steps. Partly run (gcn, gat, gin; docs/results.md):
 # `ablate sweep sweeps/encoders_extra_cpu.yaml && ablate report $ABLATE_HOME/runs/encoders-extra-cpu --no-scenes`.
 name: encoders-extra-cpu
 fixed: [env=linear, backbone=flow, logger.wandb=disabled]
