@@ -22,8 +22,8 @@ The classical methods default to the paper's Panda iterations here (``method_def
 Grad-lite 50, Grad 150, CEM 200), and ``ablate data env=panda`` to 4 starts x 4 inits with an
 early stop at robustness 0.1 and smooth, large initial controls (``solver_defaults``: 8 knots
 at scale 1.0): about 3.9x the generic 8 x 8's solved specifications per second, and the
-partial-order template solved 10 of 16 times instead of 2 (the small default init sends
-every candidate to the nearest goal first: docs/benchmarks.md).
+partial-order template solved 10 of 16 times instead of 2 (with the small default init, about
+half the failures visited the goals in the wrong order: docs/benchmarks.md).
 
 pybullet and pytorch-kinematics (the ``[panda]`` extra) are imported only when needed, so
 ``import envs`` works without them.

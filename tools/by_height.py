@@ -16,8 +16,7 @@ import csv
 from collections import defaultdict
 from pathlib import Path
 
-import h5py
-
+from ablate.data.shards import read_shard
 from ablate.stl.encode import tree
 from ablate.stl.parser import parse
 
@@ -25,10 +24,9 @@ from ablate.stl.parser import parse
 def formulas(dataset: Path) -> dict[int, str]:
     """spec_index -> formula text, from every shard of ``dataset``."""
     out = {}
-    for shard in sorted(dataset.glob("shard-*.h5")):
-        with h5py.File(shard, "r") as h:
-            for index, text in zip(h["specs/spec_index"][:], h["specs/formula"][:]):
-                out[int(index)] = text.decode() if isinstance(text, bytes) else str(text)
+    for path in sorted(dataset.glob("shard-*.h5")):
+        specs = read_shard(path).specs  # checked against its digest, formulas as text
+        out.update(zip(specs["spec_index"].tolist(), specs["formula"].tolist()))
     return out
 
 
