@@ -24,6 +24,7 @@ import numpy as np
 import torch
 
 from ablate.data.shards import write_csv, write_json
+from ablate.eval_resume import EvalProgress, partial_path
 from ablate.progress import tracked
 from ablate.stl import parse, robustness
 from ablate.stl.robustness import finite_or_lowest
@@ -102,15 +103,17 @@ def _sync(device: torch.device) -> None:
 
 
 def evaluate(method, env, items: list[EvalSpec], ood: int = 0, seed: int = 0,
-             progress: bool = True) -> list[dict]:
+             progress: bool = True, resume: EvalProgress | None = None) -> list[dict]:
     """One row per specification: best exact robustness of the rollouts of ``method``'s
     controls (:class:`ablate.methods.Method`), of its predicted states, satisfaction of each,
-    and seconds from featurising the formula to the last score."""
+    and seconds from featurising the formula to the last score. With ``resume``, rows saved by
+    an interrupted run with the same settings are reused and progress is saved as it goes."""
     device = method.device
     generator = torch.Generator(device=device).manual_seed(seed)
     rng = np.random.default_rng(seed)
-    rows = []
-    for item in tracked(items, len(items), f"eval {method.name}", "spec", enabled=progress):
+    rows = resume.load(generator, rng) if resume else []  # its key names these items
+    for item in tracked(items[len(rows):], len(items) - len(rows), f"eval {method.name}", "spec",
+                        enabled=progress):
         formula = parse(item.formula)
         if ood:
             formula = augment(formula, ood, rng)
@@ -131,6 +134,8 @@ def evaluate(method, env, items: list[EvalSpec], ood: int = 0, seed: int = 0,
             "best_rho_predicted": best_pred, "satisfied_predicted": best_pred > 0,
             "seconds": seconds, "solver_iterations": plans.solver_iterations,
         })
+        if resume:
+            resume.save(rows, generator, rng)
     return rows
 
 
@@ -197,6 +202,12 @@ def result_tag(overrides: list[str]) -> str:
         text = "".join(f"{len(o)}:{o}" for o in kept).encode("utf-8", "surrogatepass")
         tag = tag[:180] + "--" + hashlib.sha256(text).hexdigest()[:16]
     return tag
+
+
+def progress_for(folder: Path, tag: str, settings: dict, method, items: list[EvalSpec]) -> EvalProgress:
+    """Where the evaluation of ``items`` under ``settings`` keeps its progress, keyed by both."""
+    return EvalProgress(partial_path(folder, tag), {"eval": settings, "method": method.name,
+                                                    "specs": [[it.split, it.index] for it in items]})
 
 
 def write_results(folder: Path, rows: list[dict], summary: dict, settings: dict, tag: str = "") -> Path:

@@ -20,7 +20,7 @@ from ablate.config import ConfigError, compose, merge_typed, model_name
 from ablate.data import generate
 from ablate.data.module import load_dataset
 from ablate.data.shards import read_json, write_json, write_text
-from ablate.evaluate import eval_specs, evaluate, summarize, write_results
+from ablate.evaluate import eval_specs, evaluate, progress_for, summarize, write_results
 from ablate.factory import (  # noqa: F401  (re-exported: where callers found them)
     build_planner, data_module, dataset_root, eval_device, learned_config, learned_method)
 from ablate.planner import Planner
@@ -232,9 +232,12 @@ def evaluate_run(folder: Path, planner=None, env=None, cfg: DictConfig | None = 
     _, specs, demos = load_dataset(dataset_root(cfg))
     items = [it for split in cfg.eval.splits for it in eval_specs(specs, demos, split, cfg.eval.n_specs)]
     method = learned_method(cfg, planner, env)
-    rows = evaluate(method, env, items, cfg.eval.ood, cfg.seed)
+    settings = OmegaConf.to_container(cfg.eval)
+    resume = progress_for(folder, tag, settings, method, items)  # a killed evaluation goes on
+    rows = evaluate(method, env, items, cfg.eval.ood, cfg.seed, resume=resume)
     summary = summarize(rows)
-    write_results(folder, rows, summary, OmegaConf.to_container(cfg.eval), tag)
+    write_results(folder, rows, summary, settings, tag)
+    resume.clear()
     return summary  # the commands print the rates (once)
 
 

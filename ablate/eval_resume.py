@@ -1,0 +1,76 @@
+"""Interrupted evaluations resume where they stopped.
+
+While :func:`ablate.evaluate.evaluate` runs, the rows so far and the state of both random
+streams (the torch generator that samples plans, the numpy one that duplicates OOD children)
+are written to ``eval<tag>.partial.json`` beside the results, atomically, at most every
+``every`` seconds. A rerun with the same settings over the same specifications loads them and
+goes on, so its rows are those of an uninterrupted run (``seconds`` aside). A partial file
+from other settings is set aside (renamed ``.stale``), never mixed in. The file is removed once
+the results are written."""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from ablate.data.shards import write_json
+
+log = logging.getLogger(__name__)
+
+
+def partial_path(folder: Path, tag: str = "") -> Path:
+    """``eval<tag>.partial.json`` in ``folder``: where the evaluation tagged ``tag`` keeps its progress."""
+    return Path(folder) / f"eval{tag}.partial.json"
+
+
+@dataclass
+class EvalProgress:
+    """Progress of one evaluation: ``key`` (JSON-able: settings and specifications) must match
+    for saved rows to be reused."""
+
+    path: Path
+    key: dict
+    every: float = 30.0
+    _last: float = field(default=0.0, init=False)
+
+    def load(self, generator: torch.Generator, rng: np.random.Generator) -> list[dict]:
+        """The rows saved by an earlier run with this key (restoring both streams to where it
+        stopped), or [] when there are none."""
+        if not self.path.exists():
+            return []
+        try:
+            saved = json.loads(self.path.read_text())
+            if saved["key"] != json.loads(json.dumps(self.key)):
+                raise ValueError("other settings")
+            state = torch.tensor(list(bytes.fromhex(saved["torch_state"])), dtype=torch.uint8)
+            generator.set_state(state)
+            rng.bit_generator.state = saved["numpy_state"]
+            rows = saved["rows"]
+        except (OSError, ValueError, KeyError, TypeError, RuntimeError) as exc:
+            stale = self.path.with_name(self.path.name + ".stale")
+            os.replace(self.path, stale)
+            log.warning("%s: not resumed (%s); set aside as %s, evaluating from the start", self.path, exc, stale.name)
+            return []
+        log.info("%s: resuming after %d specifications", self.path, len(rows))
+        self._last = time.monotonic()
+        return rows
+
+    def save(self, rows: list[dict], generator: torch.Generator, rng: np.random.Generator,
+             force: bool = False) -> None:
+        """Write the rows so far and both streams' states, if ``every`` seconds have passed."""
+        if not force and time.monotonic() - self._last < self.every:
+            return
+        write_json(self.path, {"key": self.key, "rows": rows,
+                               "torch_state": bytes(generator.get_state().tolist()).hex(),
+                               "numpy_state": rng.bit_generator.state})
+        self._last = time.monotonic()
+
+    def clear(self) -> None:
+        self.path.unlink(missing_ok=True)
