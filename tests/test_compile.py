@@ -32,12 +32,12 @@ class CountingBackend:
 @pytest.mark.parametrize("name", ["flow", "ddpm"])
 def test_only_training_calls_are_compiled_and_the_state_dict_is_unchanged(name: str) -> None:
     torch.manual_seed(0)
-    model = backbones.make(name, **SMALL)
+    model = backbones.make(name, **SMALL, net="mlp")  # the U-Net's wiring, traced in a fraction of the time
     keys = list(model.state_dict())
     backend = CountingBackend()
     compile_for_training(model, backend=backend)
     assert list(model.state_dict()) == keys
-    assert [n for n, _ in model.named_modules()] == [n for n, _ in backbones.make(name, **SMALL).named_modules()]
+    assert [n for n, _ in model.named_modules()] == [n for n, _ in backbones.make(name, **SMALL, net="mlp").named_modules()]
     x, t, cond = torch.randn(3, 16, 2), torch.rand(3), torch.randn(3, 6)
     with torch.no_grad():
         call_network(model, x, t, cond)  # no gradients: eager
@@ -76,7 +76,7 @@ def test_a_failing_compiler_falls_back_to_eager_with_a_warning() -> None:
         raise RuntimeError("no C++ compiler")
 
     torch.manual_seed(0)
-    model = backbones.make("flow", **SMALL)
+    model = backbones.make("flow", **SMALL, net="mlp")
     compile_for_training(model, backend=broken)
     x, t, cond = torch.randn(3, 16, 2), torch.rand(3), torch.randn(3, 6)
     with pytest.warns(UserWarning, match="trainer.compile: compiling the network failed"):

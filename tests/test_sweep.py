@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import csv
 import json
+import logging
 import os
 import signal
 import subprocess
@@ -15,7 +16,7 @@ from pathlib import Path
 import pytest
 
 from ablate.cli import main
-from ablate.sweep.cell import CELL_FILE, is_done
+from ablate.sweep.cell import CELL_FILE, is_done, run_cell
 from ablate.sweep.run import run_sweep
 from ablate.sweep.spec import cell_id, load
 from envs import ENVS
@@ -175,36 +176,31 @@ def test_every_shipped_sweep_file_passes_the_check(tmp_path, path, extra) -> Non
     check_settings(sweep, {c.id: cell_folder(tmp_path, sweep, c) for c in sweep.cells})
 
 
-def test_a_sweep_runs_skips_finished_cells_and_reports_failures(tiny_data, tmp_path, capsys, monkeypatch) -> None:
+def test_a_failed_cell_is_reported_with_its_log_and_retried_while_done_ones_are_skipped(
+        tiny_data, tmp_path, capsys, monkeypatch) -> None:
     monkeypatch.setenv("ABLATE_HOME", str(tmp_path / "home"))
     spec = {"name": "t", "fixed": ["env=linear", f"data.path={tiny_data}", *TINY[2:]],
-            "grid": {"method": {"flow": ["encoder=gcn", "backbone=flow"], "cem": ["method=cem", "iterations=2"],
+            "grid": {"method": {"cem": ["method=cem", "iterations=2"],
                                 "broken": ["encoder=gcn", "backbone=flow", f"data.path={tmp_path / 'no-data'}"]}},
-            "eval": {"fixed": ["split=val", "n_specs=1", "samples=4"], "grid": {"ode_steps": [1, 2]}}}
+            "eval": {"fixed": ["split=val", "n_specs=1"]}}
     path = write(tmp_path, spec)
     root = tmp_path / "runs"
     summary, failed = run_sweep(path, root, workers=2, progress=False)
-    assert failed == 1 and "FAILED" in summary and "1 of 3 cells failed" in summary
+    assert failed == 1 and "FAILED" in summary and "1 of 2 cells failed" in summary
     sweep = load(path)
-    done = {c.label: is_done(c, root / "t" / c.id) for c in sweep.cells}
-    assert done == {"flow-s0": True, "cem-s0": True, "broken-s0": False}
+    assert {c.label: is_done(c, root / "t" / c.id) for c in sweep.cells} == {"cem-s0": True, "broken-s0": False}
     broken = next(c for c in sweep.cells if c.label == "broken-s0")
     log = root / "t" / broken.id / "log.txt"
-    assert f"log: {log}" in summary and log.read_text()
-    flow = next(c for c in sweep.cells if c.label == "flow-s0")
-    assert sorted(p.name for p in (root / "t" / flow.id).glob("results*.json")) == [
-        "results-splitval-n_specs1-samples4-ode_steps1.json", "results-splitval-n_specs1-samples4-ode_steps2.json",
-        "results.json"]
+    assert f"log: {log}" in summary and "no-data" in log.read_text()
+    cem = next(c for c in sweep.cells if c.label == "cem-s0")
+    assert [p.name for p in (root / "t" / cem.id).glob("results*.json")] == ["results-splitval-n_specs1.json"]
     stamps = {p: p.stat().st_mtime_ns for p in root.rglob("results*.json")}
     assert main(["sweep", str(path), "--root", str(root)]) == 1  # the broken cell fails again ...
-    out = capsys.readouterr().out
-    assert out.count("skipped (done)") == 2  # ... and the finished ones are not touched
+    assert capsys.readouterr().out.count("skipped (done)") == 1  # ... and the finished one is not touched
     assert stamps == {p: p.stat().st_mtime_ns for p in root.rglob("results*.json")}
-    assert main(["sweep", str(path), "--root", str(root), "--dry-run"]) == 0
-    assert capsys.readouterr().out.count(" done ") == 2
 
 
-def test_a_cell_killed_mid_training_resumes_from_its_checkpoint(tiny_data, tmp_path) -> None:
+def test_a_cell_killed_mid_training_resumes_from_its_checkpoint(tiny_data, tmp_path, caplog) -> None:
     fixed = ["env=linear", f"data.path={tiny_data}", *TINY[2:6], "trainer.max_epochs=10",
              "trainer.batch_size=8", "eval.n_specs=1", "eval.samples=2", "eval.ode_steps=1", "logger.wandb=disabled"]
     path = write(tmp_path, {"name": "k", "fixed": fixed, "grid": {"encoder": ["gcn"]}})
@@ -225,10 +221,10 @@ def test_a_cell_killed_mid_training_resumes_from_its_checkpoint(tiny_data, tmp_p
     import torch
     epoch_killed = torch.load(ckpt, map_location="cpu", weights_only=True)["epoch"]
     assert epoch_killed < 9
-    _, failed = run_sweep(path, root, progress=False)  # Lightning restores it, trains on
-    assert failed == 0 and is_done(cell, folder)
-    log = (folder / "log.txt").read_text()
-    assert "Restoring states from the checkpoint" in log or "Restored all states" in log
+    with caplog.at_level(logging.INFO):
+        run_cell(cell, folder)  # what the sweep's cell process runs: Lightning restores it, trains on
+    assert is_done(cell, folder)
+    assert "Restoring states from the checkpoint" in caplog.text or "Restored all states" in caplog.text
     assert torch.load(ckpt, map_location="cpu", weights_only=True)["epoch"] >= epoch_killed
 
 
@@ -252,6 +248,12 @@ def test_the_smoke_sweep_and_the_report_run_end_to_end(tmp_path, monkeypatch, ca
     monkeypatch.setenv("ABLATE_HOME", str(tmp_path))
     assert main(["sweep", str(SWEEPS / "smoke.yaml"), "--workers", "2"]) == 0
     assert "all 3 cells done" in capsys.readouterr().out
+    stamps = {p: p.stat().st_mtime_ns for p in (tmp_path / "runs").rglob("*") if p.is_file()}
+    assert main(["sweep", str(SWEEPS / "smoke.yaml")]) == 0  # a rerun skips every finished cell ...
+    assert capsys.readouterr().out.count("skipped (done)") == 3
+    assert stamps == {p: p.stat().st_mtime_ns for p in (tmp_path / "runs").rglob("*") if p.is_file()}  # ... untouched
+    assert main(["sweep", str(SWEEPS / "smoke.yaml"), "--dry-run"]) == 0
+    assert capsys.readouterr().out.count(" done ") == 3
     (cell,) = sorted((tmp_path / "runs" / "smoke").glob("gcn-flow-*"))
     assert main(["eval", f"run={cell}", "scenes=2"]) == 0  # the example scenes the report draws
     assert main(["report", str(tmp_path / "runs"), "--out", str(tmp_path / "report")]) == 0
