@@ -204,10 +204,25 @@ def result_tag(overrides: list[str]) -> str:
     return tag
 
 
-def progress_for(folder: Path, tag: str, settings: dict, method, items: list[EvalSpec]) -> EvalProgress:
-    """Where the evaluation of ``items`` under ``settings`` keeps its progress, keyed by both."""
-    return EvalProgress(partial_path(folder, tag), {"eval": settings, "method": method.name,
-                                                    "specs": [[it.split, it.index] for it in items]})
+def progress_for(folder: Path, tag: str, settings: dict, method, items: list[EvalSpec],
+                 model: torch.nn.Module | None = None) -> EvalProgress:
+    """Where the evaluation of ``items`` under ``settings`` keeps its progress, keyed by both
+    and by a digest of ``model``'s weights (a run trained further is not mixed with its past)."""
+    key = {"eval": settings, "method": method.name, "specs": [[it.split, it.index] for it in items]}
+    if model is not None:
+        key["weights"] = weights_digest(model)
+    return EvalProgress(partial_path(folder, tag), key)
+
+
+def weights_digest(model: torch.nn.Module) -> str:
+    """SHA-256 of a model's state dict (names, dtypes, shapes and values), in hex."""
+    import hashlib
+
+    digest = hashlib.sha256()
+    for name, tensor in model.state_dict().items():
+        digest.update(f"{name}:{tensor.dtype}:{tuple(tensor.shape)};".encode())
+        digest.update(tensor.detach().cpu().contiguous().view(-1).view(torch.uint8).numpy().tobytes())
+    return digest.hexdigest()
 
 
 def write_results(folder: Path, rows: list[dict], summary: dict, settings: dict, tag: str = "") -> Path:

@@ -233,7 +233,7 @@ def evaluate_run(folder: Path, planner=None, env=None, cfg: DictConfig | None = 
     items = [it for split in cfg.eval.splits for it in eval_specs(specs, demos, split, cfg.eval.n_specs)]
     method = learned_method(cfg, planner, env)
     settings = OmegaConf.to_container(cfg.eval)
-    resume = progress_for(folder, tag, settings, method, items)  # a killed evaluation goes on
+    resume = progress_for(folder, tag, settings, method, items, planner)  # a killed evaluation goes on
     rows = evaluate(method, env, items, cfg.eval.ood, cfg.seed, resume=resume)
     summary = summarize(rows)
     write_results(folder, rows, summary, settings, tag)

@@ -94,3 +94,19 @@ def test_ablate_eval_leaves_no_partial_file(tiny_data, tmp_path) -> None:
     assert main(["eval", "method=cem", f"data.path={tiny_data}", f"run.dir={folder}", "split=val", "n_specs=2",
                  "iterations=1", "population=4", "elites=2"]) == 0
     assert list(folder.glob("results*.json")) and not list(folder.glob("*.partial.json"))
+
+
+def test_the_key_holds_the_weights_so_a_model_trained_further_starts_over(tmp_path) -> None:
+    env, model = envs.make("linear"), torch.nn.Linear(2, 2)
+    before = progress_for(tmp_path, "", {}, RandomControls(env), items(), model)
+    assert before.key == progress_for(tmp_path, "", {}, RandomControls(env), items(), model).key
+    with torch.no_grad():
+        model.bias.add_(1e-3)
+    after = progress_for(tmp_path, "", {}, RandomControls(env), items(), model)
+    assert after.key["weights"] != before.key["weights"]
+    before.every = 0.0
+    with pytest.raises(Stop):
+        evaluate(RandomControls(env, stop_at=3), env, items(), seed=3, progress=False, resume=before)
+    fresh = RandomControls(env)
+    evaluate(fresh, env, items(), seed=3, progress=False, resume=after)
+    assert fresh.calls == 4  # nothing reused
