@@ -3,9 +3,10 @@
 While :func:`ablate.evaluate.evaluate` runs, the rows so far and the state of both random
 streams (the torch generator that samples plans, the numpy one that duplicates OOD children)
 are written to ``eval<tag>.partial.json`` beside the results, atomically, at most every
-``every`` seconds. A rerun with the same settings over the same specifications loads them and
-goes on, so its rows are those of an uninterrupted run (``seconds`` aside). A partial file
-from other settings is set aside (renamed ``.stale``), never mixed in. The file is removed once
+``every`` seconds. A rerun with the same key (settings, specifications and, for a trained
+run, a digest of its weights) loads them and goes on, so its rows are those of an
+uninterrupted run (``seconds`` aside). A partial file under another key, or unreadable, is set
+aside (renamed ``.stale``), never mixed in. The file is removed once
 the results are written."""
 
 from __future__ import annotations
@@ -62,10 +63,9 @@ class EvalProgress:
         self._last = time.monotonic()
         return rows
 
-    def save(self, rows: list[dict], generator: torch.Generator, rng: np.random.Generator,
-             force: bool = False) -> None:
+    def save(self, rows: list[dict], generator: torch.Generator, rng: np.random.Generator) -> None:
         """Write the rows so far and both streams' states, if ``every`` seconds have passed."""
-        if not force and time.monotonic() - self._last < self.every:
+        if time.monotonic() - self._last < self.every:
             return
         write_json(self.path, {"key": self.key, "rows": rows,
                                "torch_state": bytes(generator.get_state().tolist()).hex(),
