@@ -3,7 +3,8 @@
 # 2-core CPU generates in the budget; docs/study.md), the encoder 64 wide as in the encoder
 # study. Each fit ends with 256 train and 256 val specifications at 1024 samples, 10 Euler
 # steps (mazes: the best plan executed in the simulator). The classical planners beside them
-# where they apply (not on the simulated mazes, as in the paper's Fig. 2).
+# where they apply (not on the simulated mazes, as in the paper's Fig. 2); on the mazes a
+# U-Net planner beside the MLP one.
 # `ablate sweep sweeps/study_envs.yaml [--only 'pointmaze-*']`, resumable.
 name: study-envs
 fixed: [scale=study, encoder.hidden=64, encoder.out_dim=64, logger.wandb=disabled]
@@ -12,11 +13,16 @@ grid:
   data.n_specs: [10000, 10000, 8000, 4000]
   method:
     telograf: [encoder=gcn, backbone=flow]
+    # the mazes' 512 steps: the MLP did not learn them (docs/study.md); the U-Net of width 8
+    # did in a probe (tools/loss_probe.py), at about 5x the MLP's cost a step, so 40 epochs
+    telograf_unet: [encoder=gcn, backbone=flow, model.net=unet, model.dim=8, optim.lr=2e-3, trainer.max_epochs=40]
     grad: [method=grad]
     grad_lite: [method=grad_lite]
     cem: [method=cem]
 zip: [[env, data.n_specs]]
 exclude:
+  - {env: dubins, method: telograf_unet}
+  - {env: panda, method: telograf_unet}
   - {env: pointmaze, method: grad}
   - {env: pointmaze, method: grad_lite}
   - {env: pointmaze, method: cem}

@@ -104,9 +104,12 @@ def test_every_shipped_sweep_file_expands(capsys) -> None:
     assert [len(load(SWEEPS / f"study_{n}.yaml").cells) for n in ("ode_steps", "augment")] == [1, 2]
     envs = load(SWEEPS / "study_envs.yaml").cells  # gcn + flow on the four other envs; classical where they apply
     learned = {c.values["env"]: c.overrides for c in envs if c.values["method"] == "telograf"}
-    assert sorted(learned) == ["antmaze", "dubins", "panda", "pointmaze"] and len(envs) == 10
+    assert sorted(learned) == ["antmaze", "dubins", "panda", "pointmaze"] and len(envs) == 12
     assert "data.n_specs=8000" in learned["antmaze"] and all("scale=study" in o for o in learned.values())
-    assert not [c for c in envs if c.values["env"] in ("pointmaze", "antmaze") and c.values["method"] != "telograf"]
+    mazes = {(c.values["env"], c.values["method"]) for c in envs if c.values["env"] in ("pointmaze", "antmaze")}
+    assert mazes == {(e, m) for e in ("pointmaze", "antmaze") for m in ("telograf", "telograf_unet")}
+    unet = [c.overrides for c in envs if c.values["method"] == "telograf_unet"]
+    assert all("model.net=unet" in o and "scale=study" in o for o in unet)
 
 
 def test_only_keeps_the_cells_matching_a_pattern(tmp_path, capsys) -> None:
@@ -174,6 +177,16 @@ def test_every_shipped_sweep_file_passes_the_check(tmp_path, path, extra) -> Non
 
     sweep = load(path, extra)
     check_settings(sweep, {c.id: cell_folder(tmp_path, sweep, c) for c in sweep.cells})
+
+
+def test_a_trained_cell_without_an_eval_section_is_done_with_its_fit(tmp_path) -> None:
+    from ablate.sweep.cell import result_files
+
+    sweep = load(write(tmp_path, {"name": "x", "grid": {"method": {"flow": ["encoder=gcn"], "cem": ["method=cem"]}}}))
+    flow, cem = sorted(sweep.cells, key=lambda c: c.label, reverse=True)
+    assert flow.evals == [[]] == cem.evals  # as the ids of cells run before have them
+    assert result_files(flow, tmp_path) == [tmp_path / "results.json"]  # the fit's own evaluation, not again
+    assert result_files(cem, tmp_path) == [tmp_path / "results-eval.json"]
 
 
 def test_a_failed_cell_is_reported_with_its_log_and_retried_while_done_ones_are_skipped(

@@ -22,7 +22,13 @@ def result_files(cell: Cell, folder: Path) -> list[Path]:
     """The files a finished cell has: its fit's ``results.json`` (trained cells) and one
     ``results<tag>.json`` per evaluation."""
     files = [folder / "results.json"] if cell.trained else []
-    return files + [folder / f"results{result_tag(e)}.json" for e in cell.evals]
+    return files + [folder / f"results{result_tag(e)}.json" for e in own_evals(cell)]
+
+
+def own_evals(cell: Cell) -> list[list[str]]:
+    """The evaluations a cell runs besides its fit's: a trained cell's evaluation without
+    overrides (a sweep file with no ``eval`` section) is the one its fit ends with."""
+    return [e for e in cell.evals if e or not cell.trained]
 
 
 def is_done(cell: Cell, folder: Path) -> bool:
@@ -51,7 +57,7 @@ def run_cell(cell: Cell, folder: Path) -> Path:
         if not (folder / "results.json").exists():
             if fit([*cell.overrides, f"run.dir={folder}", "run.resume=true"]) is None:
                 return folder  # a DDP worker process: rank 0 runs the evaluations
-        for evals in cell.evals:
+        for evals in own_evals(cell):
             tag = result_tag(evals)
             if not (folder / f"results{tag}.json").exists():
                 evaluate_run(folder, overrides=evals, tag=tag)
