@@ -7,7 +7,9 @@ folder (relative to the root), encoder, model (the backbone, ``-<net>`` where it
 U-Net; or the classical method), env, scale, seed, epochs trained (the highest epoch in
 ``logs/metrics.csv``, counting from 1; else ``checkpoints/last.ckpt``'s, read weights-only),
 the best val loss (the lowest ``val/loss`` in metrics.csv) and the satisfaction rates of its
-``results*.json`` (``val 0.52 (64)``: rate and specifications). A file that cannot be read
+``results*.json`` (``val 0.52 (64)``: rate and specifications), then each evaluation under
+way or interrupted (``ode_steps100: evaluating, 161 of 512 specs``, from its
+``eval<tag>.partial.json``, which a rerun resumes). A file that cannot be read
 shows ``?`` (and nothing stops); one that is not there shows ``-``.
 """
 
@@ -145,6 +147,14 @@ def _satisfaction(folder: Path) -> str:
         except (OSError, ValueError, KeyError, TypeError, AttributeError):
             text = UNREADABLE
         parts.append(label + (text or ABSENT))
+    for path in sorted(folder.glob("eval*.partial.json")):  # an evaluation under way, or interrupted
+        tag = path.name[len("eval"):-len(".partial.json")].lstrip("-")
+        try:
+            saved = json.loads(path.read_text())
+            text = f"evaluating, {len(saved['rows'])} of {len(saved['key']['specs'])} specs"
+        except (OSError, ValueError, KeyError, TypeError):
+            text = f"evaluating, {UNREADABLE}"
+        parts.append((f"{tag}: " if tag else "") + text)
     return "; ".join(parts) or ABSENT
 
 

@@ -84,6 +84,11 @@ def test_classical_runs_checkpoint_epochs_and_unreadable_parts(tmp_path) -> None
     assert (line.encoder, line.model, line.env, line.scale, line.seed, line.epochs, line.best_val_loss) == (
         "-", "grad", "linear", "-", "2", "-", "-")
     assert line.satisfaction == "eval: ?; splitval: val 0.75 (8)"
+    (grad / "eval-splitval-ood8.partial.json").write_text(json.dumps({"key": {"specs": [["val", 0]] * 5},
+                                                                      "rows": [{}, {}]}))
+    (grad / "eval.partial.json").write_text("{")
+    assert describe(grad, tmp_path).satisfaction == (
+        "eval: ?; splitval: val 0.75 (8); splitval-ood8: evaluating, 2 of 5 specs; evaluating, ?")
 
     run = trained(tmp_path / "ckpt", "gcn", "ddpm", "unet", "linear", 0, [])
     (run / "logs" / "metrics.csv").unlink()
