@@ -268,6 +268,8 @@ def test_the_smoke_sweep_and_the_report_run_end_to_end(tmp_path, monkeypatch, ca
     assert main(["sweep", str(SWEEPS / "smoke.yaml"), "--dry-run"]) == 0
     assert capsys.readouterr().out.count(" done ") == 3
     (cell,) = sorted((tmp_path / "runs" / "smoke").glob("gcn-flow-*"))
+    assert sorted(p.name for p in cell.glob("results*.json")) == [  # the fit's, then one per eval setting
+        "results-n_specs4-samples16-ode_steps10.json", "results-n_specs4-samples16-ode_steps2.json", "results.json"]
     assert main(["eval", f"run={cell}", "scenes=2"]) == 0  # the example scenes the report draws
     assert main(["report", str(tmp_path / "runs"), "--out", str(tmp_path / "report")]) == 0
     capsys.readouterr()
