@@ -19,10 +19,10 @@ import numpy as np
 import torch
 
 from ablate.data.module import load_dataset
-from ablate.evaluate import eval_specs, rank_plans
+from ablate.evaluate import best_score, eval_specs, rank_plans
 from ablate.factory import dataset_root
 from ablate.fit import load_run
-from ablate.stl import parse, robustness
+from ablate.stl import parse
 
 
 def in_walls(env, xy: np.ndarray) -> float:
@@ -52,16 +52,16 @@ def main() -> None:
         with torch.no_grad():
             controls, predicted = planner.sample(cond, x0, args.samples, args.ode_steps, generator=generator)
         ranked = rank_plans(formula, env, x0, controls, predicted)
-        plan, control = predicted[ranked.best], controls[ranked.best]
-        executed = env.execute(x0, plan, control)
+        rho_exec, executed = best_score(formula, env, x0, controls, predicted, ranked)  # as ablate eval scores it
+        plan = predicted[ranked.best]
         xy = plan[:, :2].numpy()
         step = np.linalg.norm(np.diff(xy, axis=0), axis=-1)
         velocity_gap = np.linalg.norm(np.diff(xy, axis=0) / env.dt - plan[:-1, 2:4].numpy(), axis=-1)
         rows.append({
             "spec": item.index, "template": item.template,
             "rho_plan": ranked.rho[ranked.best].item(),
-            "rho_exec": robustness(formula, env.positions(executed[None])).item(),
-            "longest_step": step.max(), "in_walls": in_walls(env, xy),
+            "rho_exec": rho_exec,
+            "longest_step": float(step.max()), "in_walls": in_walls(env, xy),
             "velocity_gap": float(np.median(velocity_gap)),
             "track_error": float(np.linalg.norm(executed[:, :2].numpy() - xy, axis=-1).mean()),
             "start_error": float(np.linalg.norm(xy[0] - item.x0[:2])),
