@@ -159,3 +159,22 @@ def group_kwargs(section: DictConfig) -> dict:
     out = OmegaConf.to_container(section, resolve=True)
     out.pop("name")
     return out
+
+
+def compose_eval(cfg: DictConfig, overrides: list[str]) -> DictConfig:
+    """A run's config with ``eval`` overrides (``split=val`` is short for ``splits=[val]``)."""
+    dotted = []
+    for item in overrides:
+        key, equals, value = item.partition("=")
+        if not equals:
+            raise ConfigError(f"expected key=value, got {item!r}")
+        if key == "split":
+            key, value = "splits", f"[{value}]"
+        if key not in cfg.eval:
+            near = difflib.get_close_matches(key, [*cfg.eval, "split"], n=1)
+            raise ConfigError(f"unknown eval key {key!r}" + (f"; did you mean {near[0]!r}?" if near else
+                              f"; keys: {', '.join(cfg.eval)}"))
+        dotted.append((f"eval.{key}", value))
+    merged = merge_typed(cfg, dotted)  # typed like fit's overrides, ranges checked
+    config_rules.check(merged, prefix="eval.")
+    return merged

@@ -9,20 +9,21 @@ from __future__ import annotations
 
 import inspect
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import torch
 from omegaconf import DictConfig, OmegaConf
 
-import backbones
-import encoders
 import envs
 from ablate.config import CONFIG_DIR, apply_overrides, group_kwargs
 from ablate.data import generate
-from ablate.data.module import Normalizer, STLDataModule
 from ablate.methods.base import METHODS, Method
 from ablate.methods.learned import Learned, LearnedConfig
-from ablate.planner import Planner
 from ablate.solver import resolve_device
+
+if TYPE_CHECKING:  # the learned side (Lightning, PyG) is imported where it is built, so the
+    from ablate.data.module import STLDataModule  # classical methods and the data generator
+    from ablate.planner import Planner  # start in seconds
 
 
 def build_env(cfg: DictConfig):
@@ -48,6 +49,11 @@ def build_planner(cfg: DictConfig, stats: dict) -> tuple[Planner, object]:
     ``config.yaml`` builds the model its weights fit). A backbone with a ``score_encoder`` key
     (ltldog) gets that encoder built here, ``hidden`` = ``out_dim`` = ``score_hidden`` and
     ``layers`` = ``score_layers`` where the encoder takes layers, and the env's ``positions``."""
+    import backbones
+    import encoders
+    from ablate.data.module import Normalizer
+    from ablate.planner import Planner
+
     env = build_env(cfg)
     encoder = encoders.make(cfg.encoder.name, **group_kwargs(cfg.encoder))
     defaults = OmegaConf.load(CONFIG_DIR / "backbone" / f"{cfg.backbone.name}.yaml")
@@ -68,6 +74,8 @@ def build_planner(cfg: DictConfig, stats: dict) -> tuple[Planner, object]:
 
 def data_module(cfg: DictConfig, root: Path, planner: Planner) -> STLDataModule:
     """Training batches of the dataset at ``root``, featurised by the planner's encoder."""
+    from ablate.data.module import STLDataModule
+
     encoder = type(planner.encoder)
     return STLDataModule(root, batch_size=cfg.trainer.batch_size, featurize=encoder.featurize,
                          collate=encoder.collate, num_workers=cfg.trainer.num_workers,

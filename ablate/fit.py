@@ -7,7 +7,6 @@ best by val loss), ``results.json`` and ``eval.csv``; wandb writes under ``wandb
 
 from __future__ import annotations
 
-import difflib
 import logging
 import subprocess
 from pathlib import Path
@@ -15,10 +14,10 @@ from pathlib import Path
 import torch
 from omegaconf import DictConfig, OmegaConf, open_dict
 
-from ablate import config_rules, run_folder, threads
-from ablate.config import ConfigError, compose, merge_typed, model_name
+from ablate import run_folder, threads
+from ablate.config import compose, compose_eval, model_name
 from ablate.data import generate
-from ablate.data.module import load_dataset
+from ablate.data.shards import load_dataset
 from ablate.data.shards import read_json, write_json, write_text
 from ablate.evaluate import eval_specs, evaluate, progress_for, summarize, write_results
 from ablate.factory import (  # noqa: F401  (re-exported: where callers found them)
@@ -196,25 +195,6 @@ def load_run(folder: Path, overrides: list[str] = ()) -> tuple[DictConfig, Plann
         raise run_folder.CheckpointError(f"{weights}: does not fit the model that "
                                          f"{folder / 'config.yaml'} describes: {str(exc).splitlines()[0]}") from None
     return cfg, planner.to(eval_device(cfg)), env
-
-
-def compose_eval(cfg: DictConfig, overrides: list[str]) -> DictConfig:
-    """A run's config with ``eval`` overrides (``split=val`` is short for ``splits=[val]``)."""
-    dotted = []
-    for item in overrides:
-        key, equals, value = item.partition("=")
-        if not equals:
-            raise ConfigError(f"expected key=value, got {item!r}")
-        if key == "split":
-            key, value = "splits", f"[{value}]"
-        if key not in cfg.eval:
-            near = difflib.get_close_matches(key, [*cfg.eval, "split"], n=1)
-            raise ConfigError(f"unknown eval key {key!r}" + (f"; did you mean {near[0]!r}?" if near else
-                              f"; keys: {', '.join(cfg.eval)}"))
-        dotted.append((f"eval.{key}", value))
-    merged = merge_typed(cfg, dotted)  # typed like fit's overrides, ranges checked
-    config_rules.check(merged, prefix="eval.")
-    return merged
 
 
 def evaluate_run(folder: Path, planner=None, env=None, cfg: DictConfig | None = None,

@@ -20,7 +20,7 @@ from omegaconf import OmegaConf
 
 from ablate.config import ConfigError, compose
 from ablate.data import generate
-from ablate.data.module import load_dataset
+from ablate.data.shards import load_dataset
 from ablate.evaluate import eval_specs, evaluate, progress_for, summarize, write_results
 from ablate.methods.base import classical
 from ablate.run_folder import RunFolderError, save_config
@@ -50,7 +50,7 @@ def split_overrides(overrides: list[str]) -> tuple[list[str], list[str], list[st
 def evaluate_method(name: str, overrides: list[str], tag: str = "") -> tuple[Path, dict]:
     """Evaluate the classical method ``name``; returns its folder and per-split summary."""
     from ablate.factory import build_env, classical_method, dataset_root, eval_device
-    from ablate.fit import compose_eval
+    from ablate.config import compose_eval
 
     if name not in classical():
         raise ConfigError(f"unknown method {name!r}; choose one of {classical()} (or run=<a trained run folder>)")

@@ -80,7 +80,7 @@ def write_scenes(folder: Path, n: int, overrides: list[str] = (), show: int = SH
     """Plan ``n`` example scenes of the trained run in ``folder`` with its eval settings and
     ``overrides`` (``ablate eval`` keys; split defaults to val) and write them; returns the
     file. Nothing else of the run is touched (no results file is written)."""
-    from ablate.data.module import load_dataset
+    from ablate.data.shards import load_dataset
     from ablate.factory import dataset_root, learned_method
     from ablate.fit import load_run
 

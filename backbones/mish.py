@@ -31,7 +31,15 @@ def mish_one_exp(x: Tensor) -> Tensor:
     return (y * a / (a + 2.0)).to(x.dtype)
 
 
-_compiled = torch.compile(mish_one_exp, dynamic=True)
+_kernel: dict = {}
+
+
+def _compiled(x: Tensor) -> Tensor:
+    """``mish_one_exp`` compiled, the compiler made at the first call: importing torch's
+    compiler costs seconds, which every process that imports a backbone would pay."""
+    if "fn" not in _kernel:
+        _kernel["fn"] = torch.compile(mish_one_exp, dynamic=True)
+    return _kernel["fn"](x)
 
 
 # Below this many elements the compiled call's fixed cost (about 25 us a call on one core)
@@ -42,6 +50,8 @@ SMALL = 8192
 def mish(x: Tensor) -> Tensor:
     """Mish of any shape; the fused kernel where it compiles and the tensor has at least
     ``SMALL`` elements, ATen's otherwise."""
+    if torch.compiler.is_compiling():  # inside a compiled model: traced into its graph
+        return mish_one_exp(x)
     if _state["enabled"] and x.numel() >= SMALL:
         try:
             return _compiled(x)

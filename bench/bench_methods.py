@@ -34,7 +34,8 @@ def entry(spec: str) -> tuple[str, str, list[str]]:
 
 def methods(args, env, device):
     from ablate.config import apply_overrides
-    from ablate.fit import compose_eval, learned_config, load_run
+    from ablate.config import compose_eval
+    from ablate.fit import learned_config, load_run
     from ablate.methods import make
     from ablate.methods.learned import Learned
 
@@ -63,7 +64,7 @@ def main() -> None:
 
     import envs
     from ablate.data.generate import DataConfig, run
-    from ablate.data.module import load_dataset
+    from ablate.data.shards import load_dataset
     from ablate.evaluate import eval_specs, evaluate, summarize
     from ablate.method_eval import on_device
     from ablate.solver import resolve_device

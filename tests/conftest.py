@@ -20,9 +20,16 @@ def pytest_configure(config) -> None:
 
 
 def pytest_collection_modifyitems(config, items) -> None:
-    """Tests marked ``gpu`` need CUDA: skipped where torch sees no CUDA device."""
+    """Tests marked ``heavy(seconds)`` run first, the longest first, so that pytest-xdist's
+    workers end together instead of one running a minute-long test while the other idles.
+    Tests marked ``gpu`` need CUDA: skipped where torch sees no CUDA device."""
     import torch
 
+    def weight(item) -> float:
+        mark = item.get_closest_marker("heavy")
+        return -(mark.args[0] if mark and mark.args else 1) if mark else 0
+
+    items.sort(key=weight)  # stable: the same order on every worker, as xdist requires
     if torch.cuda.is_available():
         return
     skip = pytest.mark.skip(reason="needs CUDA (torch.cuda.is_available() is False)")

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from ablate.config import compose
-from ablate.data.module import load_dataset
+from ablate.data.shards import load_dataset
 from ablate.fit import build_planner
 
 SMALL = ["encoder.hidden=16", "encoder.out_dim=16", "model.dim=8", "model.x0_dim=8"]

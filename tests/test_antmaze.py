@@ -9,7 +9,7 @@ import torch
 
 import envs
 from ablate.data.generate import DataConfig, run
-from ablate.data.module import load_dataset
+from ablate.data.shards import load_dataset
 from ablate.stl import parse, robustness
 from ablate.stl.templates import TEMPLATES
 from envs.antmaze import AntMazeEnv, ant_sim, spaced_waypoints
@@ -21,9 +21,10 @@ GRID = MazeGrid()
 
 @pytest.fixture(scope="module")
 def ant_data(tmp_path_factory):
-    """Eight AntMaze specifications (two per template), up to two demonstrations each."""
+    """Four AntMaze specifications (one per template), up to two demonstrations each (the
+    controller's runs cost about 2.5 s a specification here)."""
     out = tmp_path_factory.mktemp("data") / "antmaze"
-    return run(DataConfig(env="antmaze", n_specs=8, shard_size=4, workers=1, out=str(out)),
+    return run(DataConfig(env="antmaze", n_specs=4, shard_size=2, workers=1, out=str(out)),
                progress=False)
 
 
@@ -57,9 +58,10 @@ def test_ant_controller_reaches_nearby_goal_cells() -> None:
     assert reached >= 4, f"the ant reached {reached} of 6 neighbouring cells"
 
 
+@pytest.mark.heavy(12)
 def test_every_stored_ant_demonstration_verifies(ant_data) -> None:
     manifest, specs, demos = load_dataset(ant_data)
-    assert len(demos["spec_index"]) >= 4  # the controller fails some runs; at least a quarter kept
+    assert len(demos["spec_index"]) >= 2  # the controller fails some runs; at least a quarter kept
     assert demos["states"].shape[1:] == (513, 2) and demos["controls"].shape[1:] == (512, 8)
     assert len(manifest["stats"]["states"]["mean"]) == 2 and len(manifest["stats"]["controls"]["mean"]) == 8
     for r, index in enumerate(demos["spec_index"]):
@@ -68,6 +70,7 @@ def test_every_stored_ant_demonstration_verifies(ant_data) -> None:
         assert rho > 0 and rho == pytest.approx(demos["robustness"][r], abs=1e-5)
 
 
+@pytest.mark.heavy(12)
 def test_execute_follows_the_planned_xy(ant_data) -> None:
     demos = load_dataset(ant_data)[2]
     env = envs.make("antmaze")

@@ -85,6 +85,7 @@ def test_a_failing_compiler_falls_back_to_eager_with_a_warning() -> None:
     assert "compiled_net" not in model.__dict__  # eager from then on
 
 
+@pytest.mark.heavy(12)
 def test_fit_with_trainer_compile_trains_compiled_and_saves_plain_weights(tiny_data, tmp_path, monkeypatch) -> None:
     backend = CountingBackend()
     monkeypatch.setattr(ablate.fit, "compile_for_training", lambda backbone: compile_for_training(backbone, backend))

@@ -184,6 +184,7 @@ def test_same_settings_give_identical_bytes(linear_root, tmp_path) -> None:
     assert (linear_root / CONFIG).read_bytes() == (again / CONFIG).read_bytes()
 
 
+@pytest.mark.heavy(16)
 def test_worker_count_does_not_change_the_bytes(linear_root, tmp_path) -> None:
     pooled = run(small(tmp_path / "pooled", workers=2), progress=False)
     for x, y in zip(shard_files(linear_root), shard_files(pooled), strict=True):
@@ -216,6 +217,7 @@ def data_command(out: Path) -> list[str]:
 TMP_NAME = re.compile(r"^\.(shard-\d{5}\.h5|dataset\.json|config\.json)\.tmp-\d+$")
 
 
+@pytest.mark.heavy(23)
 def test_interrupted_run_resumes_to_the_same_bytes(tmp_path) -> None:
     killed = tmp_path / "killed"
     env = {**os.environ, "PYTHONPATH": str(REPO)}

@@ -254,6 +254,7 @@ def test_validation_every_n_epochs_keeps_last_checkpoint_every_epoch(tiny_data, 
         assert not (tmp_path / "bad").exists()  # refused before the run folder is made
 
 
+@pytest.mark.heavy(41)
 def test_two_process_ddp_fit_trains_together_and_evaluates_once(tiny_data, tmp_path) -> None:
     """``trainer.devices=2`` on the CPU: Lightning's DDP starts a second process running the
     same command; both train, only rank 0 evaluates and reports (a subprocess: DDP re-runs

@@ -18,7 +18,7 @@ import envs
 from ablate.cli import main
 from ablate.config import compose
 from ablate.data.generate import DataConfig, run
-from ablate.data.module import load_dataset
+from ablate.data.shards import load_dataset
 from ablate.data.shards import MANIFEST, read_json, read_shard, shard_path
 from ablate.solver import DeviceError, SolverConfig, resolve_device, solve
 from ablate.stl import batch_robustness, parse, robustness

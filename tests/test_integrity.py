@@ -20,7 +20,7 @@ import pytest
 from ablate.cli import main
 from ablate.config import ConfigError
 from ablate.data.generate import LOCK, DataConfig, data_config, dataset_lock, run
-from ablate.data.module import load_dataset
+from ablate.data.shards import load_dataset
 from ablate.data.shards import CONFIG, DIGEST, MANIFEST, DatasetError, ShardMismatch, read_shard, shard_path, write_json
 from ablate.data.show import ShowConfig, show
 from ablate.solver import SolverConfig

@@ -201,6 +201,7 @@ def smooth_rows(planner: Planner, n: int, generator: torch.Generator) -> torch.T
     return torch.cat([norm.encode("controls", controls), norm.encode("states", states[:, 1:])], dim=-1)
 
 
+@pytest.mark.heavy(9)
 def test_the_score_predictor_learns_robustness() -> None:
     """Trained alone (its own auxiliary loss, Adam, 400 steps of 32 rows + their noised copies)
     on 384 smooth paths under 3 formulas; on 192 held-out noised paths the Pearson correlation
@@ -315,6 +316,7 @@ def test_backbones_import_no_encoder() -> None:
 STEPS = 400
 
 
+@pytest.mark.heavy(14)
 def test_the_score_predictor_ranks_held_out_noised_demonstrations(tiny_data) -> None:
     """Trained (its auxiliary loss alone, 400 Adam steps, 4 noised copies per demonstration per
     step) on the first demonstration of each train specification of a tiny dataset; on noised

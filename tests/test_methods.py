@@ -265,7 +265,7 @@ def test_every_shipped_comparison_file_composes() -> None:
 
     from ablate.compare import load
     from ablate.config import apply_overrides, compose
-    from ablate.fit import compose_eval
+    from ablate.config import compose_eval
 
     files = sorted((Path(__file__).parents[1] / "sweeps" / "compare").glob("*.yaml"))
     assert files

@@ -155,7 +155,7 @@ def test_solver_solves_an_easy_single_goal() -> None:
 
 @needs_extra
 def test_every_stored_demonstration_verifies(panda_data) -> None:
-    from ablate.data.module import load_dataset
+    from ablate.data.shards import load_dataset
 
     manifest, specs, demos = load_dataset(panda_data)
     env = envs.make("panda")

@@ -13,7 +13,7 @@ import torch
 import envs
 from ablate.cli import main
 from ablate.data.generate import DataConfig, run
-from ablate.data.module import load_dataset
+from ablate.data.shards import load_dataset
 from ablate.stl import Eventually, Until, parse, robustness
 from envs.maze import MazeGrid, corner_waypoints
 from envs.maze_specs import goal_atom
@@ -133,7 +133,7 @@ def test_fit_and_eval_end_to_end(tmp_path, monkeypatch, capsys) -> None:
 
 def results_x0(data) -> list[float]:
     """The first stored demonstration's initial state (x, y, vx, vy)."""
-    from ablate.data.module import load_dataset
+    from ablate.data.shards import load_dataset
 
     _, _, demos = load_dataset(data)
     return demos["x0"][0].tolist()

@@ -16,7 +16,7 @@ from omegaconf import OmegaConf
 
 from ablate.cli import main
 from ablate.config import _all_keys, compose
-from ablate.fit import compose_eval
+from ablate.config import compose_eval
 
 SMALL = ["encoder.hidden=16", "encoder.out_dim=16", "model.dim=8", "model.x0_dim=8"]
 QUICK = ["trainer.max_epochs=1", "logger.wandb=disabled", "eval.n_specs=1", "eval.samples=2", "eval.ode_steps=1",
@@ -236,6 +236,7 @@ VALUES = st.one_of(st.integers(-10**6, 10**6).map(str), st.floats(allow_nan=True
                                                           "1e400", "nan", "inf", "'a'", '"', "[", "a=b", "\x00"]))
 
 
+@pytest.mark.heavy(13)
 @settings(max_examples=300, deadline=None)
 @given(key=st.sampled_from(KEYS), value=VALUES)
 def test_no_config_value_gives_anything_but_a_one_line_value_error(key, value):

@@ -93,6 +93,7 @@ def test_eval_scenes_with_overrides_is_tagged_and_bad_counts_are_one_line_errors
     assert "ablate eval run=DIR scenes=8" in capsys.readouterr().err
 
 
+@pytest.mark.heavy(10)
 def test_report_draws_the_scenes_file_without_loading_a_model(scenes_file, tiny_run, tmp_path, monkeypatch) -> None:
     root, folder = tiny_run
     assert find_scenes(root) == sorted(folder.glob("scenes*.json"))

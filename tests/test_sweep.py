@@ -189,12 +189,13 @@ def test_a_trained_cell_without_an_eval_section_is_done_with_its_fit(tmp_path) -
     assert result_files(cem, tmp_path) == [tmp_path / "results-eval.json"]
 
 
+@pytest.mark.heavy(30)
 def test_a_failed_cell_is_reported_with_its_log_and_retried_while_done_ones_are_skipped(
         tiny_data, tmp_path, capsys, monkeypatch) -> None:
     monkeypatch.setenv("ABLATE_HOME", str(tmp_path / "home"))
     spec = {"name": "t", "fixed": ["env=linear", f"data.path={tiny_data}", *TINY[2:]],
             "grid": {"method": {"cem": ["method=cem", "iterations=2"],
-                                "broken": ["encoder=gcn", "backbone=flow", f"data.path={tmp_path / 'no-data'}"]}},
+                                "broken": ["method=cem", "iterations=2", f"data.path={tmp_path / 'no-data'}"]}},
             "eval": {"fixed": ["split=val", "n_specs=1"]}}
     path = write(tmp_path, spec)
     root = tmp_path / "runs"
@@ -213,6 +214,7 @@ def test_a_failed_cell_is_reported_with_its_log_and_retried_while_done_ones_are_
     assert stamps == {p: p.stat().st_mtime_ns for p in root.rglob("results*.json")}
 
 
+@pytest.mark.heavy(32)
 def test_a_cell_killed_mid_training_resumes_from_its_checkpoint(tiny_data, tmp_path, caplog) -> None:
     fixed = ["env=linear", f"data.path={tiny_data}", *TINY[2:6], "trainer.max_epochs=10",
              "trainer.batch_size=8", "eval.n_specs=1", "eval.samples=2", "eval.ode_steps=1", "logger.wandb=disabled"]
@@ -241,6 +243,7 @@ def test_a_cell_killed_mid_training_resumes_from_its_checkpoint(tiny_data, tmp_p
     assert torch.load(ckpt, map_location="cpu", weights_only=True)["epoch"] >= epoch_killed
 
 
+@pytest.mark.heavy(17)
 def test_the_submitit_executor_runs_cells(tiny_data, tmp_path) -> None:
     pytest.importorskip("submitit")
     path = write(tmp_path, {"name": "sub", "grid": {"method": {"cem": ["method=cem", "iterations=2", "population=8",
@@ -257,6 +260,7 @@ def test_the_submitit_executor_runs_cells(tiny_data, tmp_path) -> None:
 
 
 
+@pytest.mark.heavy(70)
 def test_the_smoke_sweep_and_the_report_run_end_to_end(tmp_path, monkeypatch, capsys) -> None:
     monkeypatch.setenv("ABLATE_HOME", str(tmp_path))
     assert main(["sweep", str(SWEEPS / "smoke.yaml"), "--workers", "2"]) == 0

@@ -75,6 +75,7 @@ def test_single_is_one_reach_and_avoids() -> None:
         assert all(c.b == SCENE.last for c in clauses if is_avoid(c))
 
 
+@pytest.mark.heavy(10)
 def test_multi_is_and_or_tree_of_reaches() -> None:
     roots = set()
     for s in draw("multi", 200):

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from ablate.data.module import load_dataset
+from ablate.data.shards import load_dataset
 from ablate.evaluate import best_score, eval_specs, rank_plans
 from ablate.factory import dataset_root
 from ablate.fit import load_run

@@ -13,7 +13,7 @@ import torch
 from torch import Tensor
 from torch.utils.data import DataLoader, Dataset
 
-from ablate.data.shards import MANIFEST, DatasetError, dataset_shards, read_json
+from ablate.data.shards import load_dataset
 from ablate.stl import Formula, parse
 from ablate.stl.augment import augment
 from ablate.stl.encode import graph
@@ -69,24 +69,6 @@ class DemoDataset(Dataset):
         return {"states": self.states[i], "controls": self.controls[i], "x0": self.states[i, 0],
                 "cond": self.cond(int(self.spec[i])), "spec": int(self.spec[i]),
                 "formula": self.formulas[int(self.spec[i])]}
-
-
-def load_dataset(root: Path) -> tuple[dict, dict[str, np.ndarray], dict[str, np.ndarray]]:
-    """Manifest, specs and demos of a complete dataset, shards concatenated (each checked
-    against its checksum in ``dataset.json`` and the dataset's settings)."""
-    root = Path(root)
-    if not (root / MANIFEST).exists():
-        raise DatasetError(
-            f"{root}: no {MANIFEST}, so the dataset is missing or unfinished; "
-            "run `ablate data ...` with the same settings to finish it"
-        )
-    manifest = read_json(root / MANIFEST)
-    shards = list(dataset_shards(root, manifest))
-    if not shards:
-        raise DatasetError(f"{root / MANIFEST}: lists no shards; regenerate the dataset with `ablate data`")
-    specs = {k: np.concatenate([s.specs[k] for s in shards]) for k in shards[0].specs}
-    demos = {k: np.concatenate([s.demos[k] for s in shards]) for k in shards[0].demos}
-    return manifest, specs, demos
 
 
 class STLDataModule(L.LightningDataModule):

@@ -233,3 +233,21 @@ def dataset_shards(root: Path, manifest: dict) -> Iterator[Shard]:
         if sums is not None and name not in sums:
             raise DatasetError(f"{root / MANIFEST}: no checksum for {name}; regenerate the dataset")
         yield read_shard(root / name, sums[name] if sums is not None else None, expect[index])
+
+
+def load_dataset(root: Path) -> tuple[dict, dict[str, np.ndarray], dict[str, np.ndarray]]:
+    """Manifest, specs and demos of a complete dataset, shards concatenated (each checked
+    against its checksum in ``dataset.json`` and the dataset's settings)."""
+    root = Path(root)
+    if not (root / MANIFEST).exists():
+        raise DatasetError(
+            f"{root}: no {MANIFEST}, so the dataset is missing or unfinished; "
+            "run `ablate data ...` with the same settings to finish it"
+        )
+    manifest = read_json(root / MANIFEST)
+    shards = list(dataset_shards(root, manifest))
+    if not shards:
+        raise DatasetError(f"{root / MANIFEST}: lists no shards; regenerate the dataset with `ablate data`")
+    specs = {k: np.concatenate([s.specs[k] for s in shards]) for k in shards[0].specs}
+    demos = {k: np.concatenate([s.demos[k] for s in shards]) for k in shards[0].demos}
+    return manifest, specs, demos

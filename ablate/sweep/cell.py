@@ -50,10 +50,9 @@ def classical_overrides(cell: Cell) -> list[str]:
 def run_cell(cell: Cell, folder: Path) -> Path:
     """Run what is left of ``cell`` in ``folder`` (which holds its ``cell.json``, written by
     :func:`ablate.sweep.run.run_sweep`); returns the folder."""
-    from ablate.fit import evaluate_run, fit
-    from ablate.method_eval import evaluate_method
-
     if cell.trained:
+        from ablate.fit import evaluate_run, fit  # Lightning and PyG: only where a model trains
+
         if not (folder / "results.json").exists():
             if fit([*cell.overrides, f"run.dir={folder}", "run.resume=true"]) is None:
                 return folder  # a DDP worker process: rank 0 runs the evaluations
@@ -62,6 +61,8 @@ def run_cell(cell: Cell, folder: Path) -> Path:
             if not (folder / f"results{tag}.json").exists():
                 evaluate_run(folder, overrides=evals, tag=tag)
     else:
+        from ablate.method_eval import evaluate_method
+
         for evals in cell.evals:
             tag = result_tag(evals)
             if not (folder / f"results{tag}.json").exists():

@@ -74,7 +74,7 @@ def _in_eval(evals: list[str], call, *args):
 def _check_learned(cell: Cell, folder: Path) -> None:
     """As :func:`ablate.sweep.cell.run_cell` fits and evaluates a trained cell."""
     from ablate.config import compose
-    from ablate.fit import compose_eval
+    from ablate.config import compose_eval
 
     cfg = compose([*cell.overrides, f"run.dir={folder}", "run.resume=true"])
     for evals in cell.evals:
@@ -113,7 +113,7 @@ def _check_classical(cell: Cell, folder: Path) -> None:
 
 def _check_method_eval(name: str, own: list[str], cfg, eval_keys: list[str], rest: list[str]) -> None:
     from ablate.config import apply_overrides
-    from ablate.fit import compose_eval
+    from ablate.config import compose_eval
 
     compose_eval(cfg, eval_keys)
     for item in rest:  # neither an eval key nor the method's: suggest the nearest of both
