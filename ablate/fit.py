@@ -17,8 +17,7 @@ from omegaconf import DictConfig, OmegaConf, open_dict
 from ablate import run_folder, threads
 from ablate.config import compose, compose_eval, model_name
 from ablate.data import generate
-from ablate.data.shards import load_dataset
-from ablate.data.shards import read_json, write_json, write_text
+from ablate.data.shards import load_dataset, read_json, write_json, write_text
 from ablate.evaluate import eval_specs, evaluate, progress_for, summarize, write_results
 from ablate.factory import (  # noqa: F401  (re-exported: where callers found them)
     build_planner, data_module, dataset_root, eval_device, learned_config, learned_method)

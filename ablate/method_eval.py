@@ -49,8 +49,8 @@ def split_overrides(overrides: list[str]) -> tuple[list[str], list[str], list[st
 
 def evaluate_method(name: str, overrides: list[str], tag: str = "") -> tuple[Path, dict]:
     """Evaluate the classical method ``name``; returns its folder and per-split summary."""
-    from ablate.factory import build_env, classical_method, dataset_root, eval_device
     from ablate.config import compose_eval
+    from ablate.factory import build_env, classical_method, dataset_root, eval_device
 
     if name not in classical():
         raise ConfigError(f"unknown method {name!r}; choose one of {classical()} (or run=<a trained run folder>)")
