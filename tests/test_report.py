@@ -598,3 +598,13 @@ def test_satisfaction_against_epochs_from_snapshot_evaluations(tmp_path) -> None
     drawn = {d.name: d for d in built.figures}
     assert drawn["satisfaction_curves"].paths is not None
     assert "| train | 1 | 0.200 [" in built.report.read_text()
+
+
+def test_a_cell_labelled_by_its_seed_alone_is_named_by_its_encoder_and_method():
+    from reports.gather import base_label
+
+    record = {"cell_label": "s0", "seed": 0, "encoder": "gcn", "method": "flow-mlp", "backbone": "flow",
+              "run_dir": "runs/study-ode-steps/s0-5bd7b475", "ode_steps": 50, "refine_steps": 0, "checkpoint": "last"}
+    assert base_label(record) == "gcn+flow-mlp (50 steps)"  # a sweep with no grid axes (study_ode_steps.yaml)
+    assert base_label({**record, "cell_label": "gru-s0"}) == "gru (50 steps)"
+    assert base_label({**record, "cell_label": "s1"}) == "s1 (50 steps)"  # another seed's label is kept
