@@ -11,6 +11,7 @@ compiler), a warning is given once and ATen's Mish is used from then on. Set
 
 from __future__ import annotations
 
+import functools
 import os
 import warnings
 
@@ -31,15 +32,15 @@ def mish_one_exp(x: Tensor) -> Tensor:
     return (y * a / (a + 2.0)).to(x.dtype)
 
 
-_kernel: dict = {}
+@functools.cache
+def _kernel():
+    """``mish_one_exp`` compiled, made at the first call: importing torch's compiler costs
+    seconds, which every process that imports a backbone would otherwise pay."""
+    return torch.compile(mish_one_exp, dynamic=True)
 
 
 def _compiled(x: Tensor) -> Tensor:
-    """``mish_one_exp`` compiled, the compiler made at the first call: importing torch's
-    compiler costs seconds, which every process that imports a backbone would pay."""
-    if "fn" not in _kernel:
-        _kernel["fn"] = torch.compile(mish_one_exp, dynamic=True)
-    return _kernel["fn"](x)
+    return _kernel()(x)
 
 
 # Below this many elements the compiled call's fixed cost (about 25 us a call on one core)

@@ -177,10 +177,8 @@ def base_label(record: dict) -> str:
     """The label before telling apart different setups (see the module docstring)."""
     label = record["cell_label"]
     seed = record["seed"]
-    if label and seed is not None and label == f"s{seed}":
-        label = ""  # a sweep without grid axes labels its cells by the seed alone
-    elif label and seed is not None and label.endswith(f"-s{seed}"):
-        label = label[: -len(f"-s{seed}")]
+    if label and seed is not None:  # "<axes>-s<seed>", or "s<seed>" in a sweep without grid axes
+        label = "" if label == f"s{seed}" else label.removesuffix(f"-s{seed}")
     if not label:
         if not record["encoder"]:
             label = record["method"] or Path(record["run_dir"]).name

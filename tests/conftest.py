@@ -27,7 +27,7 @@ def pytest_collection_modifyitems(config, items) -> None:
 
     def weight(item) -> float:
         mark = item.get_closest_marker("heavy")
-        return -(mark.args[0] if mark and mark.args else 1) if mark else 0
+        return 0 if mark is None else -(mark.args[0] if mark.args else 1)
 
     items.sort(key=weight)  # stable: the same order on every worker, as xdist requires
     if torch.cuda.is_available():
