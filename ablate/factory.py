@@ -21,9 +21,11 @@ from ablate.methods.base import METHODS, Method
 from ablate.methods.learned import Learned, LearnedConfig
 from ablate.solver import resolve_device
 
-if TYPE_CHECKING:  # the learned side (Lightning, PyG) is imported where it is built, so the
-    from ablate.data.module import STLDataModule  # classical methods and the data generator
-    from ablate.planner import Planner  # start in seconds
+# The learned side (Lightning, PyG) is imported inside the functions that build it, so the
+# classical methods and the data generator start in seconds (tests/test_startup.py).
+if TYPE_CHECKING:
+    from ablate.data.module import STLDataModule
+    from ablate.planner import Planner
 
 
 def build_env(cfg: DictConfig):
