@@ -26,7 +26,9 @@ from ablate.methods.base import classical
 from ablate.run_folder import RunFolderError, save_config
 
 log = logging.getLogger(__name__)
-RUN_KEYS = ("env", "seed")
+# Keys that shape the run config, not the method: ``scale`` brings its preset's data size and
+# evaluation protocol (``scale=study``: 256 specifications a split), as for a trained run.
+RUN_KEYS = ("env", "seed", "scale")
 RUN_PREFIXES = ("data.", "run.")
 
 

@@ -1,7 +1,7 @@
 # Learned planners on every environment (#24), scale=study: GCN + flow on Dubins, PointMaze,
-# AntMaze and Panda, each on its own generated dataset (sizes beside the env below: what the
-# 2-core CPU generates in the budget; docs/study.md), the encoder 64 wide as in the encoder
-# study. Each fit ends with 256 train and 256 val specifications at 1024 samples, 10 Euler
+# AntMaze and Panda (Linear's are the encoder study's), each on its own generated dataset
+# (sizes beside the env below: what the 2-core CPU generates in the budget; docs/study.md),
+# the encoder 64 wide as in the encoder study. Each fit ends with 256 train and 256 val specifications at 1024 samples, 10 Euler
 # steps (mazes: the best plan executed in the simulator). The classical planners beside them
 # where they apply (not on the simulated mazes, as in the paper's Fig. 2); on the mazes a
 # U-Net planner beside the MLP one.
@@ -9,8 +9,8 @@
 name: study-envs
 fixed: [scale=study, encoder.hidden=64, encoder.out_dim=64, logger.wandb=disabled]
 grid:
-  env: [dubins, pointmaze, antmaze, panda]
-  data.n_specs: [10000, 10000, 8000, 4000]
+  env: [linear, dubins, pointmaze, antmaze, panda]
+  data.n_specs: [10000, 10000, 10000, 8000, 4000]
   method:
     telograf: [encoder=gcn, backbone=flow]
     # the mazes' 512 steps: the MLP did not learn them (docs/study.md); the U-Net of width 8
@@ -21,6 +21,10 @@ grid:
     cem: [method=cem]
 zip: [[env, data.n_specs]]
 exclude:
+  # Linear's learned planners are the encoder study's (sweeps/study_encoders.yaml): only the
+  # classical planners here, on the same 10,000-specification dataset
+  - {env: linear, method: telograf}
+  - {env: linear, method: telograf_unet}
   - {env: dubins, method: telograf_unet}
   - {env: panda, method: telograf_unet}
   - {env: pointmaze, method: grad}

@@ -104,12 +104,32 @@ def test_every_shipped_sweep_file_expands(capsys) -> None:
     assert [len(load(SWEEPS / f"study_{n}.yaml").cells) for n in ("ode_steps", "augment")] == [1, 2]
     envs = load(SWEEPS / "study_envs.yaml").cells  # gcn + flow on the four other envs; classical where they apply
     learned = {c.values["env"]: c.overrides for c in envs if c.values["method"] == "telograf"}
-    assert sorted(learned) == ["antmaze", "dubins", "panda", "pointmaze"] and len(envs) == 12
+    assert sorted(learned) == ["antmaze", "dubins", "panda", "pointmaze"] and len(envs) == 15
+    linear = sorted(c.values["method"] for c in envs if c.values["env"] == "linear")
+    assert linear == ["cem", "grad", "grad_lite"]  # its learned planners are the encoder study's
     assert "data.n_specs=8000" in learned["antmaze"] and all("scale=study" in o for o in learned.values())
     mazes = {(c.values["env"], c.values["method"]) for c in envs if c.values["env"] in ("pointmaze", "antmaze")}
     assert mazes == {(e, m) for e in ("pointmaze", "antmaze") for m in ("telograf", "telograf_unet")}
     unet = [c.overrides for c in envs if c.values["method"] == "telograf_unet"]
     assert all("model.net=unet" in o and "scale=study" in o for o in unet)
+
+
+def test_a_classical_cell_evaluates_to_its_scale_s_protocol() -> None:
+    """``scale=study`` in a sweep gives a classical cell the preset's dataset and evaluation
+    (256 specifications a split), not the base config's 64: the same specifications as the
+    learned cells beside it."""
+    from ablate.config import compose, compose_eval
+    from ablate.method_eval import split_overrides
+    from ablate.sweep.cell import classical_overrides
+
+    cell = next(c for c in load(SWEEPS / "study_envs.yaml").cells if c.values == {
+        "env": "linear", "data.n_specs": "10000", "method": "cem"})
+    run, evals, rest = split_overrides(classical_overrides(cell))
+    assert "scale=study" in run and rest == []
+    cfg = compose_eval(compose(run), evals)
+    assert (cfg.eval.n_specs, cfg.eval.samples, cfg.data.n_specs) == (256, 1024, 10000)
+    run, evals, _ = split_overrides([*classical_overrides(cell), "n_specs=8"])  # an explicit setting wins
+    assert compose_eval(compose(run), evals).eval.n_specs == 8
 
 
 def test_only_keeps_the_cells_matching_a_pattern(tmp_path, capsys) -> None:
