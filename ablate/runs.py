@@ -175,13 +175,17 @@ EXPORTED = ("config.yaml", "cell.json", "git.txt", "stats.json", "results*.json"
 
 
 def is_finished(folder: Path) -> bool:
-    """A run whose fit has evaluated (its ``results.json`` is written)."""
-    return (Path(folder) / "results.json").is_file()
+    """A run whose fit has evaluated (its ``results.json`` is written), or a classical
+    method's folder with an evaluation's ``results<tag>.json`` (it has no fit)."""
+    folder = Path(folder)
+    if (folder / "results.json").is_file():
+        return True
+    return _settings(folder / "config.yaml")[0] and any(folder.glob("results*.json"))
 
 
 def export(root: Path, dest: Path) -> list[Path]:
     """Copy the result files (:data:`EXPORTED`) of every finished run folder under ``root``
-    (one with its fit's ``results.json``; one still training is left for a later export) to
+    (:func:`is_finished`; one still training is left for a later export) to
     the same relative place under ``dest``, each written atomically; checkpoints and wandb stay
     behind. Returns the files written. A newer copy in ``dest`` is replaced, so rerunning as
     results arrive keeps ``dest`` current."""

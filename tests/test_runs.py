@@ -119,12 +119,21 @@ def test_export_copies_the_result_files_and_leaves_the_weights(root, tmp_path, c
     (b / "eval.csv").write_text("split,nodes\nval,3\n")
     (b / "cell.json").write_text("{}")
     still_training = trained(root / "sweeps" / "enc" / "gcn-s1-4567cdef", "gcn", "flow", "mlp", "dubins", 1, [3.0])
+    for name, evaluated in (("cem-s0", True), ("grad-s0", False)):  # classical cells: no fit, no results.json
+        (root / "sweeps" / "envs" / name).mkdir(parents=True)
+        (root / "sweeps" / "envs" / name / "config.yaml").write_text(yaml.safe_dump(
+            {"method": {"name": name[:-3]}, "env": {"name": "linear"}, "seed": 0}))
+        if evaluated:
+            results(root / "sweeps" / "envs" / name / "results-eval.json", val=(0.9, 256))
     dest = tmp_path / "exported"
     assert main(["runs", str(root), "--export", str(dest)]) == 0
     out = capsys.readouterr().out
-    assert "of 3 finished runs copied to" in out and "(1 unfinished left out)" in out, out
+    assert "of 4 finished runs copied to" in out and "(2 unfinished left out)" in out, out
+    assert (dest / "sweeps" / "envs" / "cem-s0" / "results-eval.json").exists()
+    assert not (dest / "sweeps" / "envs" / "grad-s0").exists()
     assert not (dest / still_training.relative_to(root)).exists()  # exported once it has results
     shutil.rmtree(still_training)
+    shutil.rmtree(root / "sweeps" / "envs" / "grad-s0")
     copied = sorted(p.relative_to(dest).as_posix() for p in dest.rglob("*") if p.is_file())
     assert "sweeps/enc/gru-s1-0123abcd/eval.csv" in copied and "sweeps/enc/gru-s1-0123abcd/cell.json" in copied
     assert "gcn-flow-linear-cpu-s0/results-splitval-ode_steps100.json" in copied
