@@ -5,6 +5,7 @@ Output folder (default ``<runs root>/../report``)::
     table.csv            the tidy table (reports.gather.COLUMNS), every scale; table.parquet too
                          with pyarrow
     paired.csv           the paired encoder comparison (reports.paired.COLUMNS)
+    paired_ode_steps.csv each ODE step count against its series' most, paired (reports.paired.ODE_COLUMNS)
     figures/<name>.pdf   and .png, one per figure (reports.figures), learning_curves from the
                          runs' logs/metrics.csv
     report.md            figures, their data as tables, the paired encoder comparison, the
@@ -71,6 +72,7 @@ class Built:
     paired: list[dict] = field(default_factory=list)  # reports.paired records
     scale: str | None = None  # the scale asked for (None: each figure's largest)
     scales: list[str] = field(default_factory=list)  # the scales under the root, largest first
+    ode_pairs: list[dict] = field(default_factory=list)  # reports.paired.ode_steps records
 
 
 def default_root() -> Path:
@@ -97,6 +99,8 @@ def build(root: Path | None = None, out: Path | None = None, scenes_file: Path |
     table = write_table(gathered.rows, out)
     pairs = paired.paired(views.at_scale(gathered.rows, scale))
     table.append(write_csv(out / "paired.csv", paired.COLUMNS, pairs))
+    ode_pairs = paired.ode_steps(views.at_scale(gathered.rows, scale))
+    table.append(write_csv(out / "paired_ode_steps.csv", paired.ODE_COLUMNS, ode_pairs))
     folder = out / "figures"
     candidates = [scale] if scale else (present or [None])
     drawn = [at_largest_scale(draw, gathered.rows, folder, candidates) for draw in figures.FIGURES.values()]
@@ -105,7 +109,7 @@ def build(root: Path | None = None, out: Path | None = None, scenes_file: Path |
     else:
         drawn.append(Drawn("scenes", None, "not drawn (--no-scenes)"))
     built = Built(root, out, table, out / "report.md", drawn, len(gathered.files), gathered.problems,
-                  pairs, scale, present)
+                  pairs, scale, present, ode_pairs)
     write_text(built.report, render(built, gathered.rows))
     return built
 
@@ -130,6 +134,13 @@ PAIRED = ("Encoders, paired", (
     "rate: the reference's on the same pairs; diff: encoder - reference with a 95% percentile bootstrap "
     "interval, pairs resampled together (9999 resamples, seed 0); McNemar p: exact, two-sided, on the "
     "discordant pairs."))
+
+
+ODE_PAIRED = (
+    "### Paired against the most steps\n\nEach step count against the same series' most steps on the same "
+    "(seed, specification) pairs (also in [`paired_ode_steps.csv`](paired_ode_steps.csv)): diff = these steps - "
+    "the most, with a 95% paired bootstrap interval (9999 resamples, seed 0); McNemar p: exact, two-sided, on the "
+    "discordant pairs.")
 
 
 def render(built: Built, rows: list[dict]) -> str:
@@ -176,6 +187,8 @@ def render(built: Built, rows: list[dict]) -> str:
                          f"{tables.paper_matrix(d.records)}")
         if d.name == "encoders":
             parts.append(paired_section(built))
+        if d.name == "ode_steps" and built.ode_pairs:
+            parts.append(f"{ODE_PAIRED}\n\n{tables.ode_paired_table(built.ode_pairs)}")
     parts.append("## Not yet run\n")
     missing = tables.missing_cells(headline)
     parts.append("Paper cells (env: method) without a val result here:\n\n"

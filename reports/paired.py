@@ -16,6 +16,9 @@ Per encoder and group: its rate and the reference's on the paired observations, 
 Wilson interval, the difference (encoder - reference) with a 95% paired bootstrap interval over
 the pairs (:func:`reports.stats.paired_bootstrap`, seeded) and McNemar's exact p-value on the
 discordant pairs (:func:`reports.stats.mcnemar_exact`).
+
+:func:`ode_steps` pairs the same way along the other axis a run is evaluated on: each ODE step
+count of a series against its most steps (the same weights, so the same seeds and specifications).
 """
 
 from __future__ import annotations
@@ -86,9 +89,9 @@ def paired(rows: list[dict]) -> list[dict]:
                                       _index(ENCODER_ORDER, r["encoder"]), r["label"]))
 
 
-def compare(key: tuple, ref: str, ref_runs: dict, encoder: str, runs: dict) -> dict | None:
-    """The paired record of one encoder against the reference (None without common pairs)."""
-    scale, env, method, split, steps, samples, ood, refine = key[:8]
+def _pairs(ref_runs: dict, runs: dict, split: str) -> tuple[list[bool], list[bool], int]:
+    """(reference outcomes, outcomes, seeds paired) over the (seed, specification) pairs both
+    ``{seed: row}`` have evaluated, a specification's template and node count agreeing."""
     x, y, seeds = [], [], 0
     for seed in sorted(set(ref_runs) & set(runs), key=str):
         a = outcomes(eval_csv(Path(ref_runs[seed]["run_dir"]) / ref_runs[seed]["results_file"]), split)
@@ -97,16 +100,59 @@ def compare(key: tuple, ref: str, ref_runs: dict, encoder: str, runs: dict) -> d
         seeds += bool(common)
         x += [a[s][0] for s in common]
         y += [b[s][0] for s in common]
-    if not x:
-        return None
+    return x, y, seeds
+
+
+def _stats(x: list[bool], y: list[bool], only: str) -> dict:
+    """y's rate (Wilson interval) against x's on the same pairs: the difference y - x with its
+    paired bootstrap interval, the discordant counts (``only_reference``, ``only``) and McNemar's p."""
     diff, low, high = paired_bootstrap(x, y)
     k, n = sum(y), len(y)
     ci = wilson(k, n)
-    only_ref, only_enc = sum(a and not b for a, b in zip(x, y)), sum(b and not a for a, b in zip(x, y))
+    only_ref, only_y = sum(a and not b for a, b in zip(x, y)), sum(b and not a for a, b in zip(x, y))
+    return {"n_pairs": n, "rate": k / n, "rate_low": ci[0], "rate_high": ci[1], "reference_rate": sum(x) / n,
+            "diff": diff, "diff_low": low, "diff_high": high, "only_reference": only_ref, only: only_y,
+            "p_mcnemar": mcnemar_exact(only_ref, only_y)}
+
+
+def compare(key: tuple, ref: str, ref_runs: dict, encoder: str, runs: dict) -> dict | None:
+    """The paired record of one encoder against the reference (None without common pairs)."""
+    scale, env, method, split, steps, samples, ood, refine = key[:8]
+    x, y, seeds = _pairs(ref_runs, runs, split)
+    if not x:
+        return None
     first, first_ref = (min(r.values(), key=lambda r: str(r["seed"])) for r in (runs, ref_runs))
     return {"scale": scale, "env": env, "method": method, "split": split, "ode_steps": steps, "samples": samples,
             "ood": ood, "refine_steps": refine, "encoder": encoder, "label": strip_steps(first["label"]),
-            "reference": ref, "reference_label": strip_steps(first_ref["label"]), "seeds": seeds, "n_pairs": len(x),
-            "rate": k / n, "rate_low": ci[0], "rate_high": ci[1], "reference_rate": sum(x) / n,
-            "diff": diff, "diff_low": low, "diff_high": high, "only_reference": only_ref, "only_encoder": only_enc,
-            "p_mcnemar": mcnemar_exact(only_ref, only_enc)}
+            "reference": ref, "reference_label": strip_steps(first_ref["label"]), "seeds": seeds,
+            **_stats(x, y, "only_encoder")}
+
+
+ODE_COLUMNS = ["scale", "env", "label", "split", "samples", "ode_steps", "reference_steps", "seeds", "n_pairs",
+               "rate", "rate_low", "rate_high", "reference_rate", "diff", "diff_low", "diff_high",
+               "only_reference", "only_steps", "p_mcnemar"]
+
+
+def ode_steps(rows: list[dict]) -> list[dict]:
+    """Each ODE step count of a trained series (a label less its steps, as the ODE-step figure
+    draws it; OOD-free) against the same series' most steps, on the same (seed, specification)
+    pairs: one record (:data:`ODE_COLUMNS`) per fewer step count, scale, env and split;
+    ``only_steps`` counts the pairs satisfied at these steps only."""
+    rows = [r for r in most_samples(rows) if learned(r) and not r.get("ood") and r["metric"] == "satisfaction"
+            and r.get("ode_steps") is not None]
+    groups: dict[tuple, dict[int, dict]] = {}
+    for r in sorted(rows, key=lambda r: (r["run_dir"], r["results_file"])):
+        key = (r.get("scale") or "", r["env"], strip_steps(r["label"]), r["split"], r.get("samples"),
+               r.get("refine_steps") or 0)
+        groups.setdefault(key, {}).setdefault(r["ode_steps"], {}).setdefault(r["seed"], r)
+    out = []
+    for (scale, env, label, split, samples, _), by_steps in groups.items():
+        most = max(by_steps)
+        for steps in sorted(by_steps):
+            x, y, seeds = _pairs(by_steps[most], by_steps[steps], split)
+            if steps != most and x:
+                out.append({"scale": scale, "env": env, "label": label, "split": split, "samples": samples,
+                            "ode_steps": steps, "reference_steps": most, "seeds": seeds,
+                            **_stats(x, y, "only_steps")})
+    return sorted(out, key=lambda r: (_index(SCALE_ORDER, r["scale"]), r["scale"], _index(ENV_ORDER, r["env"]),
+                                      r["env"], r["label"], r["split"] != "val", r["ode_steps"]))

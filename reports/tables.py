@@ -96,22 +96,38 @@ def encoders_table(records: list[dict]) -> str:
                       r.get("val_n") or "–"] for r in records])
 
 
+def _p(x) -> str:
+    return "–" if x is None else (f"{x:.3f}" if x >= 0.001 else f"{x:.1e}")
+
+
+def _diff(r: dict) -> str:
+    text = f"{r['diff']:+.3f}"
+    return text + (f" [{r['diff_low']:+.2f}, {r['diff_high']:+.2f}]" if r["diff_low"] is not None else "")
+
+
+def _paired_rate(r: dict) -> str:
+    return f"{r['rate']:.3f} [{r['rate_low']:.2f}, {r['rate_high']:.2f}]"
+
+
 def paired_table(records: list[dict]) -> str:
     """The paired encoder comparison (:mod:`reports.paired`), one row per encoder and setting."""
-    def p(x) -> str:
-        return "–" if x is None else (f"{x:.3f}" if x >= 0.001 else f"{x:.1e}")
-
-    def diff(r) -> str:
-        text = f"{r['diff']:+.3f}"
-        return text + (f" [{r['diff_low']:+.2f}, {r['diff_high']:+.2f}]" if r["diff_low"] is not None else "")
-
     return markdown(["scale", "env", "method", "split", "ODE steps", "OOD k", "encoder", "vs", "seeds", "n pairs",
                      "rate [95% CI]", "reference rate", "diff vs reference [95% CI]",
                      "discordant (reference only / encoder only)", "McNemar p"],
                     [[r["scale"] or "–", r["env"], r["method"], r["split"], fmt(r["ode_steps"], "d"), r["ood"],
-                      r["label"], r["reference_label"], r["seeds"], r["n_pairs"],
-                      f"{r['rate']:.3f} [{r['rate_low']:.2f}, {r['rate_high']:.2f}]", fmt(r["reference_rate"]),
-                      diff(r), f"{r['only_reference']} / {r['only_encoder']}", p(r["p_mcnemar"])] for r in records])
+                      r["label"], r["reference_label"], r["seeds"], r["n_pairs"], _paired_rate(r),
+                      fmt(r["reference_rate"]), _diff(r), f"{r['only_reference']} / {r['only_encoder']}",
+                      _p(r["p_mcnemar"])] for r in records])
+
+
+def ode_paired_table(records: list[dict]) -> str:
+    """Each ODE step count against its series' most (:func:`reports.paired.ode_steps`)."""
+    return markdown(["scale", "env", "method", "split", "ODE steps", "vs", "seeds", "n pairs", "rate [95% CI]",
+                     "rate at the most steps", "diff [95% CI]", "discordant (most steps only / these only)",
+                     "McNemar p"],
+                    [[r["scale"] or "–", r["env"], r["label"], r["split"], r["ode_steps"], r["reference_steps"],
+                      r["seeds"], r["n_pairs"], _paired_rate(r), fmt(r["reference_rate"]), _diff(r),
+                      f"{r['only_reference']} / {r['only_steps']}", _p(r["p_mcnemar"])] for r in records])
 
 
 def templates_table(records: list[dict]) -> str:

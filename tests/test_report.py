@@ -390,6 +390,27 @@ def test_paired_encoder_comparison_in_report_and_paired_csv(reported) -> None:
     assert line in section
 
 
+def test_ode_steps_are_paired_against_the_most_steps_of_the_same_run(reported) -> None:
+    out, stdout, _ = reported
+    assert f"table: {out / 'paired_ode_steps.csv'}" in stdout
+    with open(out / "paired_ode_steps.csv", newline="") as f:
+        rows = {(r["env"], r["split"], r["ode_steps"]): r for r in csv.DictReader(f)}
+    # linear gcn+flow, val: 100 steps satisfy specs 0-9 of 20 (0.3 + 100/500), 1 step specs 0-5
+    # (0.302), 10 steps (the fit's own evaluation) specs 0-11
+    one, ten = rows[("linear", "val", "1")], rows[("linear", "val", "10")]
+    assert (one["reference_steps"], one["seeds"], one["n_pairs"]) == ("100", "1", "20")
+    assert (float(one["rate"]), float(one["reference_rate"]), float(one["diff"])) == pytest.approx((0.3, 0.5, -0.2))
+    assert (one["only_reference"], one["only_steps"]) == ("4", "0")
+    assert float(one["p_mcnemar"]) == pytest.approx(binomial_two_sided(4, 0))  # 2 / 2**4
+    assert (ten["only_reference"], ten["only_steps"], float(ten["diff"])) == ("0", "2", pytest.approx(0.1))
+    assert ("dubins", "train", "2") in rows and ("linear", "val", "100") not in rows  # the reference itself: no row
+    assert {k[2] for k in rows if k[:2] == ("linear", "val")} == {"1", "2", "5", "10", "25", "50"}
+    section = (out / "report.md").read_text().split("## ODE steps")[1].split("\n## ")[0]
+    assert "### Paired against the most steps" in section
+    assert (f"| cpu | linear | gcn+flow | val | 1 | 100 | 1 | 20 | 0.300 [0.15, 0.52] | 0.500 | -0.200 "
+            f"[{float(one['diff_low']):+.2f}, {float(one['diff_high']):+.2f}] | 4 / 0 | 0.125 |") in section
+
+
 def test_rate_bars_draw_the_interval_and_n() -> None:
     import numpy as np
     from matplotlib.container import ErrorbarContainer
