@@ -104,9 +104,11 @@ def test_every_shipped_sweep_file_expands(capsys) -> None:
     assert [len(load(SWEEPS / f"study_{n}.yaml").cells) for n in ("ode_steps", "augment")] == [1, 2]
     envs = load(SWEEPS / "study_envs.yaml").cells  # gcn + flow on the four other envs; classical where they apply
     learned = {c.values["env"]: c.overrides for c in envs if c.values["method"] == "telograf"}
-    assert sorted(learned) == ["antmaze", "dubins", "panda", "pointmaze"] and len(envs) == 15
+    assert sorted(learned) == ["antmaze", "dubins", "panda", "pointmaze"] and len(envs) == 24
     linear = sorted(c.values["method"] for c in envs if c.values["env"] == "linear")
-    assert linear == ["cem", "grad", "grad_lite"]  # its learned planners are the encoder study's
+    assert linear == ["cem", "ctg", "grad", "grad_lite", "ltldog", "telograd"]  # telograf: the encoder study's
+    baselines = {c.values["env"] for c in envs if c.values["method"] in ("telograd", "ctg", "ltldog")}
+    assert baselines == {"linear", "dubins", "panda"}
     assert "data.n_specs=8000" in learned["antmaze"] and all("scale=study" in o for o in learned.values())
     mazes = {(c.values["env"], c.values["method"]) for c in envs if c.values["env"] in ("pointmaze", "antmaze")}
     assert mazes == {(e, m) for e in ("pointmaze", "antmaze") for m in ("telograf", "telograf_unet")}
