@@ -17,7 +17,8 @@ Methods: classical runs are named by ``method.name`` (grad, grad_lite, cem); tra
 their backbone (flow, ddpm, ctg, ltldog), with ``encoder`` set, and ``-<net>`` appended when
 the backbone's network is not the paper's U-Net (``flow-mlp`` for ``model.net=mlp``, which
 the paper's columns never claim). Labels: ``cell.json``'s
-``label`` (less a trailing ``-s<seed>``), else ``<encoder>+<method>`` or the classical
+``label`` (less a trailing ``-s<seed>``, and less the grid values every cell of its sweep in
+its env shares: :func:`shorten_cell_labels`), else ``<encoder>+<method>`` or the classical
 method's name; trained runs add `` (N steps)``, and `` + refine (K)`` when refined K steps.
 Runs whose training or method settings differ (beyond seed and paths) but would share a label
 in an env and scale get `` [<sweep or folder>]`` appended, so only repeats of the same setup (seeds,
@@ -145,7 +146,8 @@ def read_record(results: Path) -> dict:
         "refine_steps": None if classical else settings.get("refine_steps", 0),
         "checkpoint": "" if classical else settings.get("checkpoint", "last"),
         "signature": _signature(config, method if classical else None, env),
-        "cell_label": cell.get("label", ""), "metrics": metrics, "nodes": nodes, "templates": templates,
+        "cell_label": cell.get("label", ""), "cell_values": cell.get("values") or {},
+        "metrics": metrics, "nodes": nodes, "templates": templates,
     }
     record["label"] = base_label(record)
     return record
@@ -192,6 +194,42 @@ def base_label(record: dict) -> str:
         if record.get("checkpoint") not in (None, "", "last"):
             label += f" @{record['checkpoint']}"  # a snapshot's evaluation: never pooled with the final
     return label
+
+
+def _label_order(label: str, values: dict) -> list | None:
+    """The grid keys of ``values`` in the order their values make up ``label`` (``<v1>-<v2>-...``,
+    the seed already stripped; ``cell.json`` stores them sorted by key), or None where the label
+    is not made of them."""
+    order, rest, left = [], label, dict(values)
+    while left:
+        fits = [k for k, v in left.items() if rest == str(v) or rest.startswith(f"{v}-")]
+        if not fits:
+            return None
+        key = max(fits, key=lambda k: len(str(left[k])))  # the longest value that fits
+        order.append(key)
+        rest = rest[len(str(left.pop(key))) + 1:]
+    return order if not rest else None
+
+
+def shorten_cell_labels(records: list[dict]) -> None:
+    """A sweep cell's label less its ``env`` value (every view is per env) and, where its sweep
+    has several cells in that env, less the grid values they all share there
+    (``linear-10000-grad-s0`` -> ``grad`` where every Linear cell has 10,000 specifications).
+    Labels not made of their cell's values are left as they are."""
+    groups: dict[tuple, list[tuple[dict, list]]] = {}
+    for r in records:
+        values, seed = r["cell_values"], f"-s{r['seed']}"
+        if r["sweep"] and isinstance(values, dict) and values and r["cell_label"].endswith(seed):
+            order = _label_order(r["cell_label"].removesuffix(seed), values)
+            if order:
+                groups.setdefault((r["sweep"], r["env"]), []).append((r, order))
+    for group in groups.values():
+        several = len({r["cell"] for r, _ in group}) > 1
+        shared = {k for k in group[0][1] if len({str(r["cell_values"].get(k)) for r, _ in group}) == 1}
+        drop = {"env"} | (shared if several else set())
+        for r, order in group:
+            r["cell_label"] = "-".join([*(str(r["cell_values"][k]) for k in order if k not in drop), f"s{r['seed']}"])
+            r["label"] = base_label(r)
 
 
 def disambiguate(records: list[dict]) -> None:
@@ -257,6 +295,7 @@ def gather(root: Path) -> Gathered:
             problems.append(f"{path}: cannot read ({exc})")
         except (OSError, KeyError, TypeError, AttributeError, yaml.YAMLError) as exc:
             problems.append(f"{path}: cannot read ({type(exc).__name__}: {exc})")
+    shorten_cell_labels(records)
     disambiguate(records)
     rows = []
     for r in records:

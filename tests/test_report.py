@@ -629,3 +629,25 @@ def test_a_cell_labelled_by_its_seed_alone_is_named_by_its_encoder_and_method():
     assert base_label(record) == "gcn+flow-mlp (50 steps)"  # a sweep with no grid axes (study_ode_steps.yaml)
     assert base_label({**record, "cell_label": "gru-s0"}) == "gru (50 steps)"
     assert base_label({**record, "cell_label": "s1"}) == "s1 (50 steps)"  # another seed's label is kept
+
+
+def test_a_sweep_cell_is_labelled_by_the_grid_values_that_differ_in_its_env(tmp_path) -> None:
+    """study_envs.yaml's cells are labelled env-n_specs-method; in an env's panel only the method tells
+    them apart. Labels not made of their cell's values (the older cell.json) are left as they are."""
+    root = tmp_path / "home"
+
+    def cell(env, n, method, seed=0):
+        values = {"data.n_specs": n, "env": env, "method": method}  # sorted by key, as cell.json has them
+        return {"sweep": "envs", "cell": f"{env}-{n}-{method}-s{seed}-0a1b2c3d", "label": f"{env}-{n}-{method}-s{seed}",
+                "values": values}
+
+    classical_run(root, "lin-grad", "linear", "grad", 0.9, 0.2, cell=cell("linear", "10000", "grad"))
+    classical_run(root, "lin-cem", "linear", "cem", 0.5, 0.1, cell=cell("linear", "10000", "cem"))
+    classical_run(root, "dub-grad", "dubins", "grad", 0.6, 0.3, cell=cell("dubins", "4000", "grad"))
+    classical_run(root, "old", "panda", "cem", 0.2, 0.3, cell={"sweep": "envs", "label": "panda-cem-s0"})
+    classical_run(root, "other", "panda", "grad", 0.2, 0.3, cell={"sweep": "envs", "label": "panda-x-s0",
+                                                                  "values": {"env": "panda", "method": "grad"}})
+    labels = {(r["env"], r["method"]): r["label"] for r in gather(root / "compare").rows}
+    assert labels == {("linear", "grad"): "grad", ("linear", "cem"): "cem",
+                      ("dubins", "grad"): "4000-grad",  # its env's only cell: less its env only
+                      ("panda", "cem"): "panda-cem", ("panda", "grad"): "panda-x"}
