@@ -1,9 +1,10 @@
 #!/bin/bash
 # The encoder study (#22, docs/study.md), then every environment (#24), from start to end,
 # resumably: rerun it after any stop and it goes on where it was. Seed 0 of every encoder
-# first, so a partial study already compares them. ABLATE_HOME must be the same for every rerun (default ~/.cache/ablate).
-# WORKERS=2 runs two cells at once with one thread each (more work done per hour on 2 cores;
-# docs/benchmarks.md). Each sweep's finished cells are exported and reported as it ends.
+# first, so a partial study already compares them. ABLATE_HOME must be the same for every
+# rerun (default ~/.cache/ablate). WORKERS=2 runs two cells at once with one thread each
+# (more work done per hour on 2 cores; docs/benchmarks.md). Each sweep's finished cells are
+# exported and reported as it ends.
 set -u
 workers="${WORKERS:-1}"
 runs="${ABLATE_HOME:-$HOME/.cache/ablate}/runs"
