@@ -183,7 +183,9 @@ def render(built: Built, rows: list[dict]) -> str:
         if d.name == "main_comparison":
             parts.append("### Against the paper\n\nOurs, then the paper's (val satisfaction / s). Ours is in bold "
                          "only for runs at scale=paper and classical methods, with its 95% interval and n; runs "
-                         "at another scale say theirs and are not in bold: they are not the paper's setting.\n\n"
+                         "at another scale say theirs and are not in bold: they are not the paper's setting. Runs on "
+                         "another network than the paper's U-Net (`flow-mlp`: `model.net=mlp`, as `scale=study` "
+                         "trains) are methods of their own and fill no column here; they are in the table above.\n\n"
                          f"{tables.paper_matrix(d.records)}")
         if d.name == "encoders":
             parts.append(paired_section(built))
