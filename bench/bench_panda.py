@@ -37,17 +37,7 @@ from ablate.methods import make
 from ablate.solver import SolverConfig
 from ablate.stl.templates import TEMPLATES
 from envs.panda import Q_LOWER, Q_UPPER, frame_positions, pk_frame_positions
-
-
-def median_seconds(fn, repeats: int) -> float:
-    """Median wall time of ``fn`` over ``repeats`` calls, after one warm-up call."""
-    fn()
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times)
+from timing import median_seconds  # bench/timing.py (python bench/... puts bench/ on the path)
 
 
 def fk_speed(fk, q: torch.Tensor, repeats: int) -> tuple[float, float]:

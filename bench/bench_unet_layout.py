@@ -13,24 +13,17 @@ faster there, but GroupNorm is not, and the U-Net has one after every convolutio
 from __future__ import annotations
 
 import argparse
-import statistics
-import time
 
 import torch
 import torch.nn.functional as F
 
 from backbones.unet import GROUPS
 from machine import cpu_model  # bench/machine.py (python bench/... puts bench/ on the path)
+from timing import median_seconds
 
 
 def median_ms(fn, repeats: int) -> float:
-    fn()
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - start)
-    return 1e3 * statistics.median(times)
+    return 1e3 * median_seconds(fn, repeats)
 
 
 def level_row(cin: int, cout: int, batch: int, steps: int, repeats: int) -> list[float]:
