@@ -11,7 +11,7 @@ name: study-envs
 fixed: [scale=study, encoder.hidden=64, encoder.out_dim=64, logger.wandb=disabled]
 grid:
   env: [linear, dubins, pointmaze, antmaze, panda]
-  data.n_specs: [10000, 10000, 10000, 8000, 4000]
+  data.n_specs: [10000, 10000, 10000, 4000, 4000]
   method:
     telograf: [encoder=gcn, backbone=flow]
     # the mazes' 512 steps: the MLP did not learn them (docs/study.md); the U-Net of width 8
