@@ -4,6 +4,8 @@ are known."""
 
 from __future__ import annotations
 
+from pathlib import PurePath
+
 from reports.paper import ENVS, HEADLINE, METHODS
 from reports.views import TEMPLATES
 
@@ -149,7 +151,9 @@ def ood_table(records: list[dict]) -> str:
 
 
 def scenes_table(records: list[dict]) -> str:
-    run = f"Run: `{records[0]['run']}`\n\n" if records else ""
+    """The scenes' specifications, under the run's folder name (as the figure's title names it:
+    the full path is the machine's that planned them)."""
+    run = f"Run: `{PurePath(records[0]['run']).name}`\n\n" if records else ""
     return run + markdown(["spec", "template", "best robustness", "satisfied", "formula"],
                     [[r["spec"], r["template"], fmt(r["best_rho"]), "yes" if r["satisfied"] else "no",
                       f"`{r['formula']}`"] for r in records])

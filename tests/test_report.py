@@ -330,6 +330,8 @@ def test_scenes_choice_newest_file_no_scenes_and_a_missing_choice(tmp_path, caps
     out = tmp_path / "report"
     assert main(["report", str(root), "--out", str(out), "--scenes", str(root / "a")]) == 0
     assert f"figure: {out / 'figures' / 'scenes.png'}" in capsys.readouterr().out
+    text = (out / "report.md").read_text()  # the run by its folder's name, not this machine's path
+    assert "Run: `a`" in text and str(root) not in text.split("## Example scenes")[1]
     assert main(["report", str(root), "--out", str(out), "--no-scenes"]) == 0
     assert "skipped figure scenes: not drawn (--no-scenes)" in capsys.readouterr().out
     assert main(["report", str(root), "--out", str(out), "--scenes", str(root / "nowhere")]) == 2

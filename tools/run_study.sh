@@ -12,7 +12,7 @@ export_and_report() {
   for name in study-encoders study-ode-steps study-augment study-envs; do
     [ -d "$runs/$name" ] && ablate runs "$runs/$name" --export "reports/study/runs/$name"
   done
-  ablate report reports/study/runs --out reports/study --no-scenes
+  ablate report reports/study/runs --out reports/study
 }
 ablate sweep sweeps/study_encoders.yaml --workers "$workers" --only '*-s0'; export_and_report
 ablate sweep sweeps/study_encoders.yaml --workers "$workers"; export_and_report
