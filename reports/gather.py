@@ -212,9 +212,10 @@ def _label_order(label: str, values: dict) -> list | None:
 
 
 def shorten_cell_labels(records: list[dict]) -> None:
-    """A sweep cell's label less its ``env`` value (every view is per env) and, where its sweep
-    has several cells in that env, less the grid values they all share there
-    (``linear-10000-grad-s0`` -> ``grad`` where every Linear cell has 10,000 specifications).
+    """A sweep cell's label less its ``env`` value (every view is per env), less the grid values
+    its env fixes in that sweep (a ``zip`` partner of ``env``, such as ``data.n_specs``) and,
+    where the sweep has several cells in that env, less the values they all share there
+    (``linear-10000-grad-s0`` -> ``grad``). A label is never shortened to its seed alone.
     Labels not made of their cell's values are left as they are."""
     groups: dict[tuple, list[tuple[dict, list]]] = {}
     for r in records:
@@ -223,13 +224,29 @@ def shorten_cell_labels(records: list[dict]) -> None:
             order = _label_order(r["cell_label"].removesuffix(seed), values)
             if order:
                 groups.setdefault((r["sweep"], r["env"]), []).append((r, order))
-    for group in groups.values():
+    by_sweep: dict[str, list[dict]] = {}
+    for (sweep, _), group in groups.items():
+        by_sweep.setdefault(sweep, []).extend(r["cell_values"] for r, _ in group)
+    for (sweep, _), group in groups.items():
         several = len({r["cell"] for r, _ in group}) > 1
         shared = {k for k in group[0][1] if len({str(r["cell_values"].get(k)) for r, _ in group}) == 1}
-        drop = {"env"} | (shared if several else set())
+        drop = {"env"} | _fixed_by_env(by_sweep[sweep]) | (shared if several else set())
         for r, order in group:
-            r["cell_label"] = "-".join([*(str(r["cell_values"][k]) for k in order if k not in drop), f"s{r['seed']}"])
+            kept = [str(r["cell_values"][k]) for k in order if k not in drop] or \
+                [str(r["cell_values"][k]) for k in order if k != "env"]
+            r["cell_label"] = "-".join([*kept, f"s{r['seed']}"])
             r["label"] = base_label(r)
+
+
+def _fixed_by_env(cells: list[dict]) -> set:
+    """The keys whose value each env of a sweep fixes (one value an env, several over the envs)."""
+    keys = {k for values in cells for k in values} - {"env"}
+    per_env = {k: {} for k in keys}
+    for values in cells:
+        for k in keys:
+            per_env[k].setdefault(str(values.get("env")), set()).add(str(values.get(k)))
+    return {k for k, seen in per_env.items()
+            if all(len(v) == 1 for v in seen.values()) and len(set().union(*seen.values())) > 1}
 
 
 def disambiguate(records: list[dict]) -> None:
