@@ -185,7 +185,8 @@ def render(built: Built, rows: list[dict]) -> str:
                          "only for runs at scale=paper and classical methods, with its 95% interval and n; runs "
                          "at another scale say theirs and are not in bold: they are not the paper's setting. Runs on "
                          "another network than the paper's U-Net (`flow-mlp`: `model.net=mlp`, as `scale=study` "
-                         "trains) are methods of their own and fill no column here; they are in the table above.\n\n"
+                         "trains) fill a column only where no run on the U-Net does, named by their label and "
+                         "method: they are not the paper's model either.\n\n"
                          f"{tables.paper_matrix(d.records)}")
         if d.name == "encoders":
             parts.append(paired_section(built))

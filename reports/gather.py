@@ -16,9 +16,9 @@ number; those columns are empty on other rows and where the counts are not known
 Methods: classical runs are named by ``method.name`` (grad, grad_lite, cem); trained runs by
 their backbone (flow, ddpm, ctg, ltldog), with ``encoder`` set, and ``-<net>`` appended when
 the backbone's network is not the paper's U-Net (``flow-mlp`` for ``model.net=mlp``, which
-the paper's columns never claim). Labels: ``cell.json``'s
-``label`` (less a trailing ``-s<seed>``, its env's value, and, where its sweep has several
-cells in that env, the grid values they all share: :func:`shorten_cell_labels`), else ``<encoder>+<method>`` or the classical
+the paper's columns hold only as a variant: :func:`reports.paper.paper_variant`). Labels: ``cell.json``'s
+``label`` (less a trailing ``-s<seed>``, its env's value, the values its env fixes and, where
+its sweep has several cells in that env, the grid values they all share: :func:`shorten_cell_labels`), else ``<encoder>+<method>`` or the classical
 method's name; trained runs add `` (N steps)``, and `` + refine (K)`` when refined K steps.
 Runs whose training or method settings differ (beyond seed and paths) but would share a label
 in an env and scale get `` [<sweep or folder>]`` appended, so only repeats of the same setup (seeds,

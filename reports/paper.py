@@ -45,6 +45,16 @@ def paper_method(row: dict) -> str | None:
     return None
 
 
+def paper_variant(row: dict) -> str | None:
+    """The paper's column a run on another network fills as a variant (``flow-mlp`` with gcn at
+    10 steps -> ``"Fast"``), or ``None``: where :func:`paper_method` is not ``None``, or the
+    method has no ``-<net>`` suffix."""
+    method = str(row.get("method") or "")
+    if paper_method(row) or "-" not in method:
+        return None
+    return paper_method({**row, "method": method.split("-")[0]})
+
+
 def paper_cell(env: str, method: str | None) -> tuple[float, float] | None:
     """The paper's (val satisfaction, seconds per STL) for our env name and a paper method."""
     return HEADLINE.get((ENVS.get(str(env).lower(), ""), method))

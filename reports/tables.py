@@ -44,12 +44,13 @@ def main_table(records: list[dict]) -> str:
           paper_text(r["paper"])] for r in records])
 
 
-def best_per_cell(records: list[dict]) -> dict[tuple, dict]:
-    """(paper env, paper method) -> our record for it with the most val results (then first)."""
+def best_per_cell(records: list[dict], column: str = "paper_method") -> dict[tuple, dict]:
+    """(paper env, paper method) -> our record for it with the most val results (then first);
+    ``column="paper_variant"``: the runs on another network that stand for the method."""
     out: dict[tuple, dict] = {}
     for r in records:
-        key = (ENVS.get(str(r["env"]).lower()), r["paper_method"])
-        if r["paper_method"] and r["val"] is not None and (key not in out or r["n_val"] > out[key]["n_val"]):
+        key = (ENVS.get(str(r["env"]).lower()), r.get(column))
+        if r.get(column) and r["val"] is not None and (key not in out or r["n_val"] > out[key]["n_val"]):
             out[key] = r
     return out
 
@@ -60,24 +61,31 @@ def comparable(r: dict) -> bool:
     return r.get("scale") in ("paper", "", None)
 
 
+def _ours(r: dict, bold: bool = False) -> str:
+    """``0.61 / 0.79 s [0.56, 0.65] n=512``, the rate and time in bold with ``bold``."""
+    ci, n, value = r.get("val_ci"), r.get("val_n"), f"{r['val']:.2f} / {fmt(r['seconds_median'], '.2g')} s"
+    return "".join([f"**{value}**" if bold else value, f" [{ci[0]:.2f}, {ci[1]:.2f}]" if ci else "",
+                    f" n={n}" if n else ""])
+
+
 def paper_matrix(records: list[dict]) -> str:
     """The paper's layout (env rows, method columns): ours, then the paper's, per cell. Ours is
-    bold only where :func:`comparable`; other runs are named by their scale; all carry their
-    interval and n."""
-    ours = best_per_cell(records)
+    bold only where :func:`comparable`; other runs are named by their scale, runs on another
+    network (only where no run on the paper's fills the cell) also by their method and label;
+    all carry their interval and n."""
+    ours, variants = best_per_cell(records), best_per_cell(records, "paper_variant")
     rows = []
     for env in ENVS.values():
         row = [env]
         for m in METHODS:
-            mine, paper = ours.get((env, m)), HEADLINE.get((env, m))
-            if mine:
-                value = f"{mine['val']:.2f} / {fmt(mine['seconds_median'], '.2g')} s"
-                ci, n = mine.get("val_ci"), mine.get("val_n")
-                about = "".join([f" [{ci[0]:.2f}, {ci[1]:.2f}]" if ci else "", f" n={n}" if n else ""])
-                if comparable(mine):
-                    row.append(f"**{value}**{about} (paper {paper_text(paper)})")
-                else:
-                    row.append(f"{value}{about} at scale={mine['scale']} (paper {paper_text(paper)})")
+            mine, variant, paper = ours.get((env, m)), variants.get((env, m)), HEADLINE.get((env, m))
+            if mine and comparable(mine):
+                row.append(f"{_ours(mine, bold=True)} (paper {paper_text(paper)})")
+            elif mine:
+                row.append(f"{_ours(mine)} at scale={mine['scale']} (paper {paper_text(paper)})")
+            elif variant:
+                row.append(f"{_ours(variant)}: {variant['label']}, `{variant['method']}` at scale={variant['scale']} "
+                           f"(paper {paper_text(paper)})")
             else:
                 row.append(f"not run (paper {paper_text(paper)})" if paper else "–")
         rows.append(row)
@@ -85,10 +93,12 @@ def paper_matrix(records: list[dict]) -> str:
 
 
 def missing_cells(records: list[dict]) -> list[str]:
-    """The paper's (env, method) cells we have no val result for, as ``"Panda: CTG (paper ...)"``."""
-    ours = best_per_cell(records)
-    return [f"{env}: {m} (paper {paper_text(HEADLINE[env, m])})" for env in ENVS.values() for m in METHODS
-            if (env, m) in HEADLINE and (env, m) not in ours]
+    """The paper's (env, method) cells we have no val result for, as ``"Panda: CTG (paper ...)"``;
+    ``; only on another network`` where runs on another network stand for it."""
+    ours, variants = best_per_cell(records), best_per_cell(records, "paper_variant")
+    return [f"{env}: {m} (paper {paper_text(HEADLINE[env, m])}"
+            + (f"; only on another network: {variants[env, m]['method']})" if (env, m) in variants else ")")
+            for env in ENVS.values() for m in METHODS if (env, m) in HEADLINE and (env, m) not in ours]
 
 
 def encoders_table(records: list[dict]) -> str:

@@ -22,7 +22,7 @@ from __future__ import annotations
 import re
 import statistics
 
-from reports.paper import ODE_STEPS, paper_cell, paper_method
+from reports.paper import ODE_STEPS, paper_cell, paper_method, paper_variant
 from reports.stats import wilson
 
 ENV_ORDER = ["linear", "dubins", "pointmaze", "antmaze", "panda"]
@@ -134,6 +134,7 @@ def main(rows: list[dict]) -> list[dict]:
         out.append({
             "env": env, "label": label, "method": first["method"], "encoder": first["encoder"],
             "ode_steps": first["ode_steps"], "refine_steps": first["refine_steps"], "paper_method": paper,
+            "paper_variant": paper_variant(first),
             "paper": paper_cell(env, paper), "scale": first.get("scale") or "",
             **_rates(group, val=("satisfaction", "val"), train=("satisfaction", "train"),
                      val_predicted=("satisfaction_predicted_states", "val")),

@@ -201,6 +201,36 @@ def test_a_run_on_the_mlp_network_is_its_own_method_and_not_the_papers(tmp_path)
     assert paper_method(by_method["flow"]) == "Fast" and paper_method(by_method["flow-mlp"]) is None
 
 
+def test_a_run_on_another_network_fills_a_paper_column_only_where_no_u_net_run_does(tmp_path) -> None:
+    """Linear: a U-Net run at 10 steps (Fast) and an MLP one at 10 and 100 steps; Dubins: an MLP
+    one at 10 steps. The MLP runs stand for TeLoGraF (Linear) and Fast (Dubins), named as such."""
+    from reports import tables
+    from reports.views import main as main_records
+
+    learned_run(tmp_path, "unet", "linear", "gcn", "flow", evals=[("", 10, 0, {"val": (0.5, 0.1)})])
+    learned_run(tmp_path, "mlp", "linear", "gcn", "flow", evals=[("", 10, 0, {"val": (0.6, 0.1)}),
+                                                                 ("-ode_steps100", 100, 0, {"val": (0.65, 1.0)})])
+    learned_run(tmp_path, "dubins-mlp", "dubins", "gcn", "flow", evals=[("", 10, 0, {"val": (0.45, 0.2)})])
+    for name in ("mlp", "dubins-mlp"):
+        path = tmp_path / "runs" / name / "config.yaml"
+        config = yaml.safe_load(path.read_text())
+        config["model"]["net"] = "mlp"
+        path.write_text(yaml.safe_dump(config))
+    records = main_records(gather(tmp_path / "runs").rows)
+    rows = {line.split(" | ")[0].strip("| "): line.split(" | ")[1:] for line in
+            tables.paper_matrix(records).splitlines()[2:]}
+    fast, telograf = (tables.METHODS.index(m) for m in ("Fast", "TeLoGraF"))
+    assert rows["Linear"][fast].startswith("0.50 / 0.1 s") and "flow-mlp" not in rows["Linear"][fast]
+    assert rows["Linear"][telograf].startswith("0.65 / 1 s") and \
+        rows["Linear"][telograf].endswith(": gcn+flow-mlp (100 steps), `flow-mlp` at scale=cpu (paper 0.49 / 1.4 s)")
+    assert rows["Dubins"][fast].startswith("0.45 / 0.2 s") and "`flow-mlp` at scale=cpu (paper 0.46 / 0.2 s)" in \
+        rows["Dubins"][fast]
+    assert rows["Dubins"][telograf] == "not run (paper 0.46 / 1.25 s)"
+    missing = tables.missing_cells(records)
+    assert "Linear: TeLoGraF (paper 0.49 / 1.4 s; only on another network: flow-mlp)" in missing
+    assert "Dubins: TeLoGraF (paper 0.46 / 1.25 s)" in missing and not any("Linear: Fast" in m for m in missing)
+
+
 def test_table_csv_reads_back_as_the_gathered_rows(synthetic, reported) -> None:
     out, _, _ = reported
     with open(out / "table.csv") as f:
