@@ -17,8 +17,8 @@ Methods: classical runs are named by ``method.name`` (grad, grad_lite, cem); tra
 their backbone (flow, ddpm, ctg, ltldog), with ``encoder`` set, and ``-<net>`` appended when
 the backbone's network is not the paper's U-Net (``flow-mlp`` for ``model.net=mlp``, which
 the paper's columns hold only as a variant: :func:`reports.paper.paper_variant`). Labels: ``cell.json``'s
-``label`` (less a trailing ``-s<seed>``, its env's value, the values its env fixes and, where
-its sweep has several cells in that env, the grid values they all share: :func:`shorten_cell_labels`), else ``<encoder>+<method>`` or the classical
+``label`` (less a trailing ``-s<seed>``, its env's value, and the grid values that tell no
+cells of its sweep apart: :func:`shorten_cell_labels`), else ``<encoder>+<method>`` or the classical
 method's name; trained runs add `` (N steps)``, and `` + refine (K)`` when refined K steps.
 Runs whose training or method settings differ (beyond seed and paths) but would share a label
 in an env and scale get `` [<sweep or folder>]`` appended, so only repeats of the same setup (seeds,
@@ -212,11 +212,11 @@ def _label_order(label: str, values: dict) -> list | None:
 
 
 def shorten_cell_labels(records: list[dict]) -> None:
-    """A sweep cell's label less its ``env`` value (every view is per env), less the grid values
-    its env fixes in that sweep (a ``zip`` partner of ``env``, such as ``data.n_specs``) and,
-    where the sweep has several cells in that env, less the values they all share there
-    (``linear-10000-grad-s0`` -> ``grad``). A label is never shortened to its seed alone.
-    Labels not made of their cell's values are left as they are."""
+    """A sweep cell's label less its ``env`` value (every view is per env) and, where its sweep
+    has several cells in that env, less the grid values they all share there
+    (``linear-10000-grad-s0`` -> ``grad`` where every Linear cell has 10,000 specifications).
+    An env's only cell keeps the values that tell cells apart in the sweep's other envs, or,
+    where none do, its last value. Labels not made of their cell's values are left as they are."""
     groups: dict[tuple, list[tuple[dict, list]]] = {}
     for r in records:
         values, seed = r["cell_values"], f"-s{r['seed']}"
@@ -224,29 +224,17 @@ def shorten_cell_labels(records: list[dict]) -> None:
             order = _label_order(r["cell_label"].removesuffix(seed), values)
             if order:
                 groups.setdefault((r["sweep"], r["env"]), []).append((r, order))
-    by_sweep: dict[str, list[dict]] = {}
+    varying: dict[str, set] = {}  # sweep -> the keys whose values differ among some env's cells
     for (sweep, _), group in groups.items():
-        by_sweep.setdefault(sweep, []).extend(r["cell_values"] for r, _ in group)
+        keys = {k for r, _ in group for k in r["cell_values"]}
+        varying.setdefault(sweep, set()).update(
+            k for k in keys if len({str(r["cell_values"].get(k)) for r, _ in group}) > 1)
     for (sweep, _), group in groups.items():
-        several = len({r["cell"] for r, _ in group}) > 1
-        shared = {k for k in group[0][1] if len({str(r["cell_values"].get(k)) for r, _ in group}) == 1}
-        drop = {"env"} | _fixed_by_env(by_sweep[sweep]) | (shared if several else set())
         for r, order in group:
-            kept = [str(r["cell_values"][k]) for k in order if k not in drop] or \
-                [str(r["cell_values"][k]) for k in order if k != "env"]
-            r["cell_label"] = "-".join([*kept, f"s{r['seed']}"])
+            named = [k for k in order if k != "env"]
+            keep = [k for k in named if k in varying[sweep]] or named[-1:]
+            r["cell_label"] = "-".join([*(str(r["cell_values"][k]) for k in keep), f"s{r['seed']}"])
             r["label"] = base_label(r)
-
-
-def _fixed_by_env(cells: list[dict]) -> set:
-    """The keys whose value each env of a sweep fixes (one value an env, several over the envs)."""
-    keys = {k for values in cells for k in values} - {"env"}
-    per_env = {k: {} for k in keys}
-    for values in cells:
-        for k in keys:
-            per_env[k].setdefault(str(values.get("env")), set()).add(str(values.get(k)))
-    return {k for k, seen in per_env.items()
-            if all(len(v) == 1 for v in seen.values()) and len(set().union(*seen.values())) > 1}
 
 
 def disambiguate(records: list[dict]) -> None:

@@ -679,12 +679,12 @@ def test_a_sweep_cell_is_labelled_by_the_grid_values_that_differ_in_its_env(tmp_
     classical_run(root, "old", "panda", "cem", 0.2, 0.3, cell={"sweep": "envs", "label": "panda-cem-s0"})
     classical_run(root, "other", "panda", "grad", 0.2, 0.3, cell={"sweep": "envs", "label": "panda-x-s0",
                                                                   "values": {"env": "panda", "method": "grad"}})
-    for env, n, name in (("dubins", "4000", "cem"), ("pointmaze", "10000", "cem")):  # one cell an env, each
-        classical_run(root, f"solo-{env}", env, name, 0.6, 0.3, cell={  # env fixing all: never the seed alone
-            "sweep": "one", "cell": f"{env}-{n}-s0-0a1b2c3e", "label": f"{env}-{n}-s0",
-            "values": {"data.n_specs": n, "env": env}})
+    for env, n, name in (("dubins", "4000", "cem"), ("pointmaze", "4000", "cem")):  # one cell an env, the same
+        classical_run(root, f"solo-{env}", env, name, 0.6, 0.3, cell={  # n_specs; no value differs within one
+            "sweep": "one", "cell": f"{env}-{n}-cem-s0-0a1b2c3e", "label": f"{env}-{n}-cem-s0",
+            "values": {"data.n_specs": n, "env": env, "method": "cem"}})
     labels = {(r["env"], r["method"]): r["label"] for r in gather(root / "compare").rows}
     assert labels == {("linear", "grad"): "grad", ("linear", "cem"): "cem",
-                      ("dubins", "grad"): "grad",  # its env's only cell: less the n_specs the env fixes
-                      ("dubins", "cem"): "4000", ("pointmaze", "cem"): "10000",
+                      ("dubins", "grad"): "grad",  # its env's only cell: the method, as Linear's cells
+                      ("dubins", "cem"): "cem", ("pointmaze", "cem"): "cem",
                       ("panda", "cem"): "panda-cem", ("panda", "grad"): "panda-x"}
