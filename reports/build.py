@@ -6,6 +6,7 @@ Output folder (default ``<runs root>/../report``)::
                          with pyarrow
     paired.csv           the paired encoder comparison (reports.paired.COLUMNS)
     paired_ode_steps.csv each ODE step count against its series' most, paired (reports.paired.ODE_COLUMNS)
+    paired_ood.csv       each OOD k against its series' k = 0, paired (reports.paired.OOD_COLUMNS)
     figures/<name>.pdf   and .png, one per figure (reports.figures), learning_curves from the
                          runs' logs/metrics.csv
     report.md            figures, their data as tables, the paired encoder comparison, the
@@ -73,6 +74,7 @@ class Built:
     scale: str | None = None  # the scale asked for (None: each figure's largest)
     scales: list[str] = field(default_factory=list)  # the scales under the root, largest first
     ode_pairs: list[dict] = field(default_factory=list)  # reports.paired.ode_steps records
+    ood_pairs: list[dict] = field(default_factory=list)  # reports.paired.ood records
 
 
 def default_root() -> Path:
@@ -101,6 +103,8 @@ def build(root: Path | None = None, out: Path | None = None, scenes_file: Path |
     table.append(write_csv(out / "paired.csv", paired.COLUMNS, pairs))
     ode_pairs = paired.ode_steps(views.at_scale(gathered.rows, scale))
     table.append(write_csv(out / "paired_ode_steps.csv", paired.ODE_COLUMNS, ode_pairs))
+    ood_pairs = paired.ood(views.at_scale(gathered.rows, scale))
+    table.append(write_csv(out / "paired_ood.csv", paired.OOD_COLUMNS, ood_pairs))
     folder = out / "figures"
     candidates = [scale] if scale else (present or [None])
     drawn = [at_largest_scale(draw, gathered.rows, folder, candidates) for draw in figures.FIGURES.values()]
@@ -109,7 +113,7 @@ def build(root: Path | None = None, out: Path | None = None, scenes_file: Path |
     else:
         drawn.append(Drawn("scenes", None, "not drawn (--no-scenes)"))
     built = Built(root, out, table, out / "report.md", drawn, len(gathered.files), gathered.problems,
-                  pairs, scale, present, ode_pairs)
+                  pairs, scale, present, ode_pairs, ood_pairs)
     write_text(built.report, render(built, gathered.rows))
     return built
 
@@ -141,6 +145,13 @@ ODE_PAIRED = (
     "(seed, specification) pairs (also in [`paired_ode_steps.csv`](paired_ode_steps.csv)): diff = these steps - "
     "the most, with a 95% paired bootstrap interval (9999 resamples, seed 0); McNemar p: exact, two-sided, on the "
     "discordant pairs.")
+
+
+OOD_PAIRED = (
+    "### Paired against k = 0\n\nEach OOD k against the same series' k = 0 on the same (seed, specification) "
+    "pairs, the formula grown by the duplication and its meaning unchanged (also in [`paired_ood.csv`](paired_ood.csv)): "
+    "diff = at k - at 0, with a 95% paired bootstrap interval (9999 resamples, seed 0); McNemar p: exact, two-sided, "
+    "on the discordant pairs.")
 
 
 def render(built: Built, rows: list[dict]) -> str:
@@ -192,6 +203,8 @@ def render(built: Built, rows: list[dict]) -> str:
             parts.append(paired_section(built))
         if d.name == "ode_steps" and built.ode_pairs:
             parts.append(f"{ODE_PAIRED}\n\n{tables.ode_paired_table(built.ode_pairs)}")
+        if d.name == "ood" and built.ood_pairs:
+            parts.append(f"{OOD_PAIRED}\n\n{tables.ood_paired_table(built.ood_pairs)}")
     parts.append("## Not yet run\n")
     missing = tables.missing_cells(headline)
     parts.append("Paper cells (env: method) without a val result here:\n\n"

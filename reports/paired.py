@@ -18,7 +18,9 @@ the pairs (:func:`reports.stats.paired_bootstrap`, seeded) and McNemar's exact p
 discordant pairs (:func:`reports.stats.mcnemar_exact`).
 
 :func:`ode_steps` pairs the same way along the other axis a run is evaluated on: each ODE step
-count of a series against its most steps (the same weights, so the same seeds and specifications).
+count of a series against its most steps (the same weights, so the same seeds and specifications);
+:func:`ood` each OOD k of a series against its k = 0 (the same specifications, their formulas
+grown by the duplication, so only their templates must agree).
 """
 
 from __future__ import annotations
@@ -89,14 +91,15 @@ def paired(rows: list[dict]) -> list[dict]:
                                       _index(ENCODER_ORDER, r["encoder"]), r["label"]))
 
 
-def _pairs(ref_runs: dict, runs: dict, split: str) -> tuple[list[bool], list[bool], int]:
+def _pairs(ref_runs: dict, runs: dict, split: str, agree: slice = slice(1, 3)) -> tuple[list[bool], list[bool], int]:
     """(reference outcomes, outcomes, seeds paired) over the (seed, specification) pairs both
-    ``{seed: row}`` have evaluated, a specification's template and node count agreeing."""
+    ``{seed: row}`` have evaluated, a specification's template and node count agreeing
+    (``agree=slice(1, 2)``: its template only)."""
     x, y, seeds = [], [], 0
     for seed in sorted(set(ref_runs) & set(runs), key=str):
         a = outcomes(eval_csv(Path(ref_runs[seed]["run_dir"]) / ref_runs[seed]["results_file"]), split)
         b = outcomes(eval_csv(Path(runs[seed]["run_dir"]) / runs[seed]["results_file"]), split)
-        common = [s for s in sorted(a.keys() & b.keys()) if a[s][1:] == b[s][1:]]
+        common = [s for s in sorted(a.keys() & b.keys()) if a[s][agree] == b[s][agree]]
         seeds += bool(common)
         x += [a[s][0] for s in common]
         y += [b[s][0] for s in common]
@@ -156,3 +159,30 @@ def ode_steps(rows: list[dict]) -> list[dict]:
                             **_stats(x, y, "only_steps")})
     return sorted(out, key=lambda r: (_index(SCALE_ORDER, r["scale"]), r["scale"], _index(ENV_ORDER, r["env"]),
                                       r["env"], r["label"], r["split"] != "val", r["ode_steps"]))
+
+
+OOD_COLUMNS = ["scale", "env", "label", "split", "samples", "ode_steps", "ood", "reference_ood", "seeds", "n_pairs",
+               "rate", "rate_low", "rate_high", "reference_rate", "diff", "diff_low", "diff_high",
+               "only_reference", "only_ood", "p_mcnemar"]
+
+
+def ood(rows: list[dict]) -> list[dict]:
+    """Each OOD k of a trained series (a label: its seeds pooled) against the same runs at k = 0,
+    on the same (seed, specification) pairs, a specification's template agreeing (its node count
+    grows with k by design): one record (:data:`OOD_COLUMNS`) per k > 0, scale, env, split, ODE
+    steps and samples; ``only_ood`` counts the pairs satisfied at k only. Refined plans are left out."""
+    rows = [r for r in most_samples(rows) if learned(r) and not r.get("refine_steps") and r["metric"] == "satisfaction"]
+    groups: dict[tuple, dict[int, dict]] = {}
+    for r in sorted(rows, key=lambda r: (r["run_dir"], r["results_file"])):
+        key = (r.get("scale") or "", r["env"], r["label"], r["split"], r.get("samples"), r.get("ode_steps"))
+        groups.setdefault(key, {}).setdefault(r.get("ood") or 0, {}).setdefault(r["seed"], r)
+    out = []
+    for (scale, env, label, split, samples, steps), by_k in groups.items():
+        for k in sorted(by_k):
+            x, y, seeds = _pairs(by_k[0], by_k[k], split, agree=slice(1, 2)) if k and 0 in by_k else ([], [], 0)
+            if x:
+                out.append({"scale": scale, "env": env, "label": label, "split": split, "samples": samples,
+                            "ode_steps": steps, "ood": k, "reference_ood": 0, "seeds": seeds,
+                            **_stats(x, y, "only_ood")})
+    return sorted(out, key=lambda r: (_index(SCALE_ORDER, r["scale"]), r["scale"], _index(ENV_ORDER, r["env"]),
+                                      r["env"], r["label"], r["split"] != "val", r["ode_steps"] or 0, r["ood"]))

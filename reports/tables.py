@@ -142,6 +142,16 @@ def ode_paired_table(records: list[dict]) -> str:
                       f"{r['only_reference']} / {r['only_steps']}", _p(r["p_mcnemar"])] for r in records])
 
 
+def ood_paired_table(records: list[dict]) -> str:
+    """Each OOD k against its series' k = 0 (:func:`reports.paired.ood`)."""
+    return markdown(["scale", "env", "method", "split", "ODE steps", "OOD k", "vs k", "seeds", "n pairs",
+                     "rate [95% CI]", "rate at k = 0", "diff [95% CI]", "discordant (k = 0 only / k only)",
+                     "McNemar p"],
+                    [[r["scale"] or "–", r["env"], r["label"], r["split"], fmt(r["ode_steps"], "d"), r["ood"],
+                      r["reference_ood"], r["seeds"], r["n_pairs"], _paired_rate(r), fmt(r["reference_rate"]),
+                      _diff(r), f"{r['only_reference']} / {r['only_ood']}", _p(r["p_mcnemar"])] for r in records])
+
+
 def templates_table(records: list[dict]) -> str:
     return markdown(["env", "method", *("I single", "II multi", "III sequential", "IV partial")],
                     [[r["env"], r["label"], *(rate_text(r, t, n=True) for t in TEMPLATES)] for r in records])

@@ -443,6 +443,29 @@ def test_ode_steps_are_paired_against_the_most_steps_of_the_same_run(reported) -
             f"[{float(one['diff_low']):+.2f}, {float(one['diff_high']):+.2f}] | 4 / 0 | 0.125 |") in section
 
 
+def test_ood_evaluations_are_paired_against_k_0_of_the_same_runs(reported) -> None:
+    out, stdout, _ = reported
+    assert f"table: {out / 'paired_ood.csv'}" in stdout
+    with open(out / "paired_ood.csv", newline="") as f:
+        rows = {(r["label"], r["ood"]): r for r in csv.DictReader(f)}
+    assert set(rows) == {(f"{e}+flow (10 steps)", k) for e in ("gcn", "gru") for k in ("1", "3")}
+    # gcn val: k = 0 satisfies specs 0-11 of 20, k = 1 specs 0-9, k = 3 specs 0-5, their node
+    # counts grown (NODES + 5 k) and templates kept; seed 1 has no OOD evaluation to pair
+    one, three = rows[("gcn+flow (10 steps)", "1")], rows[("gcn+flow (10 steps)", "3")]
+    assert (one["reference_ood"], one["seeds"], one["n_pairs"], one["split"]) == ("0", "1", "20", "val")
+    assert (float(one["rate"]), float(one["reference_rate"]), float(one["diff"])) == pytest.approx((0.5, 0.6, -0.1))
+    assert (one["only_reference"], one["only_ood"]) == ("2", "0")
+    assert float(one["p_mcnemar"]) == pytest.approx(binomial_two_sided(2, 0))  # 2 / 2**2
+    assert (three["only_reference"], three["only_ood"]) == ("6", "0")
+    assert float(three["p_mcnemar"]) == pytest.approx(binomial_two_sided(6, 0))
+    gru = rows[("gru+flow (10 steps)", "3")]  # 0.3 - 0.3: none satisfied at k = 3
+    assert (float(gru["rate"]), float(gru["reference_rate"]), gru["only_reference"]) == (0.0, pytest.approx(0.3), "6")
+    section = (out / "report.md").read_text().split("## Out-of-distribution specifications")[1].split("\n## ")[0]
+    assert "### Paired against k = 0" in section
+    assert (f"| cpu | linear | gcn+flow (10 steps) | val | 10 | 1 | 0 | 1 | 20 | 0.500 [0.30, 0.70] | 0.600 | "
+            f"-0.100 [{float(one['diff_low']):+.2f}, {float(one['diff_high']):+.2f}] | 2 / 0 | 0.500 |") in section
+
+
 def test_rate_bars_draw_the_interval_and_n() -> None:
     import numpy as np
     from matplotlib.container import ErrorbarContainer
