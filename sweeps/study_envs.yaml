@@ -17,6 +17,9 @@ grid:
     # the mazes' 512 steps: the MLP did not learn them (docs/study.md); the U-Net of width 8
     # did in a probe (tools/loss_probe.py), at about 5x the MLP's cost a step, so 40 epochs
     telograf_unet: [encoder=gcn, backbone=flow, model.net=unet, model.dim=8, optim.lr=2e-3, trainer.max_epochs=40]
+    # Panda's 4,000 specifications give 18 steps an epoch: its val loss was still falling at 150
+    # epochs (0.95 against Dubins' 0.49 at 8,850 steps), so 4x the epochs (docs/study.md)
+    telograf_e600: [encoder=gcn, backbone=flow, trainer.max_epochs=600]
     # the paper's other learned rows, where it has them beside the classical planners
     telograd: [encoder=gcn, backbone=ddpm]
     ctg: [encoder=goal, backbone=ctg]
@@ -32,6 +35,10 @@ exclude:
   - {env: linear, method: telograf_unet}
   - {env: dubins, method: telograf_unet}
   - {env: panda, method: telograf_unet}
+  - {env: linear, method: telograf_e600}
+  - {env: dubins, method: telograf_e600}
+  - {env: pointmaze, method: telograf_e600}
+  - {env: antmaze, method: telograf_e600}
   # the mazes: only gcn + flow, the MLP's and the U-Net's (the MLP did not learn their paths,
   # and a U-Net cell costs hours here)
   - {env: pointmaze, method: telograd}

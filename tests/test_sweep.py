@@ -104,7 +104,9 @@ def test_every_shipped_sweep_file_expands(capsys) -> None:
     assert [len(load(SWEEPS / f"study_{n}.yaml").cells) for n in ("ode_steps", "augment")] == [1, 2]
     envs = load(SWEEPS / "study_envs.yaml").cells  # gcn + flow on the four other envs; classical where they apply
     learned = {c.values["env"]: c.overrides for c in envs if c.values["method"] == "telograf"}
-    assert sorted(learned) == ["antmaze", "dubins", "panda", "pointmaze"] and len(envs) == 24
+    assert sorted(learned) == ["antmaze", "dubins", "panda", "pointmaze"] and len(envs) == 25
+    (longer,) = [c for c in envs if c.values["method"] == "telograf_e600"]  # Panda's few steps an epoch
+    assert longer.values["env"] == "panda" and "trainer.max_epochs=600" in longer.overrides
     linear = sorted(c.values["method"] for c in envs if c.values["env"] == "linear")
     assert linear == ["cem", "ctg", "grad", "grad_lite", "ltldog", "telograd"]  # telograf: the encoder study's
     baselines = {c.values["env"] for c in envs if c.values["method"] in ("telograd", "ctg", "ltldog")}
