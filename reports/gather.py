@@ -212,11 +212,10 @@ def _label_order(label: str, values: dict) -> list | None:
 
 
 def shorten_cell_labels(records: list[dict]) -> None:
-    """A sweep cell's label less its ``env`` value (every view is per env) and, where its sweep
-    has several cells in that env, less the grid values they all share there
-    (``linear-10000-grad-s0`` -> ``grad`` where every Linear cell has 10,000 specifications).
-    An env's only cell keeps the values that tell cells apart in the sweep's other envs, or,
-    where none do, its last value. Labels not made of their cell's values are left as they are."""
+    """A sweep cell's label made of the grid values that tell apart the cells of some env of its
+    sweep (every view is per env), else of its last value (``linear-10000-grad-s0`` -> ``grad``
+    where every env's cells differ by method only). Labels not made of their cell's values are
+    left as they are."""
     groups: dict[tuple, list[tuple[dict, list]]] = {}
     for r in records:
         values, seed = r["cell_values"], f"-s{r['seed']}"

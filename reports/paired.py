@@ -91,10 +91,11 @@ def paired(rows: list[dict]) -> list[dict]:
                                       _index(ENCODER_ORDER, r["encoder"]), r["label"]))
 
 
-def _pairs(ref_runs: dict, runs: dict, split: str, agree: slice = slice(1, 3)) -> tuple[list[bool], list[bool], int]:
+def _pairs(ref_runs: dict, runs: dict, split: str, same_nodes: bool = True) -> tuple[list[bool], list[bool], int]:
     """(reference outcomes, outcomes, seeds paired) over the (seed, specification) pairs both
-    ``{seed: row}`` have evaluated, a specification's template and node count agreeing
-    (``agree=slice(1, 2)``: its template only)."""
+    ``{seed: row}`` have evaluated, a specification's template and (``same_nodes``) node count
+    agreeing."""
+    agree = slice(1, 3 if same_nodes else 2)  # outcomes(): (satisfied, template, nodes)
     x, y, seeds = [], [], 0
     for seed in sorted(set(ref_runs) & set(runs), key=str):
         a = outcomes(eval_csv(Path(ref_runs[seed]["run_dir"]) / ref_runs[seed]["results_file"]), split)
@@ -178,8 +179,8 @@ def ood(rows: list[dict]) -> list[dict]:
         groups.setdefault(key, {}).setdefault(r.get("ood") or 0, {}).setdefault(r["seed"], r)
     out = []
     for (scale, env, label, split, samples, steps), by_k in groups.items():
-        for k in sorted(by_k):
-            x, y, seeds = _pairs(by_k[0], by_k[k], split, agree=slice(1, 2)) if k and 0 in by_k else ([], [], 0)
+        for k in sorted(set(by_k) - {0}) if 0 in by_k else []:
+            x, y, seeds = _pairs(by_k[0], by_k[k], split, same_nodes=False)
             if x:
                 out.append({"scale": scale, "env": env, "label": label, "split": split, "samples": samples,
                             "ode_steps": steps, "ood": k, "reference_ood": 0, "seeds": seeds,
