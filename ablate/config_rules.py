@@ -68,7 +68,7 @@ RULES: dict[str, Rule] = {
     "eval.n_specs": COUNT, "eval.samples": COUNT, "eval.ode_steps": COUNT, "eval.ood": at_least(0),
     "eval.refine_steps": at_least(0), "eval.refine_keep": COUNT, "eval.refine_lr": positive(),
     "eval.refine_stop_rho": ((lambda v: v is None or math.isfinite(v)), "a finite number (or null)"),
-    "eval.refine_check_every": COUNT, "eval.precision": one_of("auto", "bf16", "fp32"),
+    "eval.refine_check_every": COUNT, "eval.precision": one_of("auto", "bf16", "fp32"), "eval.specs": one_of("solved", "all"),
     "eval.splits": (_splits, "a non-empty list of distinct splits from train, val"),
     "data.device": DEVICE,
     "data.augment_k": at_least(0), "data.augment_variants": COUNT,

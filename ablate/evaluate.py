@@ -43,21 +43,62 @@ class EvalSpec:
     x0: np.ndarray  # (n,) initial state of the spec's first demonstration
 
 
-def eval_specs(specs: dict, demos: dict, split: str, n: int) -> list[EvalSpec]:
-    """The first ``n`` specifications of ``split`` that have a demonstration."""
+def eval_specs(specs: dict, demos: dict, split: str, n: int, starts=None) -> list[EvalSpec]:
+    """The first ``n`` specifications of ``split`` that have a demonstration, each from its
+    first demonstration's initial state; with ``starts`` (a function: indices -> {index: x0
+    (n,)}), the first ``n`` of ``split`` solved or not, each from ``starts``' state."""
     if split not in SPLITS:
         raise ValueError(f"split must be one of {sorted(SPLITS)}, got {split!r}")
     first_demo = {}
     for row, index in enumerate(demos["spec_index"].tolist()):
         first_demo.setdefault(index, row)
-    out = []
-    for j, index in enumerate(specs["spec_index"].tolist()):
-        if specs["split"][j] == SPLITS[split] and index in first_demo:
-            out.append(EvalSpec(index, str(specs["formula"][j]), int(specs["template"][j]), split,
-                                demos["x0"][first_demo[index]]))
-            if len(out) == n:
-                break
-    return out
+    chosen = [j for j, index in enumerate(specs["spec_index"].tolist())
+              if specs["split"][j] == SPLITS[split] and (starts is not None or index in first_demo)][:n]
+    indices = [int(specs["spec_index"][j]) for j in chosen]
+    x0 = starts(indices) if starts is not None else {i: demos["x0"][first_demo[i]] for i in indices}
+    return [EvalSpec(i, str(specs["formula"][j]), int(specs["template"][j]), split, x0[i])
+            for i, j in zip(indices, chosen)]
+
+
+def eval_items(settings, manifest: dict, specs: dict, demos: dict, n: int | None = None) -> list[EvalSpec]:
+    """The specifications an evaluation with ``settings`` (a config's ``eval``) scores, split
+    by split, ``n`` (default ``eval.n_specs``) of each. ``eval.specs=solved``: those with a
+    demonstration, from its initial state. ``all``: every specification, from its own initial
+    state, rebuilt from the dataset's seed (:func:`ablate.data.generate.own_starts`) and
+    checked against the demonstrations that started there, so a classical planner is not
+    scored only where the data generator's solver (gradient descent, like Grad) succeeded."""
+    from ablate.data.generate import own_starts
+
+    def rebuilt(indices: list[int]) -> dict[int, np.ndarray]:
+        return checked_starts(own_starts(manifest["settings"], indices), demos)
+
+    n = settings.n_specs if n is None else n
+    starts = rebuilt if settings.get("specs", "solved") == "all" else None
+    return [it for split in settings.splits for it in eval_specs(specs, demos, split, n, starts)]
+
+
+class StartsMismatch(ValueError):
+    """Rebuilt initial states that differ from the dataset's own."""
+
+
+def checked_starts(starts: dict[int, np.ndarray], demos: dict) -> dict[int, np.ndarray]:
+    """``starts`` unchanged, after checking them against every demonstration of theirs that
+    began at the task's own start (``start`` 0); a dataset made by other task-sampling code
+    is refused, never evaluated from states it did not have."""
+    for row in np.flatnonzero(demos["start"] == 0):
+        index = int(demos["spec_index"][row])
+        if index in starts and not np.allclose(starts[index], demos["x0"][row], atol=1e-5):
+            raise StartsMismatch(f"specification {index}: its rebuilt initial state {starts[index].tolist()} is "
+                                 f"not the dataset's {demos['x0'][row].tolist()}; the dataset was made by other "
+                                 "task-sampling code, so eval.specs=all cannot rebuild its states (regenerate "
+                                 "it with `ablate data`, or use eval.specs=solved)")
+    return starts
+
+
+def recorded_settings(settings: dict) -> dict:
+    """Eval settings as results and progress files record them: ``specs`` only where it is not
+    the default ``solved`` (results written before the key existed keep their key)."""
+    return {k: v for k, v in settings.items() if not (k == "specs" and v == "solved")}
 
 
 @dataclass
@@ -172,7 +213,7 @@ def result_tag(overrides: list[str]) -> str:
     ``keyvalue`` form when its key can be read back: the key is letters, ``_`` and ``.`` and
     the value starts with a digit or an escaped character (``refine_lr=1e-3`` ->
     ``refine_lr1e~2d3``, ``refine_stop_rho=-0.5`` -> ``refine_stop_rho~2d0.5``), or the key is
-    ``split`` or ``env`` and the value is letters, ``_`` and ``.`` (``splitval``). Any other
+    ``split``, ``env`` or ``specs`` and the value is letters, ``_`` and ``.`` (``splitval``). Any other
     override is ``~`` and the whole override escaped (``precision=bf16`` ->
     ``~precision~3dbf16``). A tag over 200 characters is cut to 180 and ends in ``--`` and 16
     hex digits of a SHA-256 of the overrides, so file names stay well under 255 bytes."""
@@ -188,7 +229,7 @@ def result_tag(overrides: list[str]) -> str:
     def part(item: str) -> str:
         key, sep, value = item.partition("=")
         value = escape(value)
-        if sep and key in ("env", "split") and set(value) <= key_chars:  # no other part is all key_chars
+        if sep and key in ("env", "split", "specs") and set(value) <= key_chars:  # no other part is all key_chars
             return key + value
         if sep and re.fullmatch(r"[a-z_.]+", key) and value and value[0] not in key_chars:
             return key + value  # the key ends where the first digit or ~ starts

@@ -18,7 +18,7 @@ from ablate import run_folder, threads
 from ablate.config import compose, compose_eval, model_name
 from ablate.data import generate
 from ablate.data.shards import load_dataset, read_json, write_json, write_text
-from ablate.evaluate import eval_specs, evaluate, progress_for, summarize, write_results
+from ablate.evaluate import eval_items, evaluate, progress_for, recorded_settings, summarize, write_results
 from ablate.factory import (  # noqa: F401  (re-exported: where callers found them)
     build_planner, data_module, dataset_root, eval_device, learned_config, learned_method)
 from ablate.planner import Planner
@@ -208,10 +208,9 @@ def evaluate_run(folder: Path, planner=None, env=None, cfg: DictConfig | None = 
     if bad:
         raise ValueError(f"{folder}: the model's weights are not finite ({len(bad)} tensors, e.g. {bad[0]}): "
                          "nothing evaluated; retrain (e.g. with a lower optim.lr)")
-    _, specs, demos = load_dataset(dataset_root(cfg))
-    items = [it for split in cfg.eval.splits for it in eval_specs(specs, demos, split, cfg.eval.n_specs)]
+    items = eval_items(cfg.eval, *load_dataset(dataset_root(cfg)))
     method = learned_method(cfg, planner, env)
-    settings = OmegaConf.to_container(cfg.eval)
+    settings = recorded_settings(OmegaConf.to_container(cfg.eval))
     resume = progress_for(folder, tag, settings, method, items, planner)  # a killed evaluation goes on
     rows = evaluate(method, env, items, cfg.eval.ood, cfg.seed, resume=resume)
     summary = summarize(rows)

@@ -21,7 +21,7 @@ from omegaconf import OmegaConf
 from ablate.config import ConfigError, compose
 from ablate.data import generate
 from ablate.data.shards import load_dataset
-from ablate.evaluate import eval_specs, evaluate, progress_for, summarize, write_results
+from ablate.evaluate import eval_items, evaluate, progress_for, recorded_settings, summarize, write_results
 from ablate.methods.base import classical
 from ablate.run_folder import RunFolderError, save_config
 
@@ -69,9 +69,8 @@ def evaluate_method(name: str, overrides: list[str], tag: str = "") -> tuple[Pat
     record = {"method": {"name": name, **dataclasses.asdict(settings)}, "env": {"name": cfg.env.name},
               "data": {"path": str(root)}, "seed": cfg.seed, "eval": OmegaConf.to_container(cfg.eval)}
     save_config(folder, OmegaConf.create(record))
-    _, specs, demos = load_dataset(root)
-    items = [it for split in cfg.eval.splits for it in eval_specs(specs, demos, split, cfg.eval.n_specs)]
-    written = {**OmegaConf.to_container(cfg.eval), "method": record["method"]}
+    items = eval_items(cfg.eval, *load_dataset(root))
+    written = {**recorded_settings(OmegaConf.to_container(cfg.eval)), "method": record["method"]}
     resume = progress_for(folder, tag, written, method, items)  # a killed evaluation goes on
     with on_device(method, device):
         rows = evaluate(method, env, items, cfg.eval.ood, cfg.seed, resume=resume)

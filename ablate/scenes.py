@@ -31,7 +31,7 @@ import torch
 from omegaconf import OmegaConf
 
 from ablate.data.shards import write_json
-from ablate.evaluate import EvalSpec, best_score, eval_specs, rank_plans, result_tag
+from ablate.evaluate import EvalSpec, best_score, eval_items, rank_plans, result_tag
 from ablate.stl import parse
 from ablate.stl.augment import augment
 from ablate.stl.templates import TEMPLATES
@@ -89,8 +89,7 @@ def write_scenes(folder: Path, n: int, overrides: list[str] = (), show: int = SH
     folder = Path(folder)
     overrides = list(overrides)
     cfg, planner, env = load_run(folder, ["split=val", *overrides])  # a split= among the overrides wins
-    _, specs, demos = load_dataset(dataset_root(cfg))
-    items = [it for split in cfg.eval.splits for it in eval_specs(specs, demos, split, n)][:n]
+    items = eval_items(cfg.eval, *load_dataset(dataset_root(cfg)), n=n)[:n]
     if not items:
         raise ValueError(f"{dataset_root(cfg)}: no {'/'.join(cfg.eval.splits)} specification with a demonstration")
     method = learned_method(cfg, planner, env)

@@ -10,7 +10,8 @@ Output folder (default ``<runs root>/../report``)::
     figures/<name>.pdf   and .png, one per figure (reports.figures), learning_curves from the
                          runs' logs/metrics.csv
     report.md            figures, their data as tables, the paired encoder comparison, the
-                         paper's numbers beside ours, and what is not run yet
+                         paper's numbers beside ours, evaluations over every specification
+                         (eval.specs=all) beside the solved ones, and what is not run yet
 
 Scales are never mixed: each figure is drawn from the runs of one scale (and the classical
 methods, which have none): ``scale`` where given (``ablate report --scale cpu``), else the
@@ -75,6 +76,7 @@ class Built:
     scales: list[str] = field(default_factory=list)  # the scales under the root, largest first
     ode_pairs: list[dict] = field(default_factory=list)  # reports.paired.ode_steps records
     ood_pairs: list[dict] = field(default_factory=list)  # reports.paired.ood records
+    all_specs: list[dict] = field(default_factory=list)  # reports.views.all_specs records
 
 
 def default_root() -> Path:
@@ -99,22 +101,23 @@ def build(root: Path | None = None, out: Path | None = None, scenes_file: Path |
         raise ValueError(f"--scale {scale}: no run at that scale under {root} "
                          f"(scales there: {', '.join(present) or 'none, classical methods only'})")
     table = write_table(gathered.rows, out)
-    pairs = paired.paired(views.at_scale(gathered.rows, scale))
+    rows = views.solved_only(gathered.rows)  # the figures' protocol; eval.specs=all has its own section
+    pairs = paired.paired(views.at_scale(rows, scale))
     table.append(write_csv(out / "paired.csv", paired.COLUMNS, pairs))
-    ode_pairs = paired.ode_steps(views.at_scale(gathered.rows, scale))
+    ode_pairs = paired.ode_steps(views.at_scale(rows, scale))
     table.append(write_csv(out / "paired_ode_steps.csv", paired.ODE_COLUMNS, ode_pairs))
-    ood_pairs = paired.ood(views.at_scale(gathered.rows, scale))
+    ood_pairs = paired.ood(views.at_scale(rows, scale))
     table.append(write_csv(out / "paired_ood.csv", paired.OOD_COLUMNS, ood_pairs))
     folder = out / "figures"
     candidates = [scale] if scale else (present or [None])
-    drawn = [at_largest_scale(draw, gathered.rows, folder, candidates) for draw in figures.FIGURES.values()]
+    drawn = [at_largest_scale(draw, rows, folder, candidates) for draw in figures.FIGURES.values()]
     if scenes:
         drawn.append(figures.scenes(root, folder, scenes_file))
     else:
         drawn.append(Drawn("scenes", None, "not drawn (--no-scenes)"))
     built = Built(root, out, table, out / "report.md", drawn, len(gathered.files), gathered.problems,
-                  pairs, scale, present, ode_pairs, ood_pairs)
-    write_text(built.report, render(built, gathered.rows))
+                  pairs, scale, present, ode_pairs, ood_pairs, views.all_specs(views.at_scale(gathered.rows, scale)))
+    write_text(built.report, render(built, rows))
     return built
 
 
@@ -154,8 +157,17 @@ OOD_PAIRED = (
     "on the discordant pairs.")
 
 
+ALL_SPECS = (
+    "## Every specification, solved by the data generator or not\n\nEvery figure above scores the specifications "
+    "with a demonstration (`eval.specs=solved`), each from its best demonstration's start: the specifications and "
+    "starts where the data generator's solver, gradient descent like Grad, succeeded. Here runs evaluated with "
+    "`eval.specs=all` score the first specifications of a split whether solved or not, each from its own start "
+    "(the solver's first), beside the same method's rate over the solved ones; 95% Wilson intervals, n pooled over "
+    "repeats. The two are different specifications and starts, so they are not paired.")
+
+
 def render(built: Built, rows: list[dict]) -> str:
-    """The text of ``report.md``."""
+    """The text of ``report.md`` (``rows``: the figures' rows, ``eval.specs=solved``)."""
     from reports.views import main
 
     headline = main(rows)
@@ -205,6 +217,8 @@ def render(built: Built, rows: list[dict]) -> str:
             parts.append(f"{ODE_PAIRED}\n\n{tables.ode_paired_table(built.ode_pairs)}")
         if d.name == "ood" and built.ood_pairs:
             parts.append(f"{OOD_PAIRED}\n\n{tables.ood_paired_table(built.ood_pairs)}")
+    if built.all_specs:
+        parts.append(f"{ALL_SPECS}\n\n{tables.all_specs_table(built.all_specs)}")
     parts.append("## Not yet run\n")
     missing = tables.missing_cells(headline)
     parts.append("Paper cells (env: method) without a val result here:\n\n"

@@ -11,7 +11,9 @@ the eval csv). Rate rows (``satisfaction``, ``satisfaction_predicted_states``, `
 also carry ``successes`` of ``trials`` and their 95% Wilson score interval ``ci_low`` ..
 ``ci_high`` (:func:`reports.stats.wilson`): trials are the split's ``n_specs`` (a template's:
 its specifications in the eval csv), successes the rate times the trials where that is a whole
-number; those columns are empty on other rows and where the counts are not known.
+number; those columns are empty on other rows and where the counts are not known. ``specs``: which
+specifications were evaluated (``eval.specs``: ``solved``, those with a demonstration, or
+``all``); the figures use ``solved`` only (:func:`reports.views.solved_only`).
 
 Methods: classical runs are named by ``method.name`` (grad, grad_lite, cem); trained runs by
 their backbone (flow, ddpm, ctg, ltldog), with ``encoder`` set, and ``-<net>`` appended when
@@ -44,7 +46,7 @@ from reports.stats import successes, wilson
 
 COLUMNS = ["sweep", "cell", "label", "run_dir", "results_file", "method", "encoder", "backbone", "env",
            "seed", "scale", "split", "n_specs", "samples", "ode_steps", "ood", "refine_steps", "metric", "value",
-           "successes", "trials", "ci_low", "ci_high", "checkpoint"]
+           "successes", "trials", "ci_low", "ci_high", "checkpoint", "specs"]
 INTS = ("seed", "n_specs", "samples", "ode_steps", "ood", "refine_steps", "successes", "trials")
 FLOATS = ("value", "ci_low", "ci_high")
 RATES = ("satisfaction", "satisfaction_predicted_states")  # and template_<name>: satisfaction-type metrics
@@ -145,6 +147,7 @@ def read_record(results: Path) -> dict:
         "ood": settings.get("ood", 0),
         "refine_steps": None if classical else settings.get("refine_steps", 0),
         "checkpoint": "" if classical else settings.get("checkpoint", "last"),
+        "specs": settings.get("specs", "solved"),  # eval.specs: results written before it are "solved"
         "signature": _signature(config, method if classical else None, env),
         "cell_label": cell.get("label", ""), "cell_values": cell.get("values") or {},
         "metrics": metrics, "nodes": nodes, "templates": templates,

@@ -170,6 +170,12 @@ def ood_table(records: list[dict]) -> str:
                       r.get("val_n") or "–"] for r in records])
 
 
+def all_specs_table(records: list[dict]) -> str:
+    return markdown(["env", "method", "split", "all specifications [95% CI]", "n", "with a demonstration [95% CI]", "n"],
+                    [[r["env"], r["label"], r["split"], rate_text(r, "all"), r.get("all_n") or "–",
+                      rate_text(r, "solved"), r.get("solved_n") or "–"] for r in records])
+
+
 def scenes_table(records: list[dict]) -> str:
     """The scenes' specifications, under the run's folder name (as the figure's title names it:
     the full path is the machine's that planned them)."""

@@ -71,13 +71,20 @@ def learned(row: dict) -> bool:
     return bool(row.get("encoder"))
 
 
+def solved_only(rows: list[dict]) -> list[dict]:
+    """Rows of evaluations over the specifications with a demonstration (``eval.specs=solved``,
+    every figure's protocol): an evaluation over all of them (``all``) is another population."""
+    return [r for r in rows if (r.get("specs") or "solved") == "solved"]
+
+
 def most_samples(rows: list[dict]) -> list[dict]:
     """Rows of the runs' final weights (an evaluation of a learning-curve snapshot, ``eval
     checkpoint=epoch-NNNN`` or ``best``, is in table.csv only), less those of evaluations that
     the same run also has with more samples at the same ODE steps, OOD k and refinement."""
     rows = [r for r in rows if (r.get("checkpoint") or "last") == "last"]
     def key(r: dict) -> tuple:
-        return r["run_dir"], r.get("ode_steps"), r.get("ood") or 0, r.get("refine_steps") or 0
+        return (r["run_dir"], r.get("ode_steps"), r.get("ood") or 0, r.get("refine_steps") or 0,
+                r.get("specs") or "solved")
 
     most: dict[tuple, int] = {}
     for r in rows:
@@ -210,4 +217,20 @@ def ood(rows: list[dict]) -> list[dict]:
                                "nodes_mean": nodes, **val, "_key": (env_key(env), row_key(part[0]), k)})
         if len(points) >= 2:
             out += points
+    return sorted(out, key=lambda r: r.pop("_key"))
+
+
+def all_specs(rows: list[dict]) -> list[dict]:
+    """One record per (env, label, split) evaluated over every specification (``eval.specs=all``,
+    OOD-free): ``all``, its rate there, beside ``solved``, the same label's rate over the
+    specifications with a demonstration (the figures' protocol), each pooled over repeats."""
+    rows = [r for r in most_samples(rows) if not r.get("ood") and r["metric"] == "satisfaction"]
+    every = [r for r in rows if r.get("specs") == "all"]
+    solved = _groups(solved_only(rows), lambda r: (r["env"], _scale(r), r["label"], r["split"]))
+    out = []
+    for key, group in _groups(every, lambda r: (r["env"], _scale(r), r["label"], r["split"])).items():
+        first = min(group, key=row_key)
+        out.append({"env": key[0], "label": key[2], "split": key[3], "scale": key[1],
+                    **_rates(group, all=("satisfaction", None)), **_rates(solved.get(key, []), solved=("satisfaction", None)),
+                    "_key": (env_key(key[0]), row_key(first), key[3] != "val")})
     return sorted(out, key=lambda r: r.pop("_key"))

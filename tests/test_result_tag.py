@@ -21,9 +21,9 @@ def kept(overrides: list[str]) -> tuple[str, ...]:
 
 # near-collisions are likely from a small alphabet (the old tag dropped '=', '-' and the rest)
 tricky = st.text(alphabet="ab1e.=-_~/ A\u00e9", max_size=7)
-keys = st.sampled_from(["split", "splits", "env", "ode_steps", "refine_lr", "refine_stop_rho", "samples",
+keys = st.sampled_from(["split", "splits", "env", "specs", "spec", "ode_steps", "refine_lr", "refine_stop_rho", "samples",
                         "n_specs", "model.x0_dim", "run.dir", "data.path", "a", "ab"])
-values = st.one_of(st.sampled_from(["val", "train", "-0.5", "0.5", "1e-3", "1e3", "[train,val]", "bf16", ""]),
+values = st.one_of(st.sampled_from(["val", "train", "all", "solved", "sall", "-0.5", "0.5", "1e-3", "1e3", "[train,val]", "bf16", ""]),
                    tricky, st.text(max_size=4))
 overrides = st.one_of(st.builds(lambda k, v: f"{k}={v}", keys, values), tricky, st.text(max_size=6))
 override_lists = st.lists(overrides, max_size=5)
@@ -67,3 +67,4 @@ def test_common_tags_are_unchanged() -> None:
     assert result_tag([]) == result_tag(["run.dir=/tmp/x"]) == "-eval"
     assert result_tag(["refine_lr=1e-3"]) == "-refine_lr1e~2d3"
     assert result_tag(["precision=bf16"]) == "-~precision~3dbf16"
+    assert result_tag(["split=val", "specs=all"]) == "-splitval-specsall"

@@ -47,6 +47,7 @@ eval:
   precision: auto     # sampling: auto | bf16 | fp32 (the network only; rollouts and scores are fp32)
   device: auto        # where eval, plan and the classical methods run: auto (cuda where available; cpu for trainer.accelerator=cpu) | cpu | cuda
   splits: [train, val]
+  specs: solved       # solved: the first n_specs with a demonstration, from its start | all: the first n_specs, solved or not, from their own starts
   checkpoint: last    # the weights evaluated: last | best | epoch-NNNN (a snapshot, see trainer.snapshot_every_n_epochs)
 logger:
   wandb: offline      # online | offline | disabled

@@ -156,6 +156,23 @@ def content_settings(config: DataConfig) -> dict:
     return settings
 
 
+def sample_tasks(env, seed: int, ids: list[int]) -> tuple[list, list[np.random.Generator]]:
+    """The tasks of specifications ``ids`` of a dataset with ``seed`` (specification i from its
+    own stream ``default_rng([seed, i])``, template ``i % 4``) and those streams after sampling,
+    which the demonstration goes on drawing from."""
+    rngs = [np.random.default_rng([seed, i]) for i in ids]
+    return [env.sample_task(TEMPLATES[i % len(TEMPLATES)], r) for i, r in zip(ids, rngs)], rngs
+
+
+def own_starts(settings: dict, ids: list[int]) -> dict[int, np.ndarray]:
+    """Each specification's own initial state, rebuilt from a dataset's ``settings`` (its
+    manifest's: env and seed): {index: x0 (n,)}. It is the first start state the demonstration
+    solver tried, whether or not it solved the specification from there."""
+    env = envs.make(settings["env"])
+    tasks, _ = sample_tasks(env, settings["seed"], list(ids))
+    return {i: np.asarray(t.x0, dtype=np.float32) for i, t in zip(ids, tasks)}
+
+
 def generate_shard(config: DataConfig, index: int) -> Shard:
     """Sample and solve the specifications of shard ``index`` (one batched solve on
     ``config.device``; the solution comes to the CPU here, once, to be written)."""
@@ -163,8 +180,7 @@ def generate_shard(config: DataConfig, index: int) -> Shard:
     device = solver_device(config)
     first = index * config.shard_size
     ids = list(range(first, min(first + config.shard_size, config.n_specs)))
-    rngs = [np.random.default_rng([config.seed, i]) for i in ids]
-    tasks = [env.sample_task(TEMPLATES[i % len(TEMPLATES)], r) for i, r in zip(ids, rngs)]
+    tasks, rngs = sample_tasks(env, config.seed, ids)
     tasks, sol = env.demonstrate(tasks, rngs, config.solver_config(), functools.partial(solve, device=device))
     S, K = sol.robustness.shape
     feasible = env.feasible(sol.states.flatten(0, 1), sol.controls.flatten(0, 1)).view(S, K).cpu().numpy()
