@@ -222,15 +222,18 @@ def ood(rows: list[dict]) -> list[dict]:
 
 def all_specs(rows: list[dict]) -> list[dict]:
     """One record per (env, label, split) evaluated over every specification (``eval.specs=all``,
-    OOD-free): ``all``, its rate there, beside ``solved``, the same label's rate over the
-    specifications with a demonstration (the figures' protocol), each pooled over repeats."""
+    OOD-free): ``all``, its rate there, beside ``solved``, the rate over the specifications
+    with a demonstration (the figures' protocol) of the same runs where they have one, else of
+    the same label (a classical sweep of its own), each pooled over repeats."""
     rows = [r for r in most_samples(rows) if not r.get("ood") and r["metric"] == "satisfaction"]
     every = [r for r in rows if r.get("specs") == "all"]
     solved = _groups(solved_only(rows), lambda r: (r["env"], _scale(r), r["label"], r["split"]))
     out = []
     for key, group in _groups(every, lambda r: (r["env"], _scale(r), r["label"], r["split"])).items():
         first = min(group, key=row_key)
+        runs = {r["run_dir"] for r in group}
+        beside = [r for r in solved.get(key, []) if r["run_dir"] in runs] or solved.get(key, [])
         out.append({"env": key[0], "label": key[2], "split": key[3], "scale": key[1],
-                    **_rates(group, all=("satisfaction", None)), **_rates(solved.get(key, []), solved=("satisfaction", None)),
+                    **_rates(group, all=("satisfaction", None)), **_rates(beside, solved=("satisfaction", None)),
                     "_key": (env_key(key[0]), row_key(first), key[3] != "val")})
     return sorted(out, key=lambda r: r.pop("_key"))

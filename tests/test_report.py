@@ -716,23 +716,29 @@ def test_a_sweep_cell_is_labelled_by_the_grid_values_that_differ_in_its_env(tmp_
 def test_an_evaluation_over_all_specs_is_never_pooled_with_the_solved_ones(tmp_path) -> None:
     """``eval.specs=all`` scores other specifications from other starts: its own section, beside
     the same method's rate over the solved ones, and in no figure."""
+    from reports import views
+
     root = tmp_path / "home"
     classical_run(root, "grad", "panda", "grad", 0.9, 5.0)  # over the solved specs: 18 of 20
     settings = {"n_specs": N_SPECS, "samples": 16, "ode_steps": 10, "ood": 0, "refine_steps": 0,
                 "method": {"name": "grad", "inits": 64, "iterations": 50}, "specs": "all"}
     write_results(root / "compare" / "grad", "-splitval-specsall", settings, {"val": (0.6, 7.0)})  # 12 of 20
-    rows = gather(root).rows
+    classical_run(root, "grad-again", "panda", "grad", 0.5, 5.0)  # a repeat over the solved specs only
+    rows = [r for r in gather(root).rows if "again" not in r["run_dir"]]
     assert {(r["results_file"], r["specs"]) for r in rows} == {
         ("results-splitval.json", "solved"), ("results-splitval-specsall.json", "all")}
     built = build(root / "compare", tmp_path / "out", scenes=False)
     (main,) = [d for d in built.figures if d.name == "main_comparison"][0].records
-    assert (main["val"], main["val_n"], main["n_val"]) == (0.9, N_SPECS, 1)  # not (0.9 + 0.6) / 2 over 40
+    assert (main["val"], main["val_n"], main["n_val"]) == (0.7, 2 * N_SPECS, 2)  # the two solved; not the all-specs
     (record,) = built.all_specs
     assert (record["env"], record["label"], record["split"]) == ("panda", "grad", "val")
+    # beside it the same run's solved rate, not the label's pooled 0.7 over 40
     assert (record["all"], record["all_n"], record["solved"], record["solved_n"]) == (0.6, N_SPECS, 0.9, N_SPECS)
     assert record["all_ci"] == pytest.approx(wilson_by_hand(12, N_SPECS), abs=1e-9)
     text = built.report.read_text()
     assert "## Every specification, solved by the data generator or not" in text
     assert "| panda | grad | val | 0.600 [0.39, 0.78] | 20 | 0.900 [0.70, 0.97] | 20 |" in text
+    (other,) = views.all_specs([{**r, "run_dir": "/elsewhere"} if r["specs"] == "all" else r for r in gather(root).rows])
+    assert (other["solved"], other["solved_n"]) == (0.7, 2 * N_SPECS)  # no solved result of its own: the label's
     (root / "compare" / "grad" / "results-splitval-specsall.json").unlink()
     assert "Every specification" not in build(root / "compare", tmp_path / "none", scenes=False).report.read_text()
