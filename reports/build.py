@@ -162,8 +162,9 @@ ALL_SPECS = (
     "with a demonstration (`eval.specs=solved`), each from its best demonstration's start: the specifications and "
     "starts where the data generator's solver, gradient descent like Grad, succeeded. Here runs evaluated with "
     "`eval.specs=all` score the first specifications of a split whether solved or not, each from its own start "
-    "(the solver's first), beside the same method's rate over the solved ones; 95% Wilson intervals, n pooled over "
-    "repeats. The two are different specifications and starts, so they are not paired.")
+    "(the solver's first), beside the rate over the solved ones of the same runs (of the same method where those "
+    "runs have none: a classical sweep of its own); 95% Wilson intervals, n pooled over repeats. The two are "
+    "different specifications and starts, so they are not paired.")
 
 
 def render(built: Built, rows: list[dict]) -> str:
