@@ -40,7 +40,7 @@ class EvalSpec:
     formula: str
     template: int
     split: str
-    x0: np.ndarray  # (n,) initial state of the spec's first demonstration
+    x0: np.ndarray  # (n,) initial state: the spec's first demonstration's (eval.specs=all: its own start)
 
 
 def eval_specs(specs: dict, demos: dict, split: str, n: int, starts=None) -> list[EvalSpec]:
@@ -65,16 +65,26 @@ def eval_items(settings, manifest: dict, specs: dict, demos: dict, n: int | None
     by split, ``n`` (default ``eval.n_specs``) of each. ``eval.specs=solved``: those with a
     demonstration, from its initial state. ``all``: every specification, from its own initial
     state, rebuilt from the dataset's seed (:func:`ablate.data.generate.own_starts`) and
-    checked against the demonstrations that started there, so a classical planner is not
-    scored only where the data generator's solver (gradient descent, like Grad) succeeded."""
+    checked against the demonstrations that started there (those of the evaluated
+    specifications and of the first ``PROBES`` that have one, so the check is never empty),
+    so a classical planner is not scored only where the data generator's solver (gradient
+    descent, like Grad) succeeded."""
     from ablate.data.generate import own_starts
 
     def rebuilt(indices: list[int]) -> dict[int, np.ndarray]:
-        return checked_starts(own_starts(manifest["settings"], indices), demos)
+        probe = sorted(set(demos["spec_index"][demos["start"] == 0].tolist()))[:PROBES]
+        if not probe:
+            raise StartsMismatch("no demonstration of the dataset began at its task's own start, so rebuilt "
+                                 "initial states cannot be checked; use eval.specs=solved")
+        starts = checked_starts(own_starts(manifest["settings"], list(dict.fromkeys([*indices, *probe]))), demos)
+        return {i: starts[i] for i in indices}
 
     n = settings.n_specs if n is None else n
     starts = rebuilt if settings.get("specs", "solved") == "all" else None
     return [it for split in settings.splits for it in eval_specs(specs, demos, split, n, starts)]
+
+
+PROBES = 8  # specifications with a demonstration from their own start, rebuilt too as a check
 
 
 class StartsMismatch(ValueError):

@@ -60,6 +60,16 @@ def test_starts_from_other_sampling_code_are_refused(tiny_data) -> None:
     with pytest.raises(StartsMismatch):
         eval_items(settings("all"), other, specs, demos)
     assert set(own_starts(manifest["settings"], [0, 7])) == {0, 7}
+    # the evaluated specs' own demonstrations moved away: the probes still catch other code
+    val = np.isin(demos["spec_index"], [4, 9])
+    elsewhere = dict(demos, start=np.where(val, 1, demos["start"]).astype(demos["start"].dtype),
+                     x0=np.where(val[:, None], demos["x0"], demos["x0"] + np.float32(0.5)))
+    with pytest.raises(StartsMismatch):
+        eval_items(settings("all", splits=("val",)), manifest, specs, elsewhere)
+    assert len(eval_items(settings("all", splits=("val",)), manifest, specs, dict(demos, start=np.where(
+        val, 1, demos["start"]).astype(demos["start"].dtype)))) == 2  # the same, unmoved: accepted
+    with pytest.raises(StartsMismatch, match="no demonstration of the dataset began at its task's own start"):
+        eval_items(settings("all"), manifest, specs, dict(demos, start=demos["start"] + 1))
 
 
 def test_the_default_is_not_recorded_and_all_is() -> None:
