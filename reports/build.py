@@ -11,7 +11,8 @@ Output folder (default ``<runs root>/../report``)::
                          runs' logs/metrics.csv
     report.md            figures, their data as tables, the paired encoder comparison, the
                          paper's numbers beside ours, evaluations over every specification
-                         (eval.specs=all) beside the solved ones, and what is not run yet
+                         (eval.specs=all, figure all_specs) beside the solved ones, and what
+                         is not run yet
 
 Scales are never mixed: each figure is drawn from the runs of one scale (and the classical
 methods, which have none): ``scale`` where given (``ablate report --scale cpu``), else the
@@ -55,6 +56,14 @@ SECTIONS = {  # figure -> (title, what it shows, table of its records)
         "`ablate eval run=DIR checkpoint=epoch-NNNN`), train dashed (squares) and val solid (circles) with 95% Wilson error bars, the "
         "final weights at the run's last epoch; these evaluations appear in no other figure."),
         tables.satisfaction_curves_table),
+    "all_specs": ("Every specification, solved by the data generator or not", (
+        "Every figure above scores the specifications with a demonstration (`eval.specs=solved`), each from its "
+        "best demonstration's start: the specifications and starts where the data generator's solver, gradient "
+        "descent like Grad, succeeded. Here runs evaluated with `eval.specs=all` score the first specifications "
+        "of a split whether solved or not, each from its own start (the solver's first), beside the rate over the "
+        "solved ones of the same runs (of the same method where those runs have none: a classical sweep of its "
+        "own); 95% Wilson intervals, n pooled over repeats. The two are different specifications and starts, so "
+        "they are not paired."), tables.all_specs_table),
     "scenes": ("Example scenes", ("Val specifications of one trained run with their best planned trajectories "
                "(goals green, obstacles red; mazes: the executed path dashed black), from the run's "
                "`scenes*.json` (made by `ablate eval run=DIR scenes=8`; the report plans nothing)."),
@@ -76,7 +85,6 @@ class Built:
     scales: list[str] = field(default_factory=list)  # the scales under the root, largest first
     ode_pairs: list[dict] = field(default_factory=list)  # reports.paired.ode_steps records
     ood_pairs: list[dict] = field(default_factory=list)  # reports.paired.ood records
-    all_specs: list[dict] = field(default_factory=list)  # reports.views.all_specs records
 
 
 def default_root() -> Path:
@@ -111,12 +119,13 @@ def build(root: Path | None = None, out: Path | None = None, scenes_file: Path |
     folder = out / "figures"
     candidates = [scale] if scale else (present or [None])
     drawn = [at_largest_scale(draw, rows, folder, candidates) for draw in figures.FIGURES.values()]
+    drawn.append(at_largest_scale(figures.all_specs, gathered.rows, folder, candidates))  # its own protocol
     if scenes:
         drawn.append(figures.scenes(root, folder, scenes_file))
     else:
         drawn.append(Drawn("scenes", None, "not drawn (--no-scenes)"))
     built = Built(root, out, table, out / "report.md", drawn, len(gathered.files), gathered.problems,
-                  pairs, scale, present, ode_pairs, ood_pairs, views.all_specs(views.at_scale(gathered.rows, scale)))
+                  pairs, scale, present, ode_pairs, ood_pairs)
     write_text(built.report, render(built, rows))
     return built
 
@@ -155,16 +164,6 @@ OOD_PAIRED = (
     "pairs, the formula grown by the duplication and its meaning unchanged (also in [`paired_ood.csv`](paired_ood.csv)): "
     "diff = at k - at 0, with a 95% paired bootstrap interval (9999 resamples, seed 0); McNemar p: exact, two-sided, "
     "on the discordant pairs.")
-
-
-ALL_SPECS = (
-    "## Every specification, solved by the data generator or not\n\nEvery figure above scores the specifications "
-    "with a demonstration (`eval.specs=solved`), each from its best demonstration's start: the specifications and "
-    "starts where the data generator's solver, gradient descent like Grad, succeeded. Here runs evaluated with "
-    "`eval.specs=all` score the first specifications of a split whether solved or not, each from its own start "
-    "(the solver's first), beside the rate over the solved ones of the same runs (of the same method where those "
-    "runs have none: a classical sweep of its own); 95% Wilson intervals, n pooled over repeats. The two are "
-    "different specifications and starts, so they are not paired.")
 
 
 def render(built: Built, rows: list[dict]) -> str:
@@ -218,8 +217,6 @@ def render(built: Built, rows: list[dict]) -> str:
             parts.append(f"{ODE_PAIRED}\n\n{tables.ode_paired_table(built.ode_pairs)}")
         if d.name == "ood" and built.ood_pairs:
             parts.append(f"{OOD_PAIRED}\n\n{tables.ood_paired_table(built.ood_pairs)}")
-    if built.all_specs:
-        parts.append(f"{ALL_SPECS}\n\n{tables.all_specs_table(built.all_specs)}")
     parts.append("## Not yet run\n")
     missing = tables.missing_cells(headline)
     parts.append("Paper cells (env: method) without a val result here:\n\n"

@@ -475,6 +475,33 @@ def scenes(root: Path, out: Path, choice: Path | None = None) -> Drawn:
     return Drawn("scenes", save_figure(fig, out, "scenes"), records=records)
 
 
+def all_specs(rows: list[dict], out: Path) -> Drawn:
+    """Per env, each method's satisfaction over the specifications with a demonstration (its
+    best start) beside its satisfaction over every specification (its own start), with 95%
+    Wilson intervals and n (:func:`reports.views.all_specs`); ``rows``: every evaluation."""
+    records = views.all_specs(rows)
+    if not records:
+        return _skip("all_specs", "no eval.specs=all results (`ablate eval ... specs=all`)")
+    envs = _by_env(records)
+    most = max(len(v) for v in envs.values())
+    fig = Figure(figsize=(max(6.0, 2.0 + 0.9 * most), 3.0 * len(envs)))
+    axes = fig.subplots(len(envs), 1, squeeze=False)[:, 0]
+    for ax, (env, recs) in zip(axes, envs.items()):
+        x = np.arange(len(recs))
+        _rate_bars(ax, x - 0.2, recs, "solved", 0.38, "tab:blue", label="with a demonstration, its best start")
+        _rate_bars(ax, x + 0.2, recs, "all", 0.38, "tab:orange", label="every specification, its own start")
+        names = [r["label"] + ("" if r["split"] == "val" else f" ({r['split']})") for r in recs]
+        ax.set_xticks(x, names, rotation=30, ha="right", fontsize=7)
+        ax.set_ylabel("satisfaction (95% CI)")
+        ax.set_title(env, fontsize=9)
+        ax.grid(axis="y", alpha=0.25, lw=0.5)
+        ax.set_axisbelow(True)
+        ax.legend(fontsize=6.5, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
+    _scale_title(fig, rows)
+    fig.tight_layout()
+    return Drawn("all_specs", save_figure(fig, out, "all_specs"), records=records)
+
+
 FIGURES = {"main_comparison": main_comparison, "encoders": encoders, "templates": templates,
            "templates_bars": templates_bars, "ode_steps": ode_steps, "ood": ood,
            "learning_curves": learning_curves, "satisfaction_curves": satisfaction_curves}  # the data figures; scenes reads its own files

@@ -124,7 +124,7 @@ def classical_root(root):
 @pytest.fixture(scope="module")
 def synthetic(tmp_path_factory):
     """Several methods, two envs, three encoders, ODE steps 1..100, OOD k 0/1/3, a snapshot's
-    evaluation; one corrupt file."""
+    evaluation, an evaluation over every specification; one corrupt file."""
     root = classical_root(tmp_path_factory.mktemp("home"))
     steps = [("", 10, 0, {"train": (0.8, 0.5), "val": (0.6, 0.5)})]
     steps += [(f"-ode_steps{n}", n, 0, {"train": (0.5 + n / 250, 0.05 * n), "val": (0.3 + n / 500, 0.05 * n)})
@@ -146,6 +146,9 @@ def synthetic(tmp_path_factory):
     write_results(root / "runs" / "gcn-flow-linear-cpu-s0", "-~checkpoint~3depoch~2d0002-splittrain",  # a snapshot
                   {"n_specs": N_SPECS, "samples": 16, "ode_steps": 10, "ood": 0, "refine_steps": 0,
                    "checkpoint": "epoch-0002"}, {"train": (0.5, 0.5)})
+    write_results(root / "compare" / "grad", "-splitval-specsall",  # over every specification
+                  {"n_specs": N_SPECS, "samples": 16, "ode_steps": 10, "ood": 0, "refine_steps": 0, "specs": "all",
+                   "method": {"name": "grad", "inits": 64, "iterations": 50}}, {"val": (0.7, 0.3)})
     (root / "runs" / "broken").mkdir()
     (root / "runs" / "broken" / "results.json").write_text("{not json")
     return root
@@ -166,13 +169,15 @@ def find(rows, **where) -> list[dict]:
 
 def test_tidy_table_rows_columns_and_hand_checked_values(synthetic) -> None:
     g = gather(synthetic)
-    assert len(g.files) == 1 + 4 + 10 + 1 + 3 + 1 + 1 + 2  # broken + classical + learned files (gcn s0: a snapshot too)
+    assert len(g.files) == 1 + 5 + 10 + 1 + 3 + 1 + 1 + 2  # broken + classical (grad: all specs too) + learned (gcn s0: a snapshot too)
     assert len(g.problems) == 1 and "broken" in g.problems[0]
     assert all(list(r) == COLUMNS for r in g.rows)
     # 9 metrics per (file, split): 4 base, 4 templates, nodes_mean
-    n_splits = 4 + (7 * 2 + 2 + 1) + 2 + (2 + 2) + 2 + 2 + 2 * 2  # classical, gcn s0 (+ its snapshot), s1, gru, ddpm, ctg, dubins
+    n_splits = 5 + (7 * 2 + 2 + 1) + 2 + (2 + 2) + 2 + 2 + 2 * 2  # classical, gcn s0 (+ its snapshot), s1, gru, ddpm, ctg, dubins
     assert len(g.rows) == 9 * n_splits
-    (grad,) = find(g.rows, env="linear", method="grad", split="val", metric="satisfaction")
+    (grad,) = find(g.rows, env="linear", method="grad", split="val", metric="satisfaction", specs="solved")
+    (every,) = find(g.rows, env="linear", method="grad", split="val", metric="satisfaction", specs="all")
+    assert (every["value"], every["label"], every["results_file"]) == (0.7, "grad", "results-splitval-specsall.json")
     assert grad["value"] == 0.9 and grad["label"] == "grad" and grad["encoder"] == "" and grad["seed"] == 0
     assert grad["samples"] is None and grad["ode_steps"] is None and grad["ood"] == 0 and grad["n_specs"] == N_SPECS
     assert grad["results_file"] == "results-splitval.json" and grad["run_dir"].endswith("compare/grad")
@@ -374,12 +379,12 @@ OLD_COLUMNS = ["sweep", "cell", "label", "run_dir", "results_file", "method", "e
 
 def test_rate_rows_carry_their_counts_and_wilson_interval(synthetic) -> None:
     assert COLUMNS[:len(OLD_COLUMNS)] == OLD_COLUMNS  # the old columns first, in their order
-    assert COLUMNS[len(OLD_COLUMNS):] == ["successes", "trials", "ci_low", "ci_high", "checkpoint"]
+    assert COLUMNS[len(OLD_COLUMNS):] == ["successes", "trials", "ci_low", "ci_high", "checkpoint", "specs"]
     rows = gather(synthetic).rows
-    (grad,) = find(rows, env="linear", method="grad", split="val", metric="satisfaction")
+    (grad,) = find(rows, env="linear", method="grad", split="val", metric="satisfaction", specs="solved")
     assert (grad["successes"], grad["trials"]) == (18, 20)
     assert (grad["ci_low"], grad["ci_high"]) == pytest.approx(wilson_by_hand(18, 20))
-    (predicted,) = find(rows, env="linear", method="grad", metric="satisfaction_predicted_states")
+    (predicted,) = find(rows, env="linear", method="grad", metric="satisfaction_predicted_states", specs="solved")
     assert (predicted["successes"], predicted["trials"]) == (9, 20)
     (partial,) = find(rows, env="linear", encoder="gru", split="train", ood=0, metric="template_partial")
     assert (partial["successes"], partial["trials"]) == (4, 5)  # the template's specs, from the eval csv
@@ -730,7 +735,9 @@ def test_an_evaluation_over_all_specs_is_never_pooled_with_the_solved_ones(tmp_p
     built = build(root / "compare", tmp_path / "out", scenes=False)
     (main,) = [d for d in built.figures if d.name == "main_comparison"][0].records
     assert (main["val"], main["val_n"], main["n_val"]) == (0.7, 2 * N_SPECS, 2)  # the two solved; not the all-specs
-    (record,) = built.all_specs
+    drawn = [d for d in built.figures if d.name == "all_specs"][0]
+    assert all(path.exists() for path in drawn.paths)
+    (record,) = drawn.records
     assert (record["env"], record["label"], record["split"]) == ("panda", "grad", "val")
     # beside it the same run's solved rate, not the label's pooled 0.7 over 40
     assert (record["all"], record["all_n"], record["solved"], record["solved_n"]) == (0.6, N_SPECS, 0.9, N_SPECS)
@@ -741,4 +748,5 @@ def test_an_evaluation_over_all_specs_is_never_pooled_with_the_solved_ones(tmp_p
     (other,) = views.all_specs([{**r, "run_dir": "/elsewhere"} if r["specs"] == "all" else r for r in gather(root).rows])
     assert (other["solved"], other["solved_n"]) == (0.7, 2 * N_SPECS)  # no solved result of its own: the label's
     (root / "compare" / "grad" / "results-splitval-specsall.json").unlink()
-    assert "Every specification" not in build(root / "compare", tmp_path / "none", scenes=False).report.read_text()
+    text = build(root / "compare", tmp_path / "none", scenes=False).report.read_text()
+    assert "*Not drawn: no eval.specs=all results" in text
