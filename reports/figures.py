@@ -221,14 +221,17 @@ def templates_bars(rows: list[dict], out: Path) -> Drawn:
                            clip_on=False)
         ax.set_xticks(x, [ROMAN[t] for t in views.TEMPLATES], fontsize=8)
         ax.set_xlim(-0.5, len(views.TEMPLATES) - 0.5)
-        ax.set_ylabel("val satisfaction (95% CI)")
-        ax.set_title(env, fontsize=9)
-        ax.grid(axis="y", alpha=0.25, lw=0.5)
-        ax.set_axisbelow(True)
-        ax.legend(fontsize=6.5, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
-    _scale_title(fig, rows)
-    fig.tight_layout()
-    return Drawn("templates_bars", save_figure(fig, out, "templates_bars"), records=records)
+        _bar_panel(ax, env, "val satisfaction (95% CI)")
+    return _finish_panels(fig, axes, len(axes), rows, out, "templates_bars", records)
+
+
+def _bar_panel(ax, env: str, ylabel: str) -> None:
+    """Label, title, grid and legend (outside, right) of one env's panel of bars."""
+    ax.set_ylabel(ylabel)
+    ax.set_title(env, fontsize=9)
+    ax.grid(axis="y", alpha=0.25, lw=0.5)
+    ax.set_axisbelow(True)
+    ax.legend(fontsize=6.5, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
 
 
 def _run_panels(n: int) -> tuple[Figure, list]:
@@ -492,14 +495,8 @@ def all_specs(rows: list[dict], out: Path) -> Drawn:
         _rate_bars(ax, x + 0.2, recs, "all", 0.38, "tab:orange", label="every specification, its own start")
         names = [r["label"] + ("" if r["split"] == "val" else f" ({r['split']})") for r in recs]
         ax.set_xticks(x, names, rotation=30, ha="right", fontsize=7)
-        ax.set_ylabel("satisfaction (95% CI)")
-        ax.set_title(env, fontsize=9)
-        ax.grid(axis="y", alpha=0.25, lw=0.5)
-        ax.set_axisbelow(True)
-        ax.legend(fontsize=6.5, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
-    _scale_title(fig, rows)
-    fig.tight_layout()
-    return Drawn("all_specs", save_figure(fig, out, "all_specs"), records=records)
+        _bar_panel(ax, env, "satisfaction (95% CI)")
+    return _finish_panels(fig, axes, len(axes), rows, out, "all_specs", records)
 
 
 FIGURES = {"main_comparison": main_comparison, "encoders": encoders, "templates": templates,
