@@ -72,16 +72,18 @@ def eval_items(settings, manifest: dict, specs: dict, demos: dict, n: int | None
     from ablate.data.generate import own_starts
 
     def rebuilt(indices: list[int]) -> dict[int, np.ndarray]:
-        probe = sorted(set(demos["spec_index"][demos["start"] == 0].tolist()))[:PROBES]
-        if not probe:
+        return checked_starts(own_starts(manifest["settings"], indices), demos)
+
+    every = settings.get("specs", "solved") == "all"
+    if every:  # once, before any split: the probes, so the check never rests on the evaluated specs alone
+        probes = np.unique(demos["spec_index"][demos["start"] == 0])[:PROBES].tolist()
+        if not probes:
             raise StartsMismatch("no demonstration of the dataset began at its task's own start, so rebuilt "
                                  "initial states cannot be checked; use eval.specs=solved")
-        starts = checked_starts(own_starts(manifest["settings"], list(dict.fromkeys([*indices, *probe]))), demos)
-        return {i: starts[i] for i in indices}
-
+        rebuilt(probes)
     n = settings.n_specs if n is None else n
-    starts = rebuilt if settings.get("specs", "solved") == "all" else None
-    return [it for split in settings.splits for it in eval_specs(specs, demos, split, n, starts)]
+    return [it for split in settings.splits
+            for it in eval_specs(specs, demos, split, n, rebuilt if every else None)]
 
 
 PROBES = 8  # specifications with a demonstration from their own start, rebuilt too as a check
@@ -95,9 +97,10 @@ def checked_starts(starts: dict[int, np.ndarray], demos: dict) -> dict[int, np.n
     """``starts`` unchanged, after checking them against every demonstration of theirs that
     began at the task's own start (``start`` 0); a dataset made by other task-sampling code
     is refused, never evaluated from states it did not have."""
-    for row in np.flatnonzero(demos["start"] == 0):
+    mine = np.fromiter(starts, dtype=np.int64, count=len(starts))
+    for row in np.flatnonzero((demos["start"] == 0) & np.isin(demos["spec_index"], mine)):
         index = int(demos["spec_index"][row])
-        if index in starts and not np.allclose(starts[index], demos["x0"][row], atol=1e-5):
+        if not np.allclose(starts[index], demos["x0"][row], atol=1e-5):
             raise StartsMismatch(f"specification {index}: its rebuilt initial state {starts[index].tolist()} is "
                                  f"not the dataset's {demos['x0'][row].tolist()}; the dataset was made by other "
                                  "task-sampling code, so eval.specs=all cannot rebuild its states (regenerate "

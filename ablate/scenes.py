@@ -91,7 +91,8 @@ def write_scenes(folder: Path, n: int, overrides: list[str] = (), show: int = SH
     cfg, planner, env = load_run(folder, ["split=val", *overrides])  # a split= among the overrides wins
     items = eval_items(cfg.eval, *load_dataset(dataset_root(cfg)), n=n)[:n]
     if not items:
-        raise ValueError(f"{dataset_root(cfg)}: no {'/'.join(cfg.eval.splits)} specification with a demonstration")
+        raise ValueError(f"{dataset_root(cfg)}: no {'/'.join(cfg.eval.splits)} specification to plan "
+                         f"(eval.specs={cfg.eval.specs}: {'any' if cfg.eval.specs == 'all' else 'one with a demonstration'})")
     method = learned_method(cfg, planner, env)
     scenes = plan_scenes(method, env, items, cfg.eval.ood, cfg.seed, show)
     path = scenes_path(folder, overrides)
