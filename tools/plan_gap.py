@@ -3,8 +3,8 @@ specifications of a trained run, sample as ``ablate eval`` does, take the plan i
 execute (best predicted-states robustness), execute it, and print per specification and in
 median: the planned path's longest step and the demonstrations' (the simulator caps the speed),
 the share of planned positions inside wall cells, the mismatch between the planned velocities
-and the planned positions' differences, the tracking error of the execution, and both
-robustness values.
+and the planned positions' differences (PointMaze; AntMaze stores no velocities), the
+tracking error of the execution, and both robustness values.
 
     python tools/plan_gap.py RUN [--specs 16] [--samples 256] [--ode-steps 10] [--split val]
 """
@@ -56,16 +56,17 @@ def main() -> None:
         plan = predicted[ranked.best]
         xy = plan[:, :2].numpy()
         step = np.linalg.norm(np.diff(xy, axis=0), axis=-1)
-        velocity_gap = np.linalg.norm(np.diff(xy, axis=0) / env.dt - plan[:-1, 2:4].numpy(), axis=-1)
         rows.append({
             "spec": item.index, "template": item.template,
             "rho_plan": ranked.rho[ranked.best].item(),
             "rho_exec": rho_exec,
             "longest_step": float(step.max()), "in_walls": in_walls(env, xy),
-            "velocity_gap": float(np.median(velocity_gap)),
             "track_error": float(np.linalg.norm(executed[:, :2].numpy() - xy, axis=-1).mean()),
             "start_error": float(np.linalg.norm(xy[0] - item.x0[:2])),
         })
+        if plan.shape[1] >= 4:  # PointMaze stores vx, vy; AntMaze stores xy only
+            gap = np.linalg.norm(np.diff(xy, axis=0) / env.dt - plan[:-1, 2:4].numpy(), axis=-1)
+            rows[-1]["velocity_gap"] = float(np.median(gap))
         print("  ".join(f"{k} {v:.3f}" if isinstance(v, float) else f"{k} {v}" for k, v in rows[-1].items()),
               flush=True)
     print("median: " + "  ".join(f"{k} {statistics.median(r[k] for r in rows):.3f}" for k in rows[0]
