@@ -33,7 +33,8 @@ from reports.io import write_csv, write_text
 SECTIONS = {  # figure -> (title, what it shows, table of its records)
     "main_comparison": ("Main comparison", ("Val satisfaction and median runtime per specification, per "
                         "environment and method (paper Fig. 2), satisfaction with its 95% Wilson interval and n (the "
-                        "specifications evaluated, over repeats) on each bar; red ticks: the paper's numbers."),
+                        "specifications evaluated, over repeats) on each bar; red ticks: the paper's numbers; "
+                        "hollow red circles: the paper's number for the method a run on another network stands in for."),
                         tables.main_table),
     "encoders": ("Encoders", ("Train vs val satisfaction per encoder, grouped by backbone, with 95% Wilson "
                  "intervals and n on each bar."), tables.encoders_table),

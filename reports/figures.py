@@ -101,9 +101,33 @@ def _env_panels(records: list[dict]) -> tuple[Figure, list]:
     return fig, list(zip(axes, envs.items()))
 
 
+def paper_ticks(recs: list[dict], which: int) -> tuple[list[tuple[int, float]], list[tuple[int, float]]]:
+    """The paper's numbers beside bars ``recs`` (``which``: 0 satisfaction, 1 seconds):
+    ([(bar, value)] where the run is the paper's method, [(bar, value)] where it stands in
+    for it on another network, e.g. the MLP planner for TeLoGraF's U-Net)."""
+    own = [(i, r["paper"][which]) for i, r in enumerate(recs) if r.get("paper")]
+    other = [(i, r["paper_variant_cell"][which]) for i, r in enumerate(recs)
+             if not r.get("paper") and r.get("paper_variant_cell")]
+    return own, other
+
+
+def _paper_ticks(ax, recs: list[dict], which: int) -> list[float]:
+    """Draw :func:`paper_ticks` (solid: the same method; hollow: on the paper's network, not
+    ours) and a legend; -> the values drawn."""
+    own, other = paper_ticks(recs, which)
+    if own:
+        ax.scatter(*zip(*own), marker="_", s=300, linewidths=2, color=PAPER, label="paper (GPU)", zorder=3)
+    if other:
+        ax.scatter(*zip(*other), marker="o", s=40, facecolors="none", edgecolors=PAPER, linewidths=1.5,
+                   label="paper (GPU, its U-Net)", zorder=3)
+    if (own or other) and which == 0:
+        ax.legend(fontsize=7, loc="upper right")
+    return [v for _, v in own + other]
+
+
 def main_comparison(rows: list[dict], out: Path) -> Drawn:
     """Per env: val satisfaction and median seconds per spec (log scale), one bar per label;
-    the paper's numbers as black ticks."""
+    the paper's numbers as red ticks, hollow circles where our run is on another network."""
     records = [r for r in views.main(rows) if r["val"] is not None]
     if not records:
         return _skip("main_comparison", "no OOD-free val results")
@@ -115,27 +139,23 @@ def main_comparison(rows: list[dict], out: Path) -> Drawn:
         x = np.arange(len(recs))
         labels = [r["label"] for r in recs]
         _rate_bars(ax_sat, x, recs, "val", 0.8, "tab:blue")
-        paper = [(i, r["paper"][0]) for i, r in enumerate(recs) if r["paper"]]
-        if paper:
-            ax_sat.scatter(*zip(*paper), marker="_", s=300, linewidths=2, color=PAPER, label="paper (GPU)", zorder=3)
-            ax_sat.legend(fontsize=7, loc="upper right")
+        _paper_ticks(ax_sat, recs, 0)
         ax_sat.set_ylabel("val satisfaction (95% CI)")
         seconds = [r["seconds_median"] or np.nan for r in recs]
         ax_sec.bar(x, seconds, color="tab:orange")
         for xi, r, sec in zip(x, recs, seconds):
             if r.get("val_n") and not np.isnan(sec):
                 ax_sec.text(xi, sec * 1.08, f"n={r['val_n']}", ha="center", va="bottom", fontsize=6.5)
-        paper = [(i, r["paper"][1]) for i, r in enumerate(recs) if r["paper"]]
-        if paper:
-            ax_sec.scatter(*zip(*paper), marker="_", s=300, linewidths=2, color=PAPER, label="paper (GPU)", zorder=3)
+        paper = _paper_ticks(ax_sec, recs, 1)
         ax_sec.set_yscale("log")
-        shown = [v for v in seconds + [p for _, p in paper] if v and not np.isnan(v)]
+        shown = [v for v in seconds + paper if v and not np.isnan(v)]
         if shown:  # room above the tallest bar for its n
             ax_sec.set_ylim(min(shown) / 2, max(shown) * 2.5)
         ax_sec.set_ylabel("median s / spec")
         for ax in (ax_sat, ax_sec):
             ax.set_title(env, fontsize=9)
             ax.set_xticks(x, labels, rotation=40, ha="right", fontsize=7)
+            ax.set_xlim(-0.6, max(len(recs), 4) - 0.4)  # a panel of one bar keeps a bar's width
     _scale_title(fig, rows)
     fig.tight_layout()
     return Drawn("main_comparison", save_figure(fig, out, "main_comparison"), records=records)

@@ -234,6 +234,16 @@ def test_a_run_on_another_network_fills_a_paper_column_only_where_no_u_net_run_d
     missing = tables.missing_cells(records)
     assert "Linear: TeLoGraF (paper 0.49 / 1.4 s; only on another network: flow-mlp)" in missing
     assert "Dubins: TeLoGraF (paper 0.46 / 1.25 s)" in missing and not any("Linear: Fast" in m for m in missing)
+    # the main figure: a solid tick over the U-Net run, a hollow one over each MLP run (the column it stands in for)
+    by_label = {(r["env"], r["label"]): i for i, r in enumerate(records)}
+    mlp = [("linear", "gcn+flow-mlp (10 steps)"), ("linear", "gcn+flow-mlp (100 steps)"),
+           ("dubins", "gcn+flow-mlp (10 steps)")]
+    own, other = figures.paper_ticks(records, 0)
+    assert own == [(by_label["linear", "gcn+flow (10 steps)"], 0.51)]
+    assert dict(other) == {by_label[k]: v for k, v in zip(mlp, (0.51, 0.49, 0.46))}
+    own, other = figures.paper_ticks(records, 1)  # seconds, over the same bars
+    assert own == [(by_label["linear", "gcn+flow (10 steps)"], 0.15)]
+    assert dict(other) == {by_label[k]: v for k, v in zip(mlp, (0.15, 1.4, 0.2))}
 
 
 def test_table_csv_reads_back_as_the_gathered_rows(synthetic, reported) -> None:
