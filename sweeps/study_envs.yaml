@@ -27,8 +27,8 @@ grid:
     grad: [method=grad]
     grad_lite: [method=grad_lite]
     cem: [method=cem]
-# AntMaze: 1,536 specifications, what one session's two free cores generate in about 30
-# minutes (0.85 specs/s) beside nothing else, since a session's unfinished work is lost
+# AntMaze: 1,536 specifications, what two free cores generated in 25 minutes (1.0 specs/s),
+# sized to finish within one session, since a session's unfinished work is lost
 # (an earlier 4,000-specification start was lost at 28 of 63 shards; docs/study.md)
 zip: [[env, data.n_specs]]
 exclude:
