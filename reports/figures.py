@@ -24,7 +24,7 @@ from matplotlib.figure import Figure
 
 from reports import curves, views
 from reports.io import save_figure
-from reports.paper import ODE_STEPS
+from reports.paper import ODE_STEPS, paper_cell
 
 PAPER = "tab:red"  # the paper's numbers
 ROMAN = {"single": "I single", "multi": "II multi", "sequential": "III sequential", "partial": "IV partial"}
@@ -106,8 +106,8 @@ def paper_ticks(recs: list[dict], which: int) -> tuple[list[tuple[int, float]], 
     ([(bar, value)] where the run is the paper's method, [(bar, value)] where it stands in
     for it on another network, e.g. the MLP planner for TeLoGraF's U-Net)."""
     own = [(i, r["paper"][which]) for i, r in enumerate(recs) if r.get("paper")]
-    other = [(i, r["paper_variant_cell"][which]) for i, r in enumerate(recs)
-             if not r.get("paper") and r.get("paper_variant_cell")]
+    variant = [paper_cell(r["env"], r.get("paper_variant")) if not r.get("paper") else None for r in recs]
+    other = [(i, cell[which]) for i, cell in enumerate(variant) if cell]
     return own, other
 
 

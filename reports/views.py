@@ -133,9 +133,7 @@ def _rates(rows: list[dict], **names: tuple) -> dict:
 
 def main(rows: list[dict]) -> list[dict]:
     """One record per (env, label): val/train satisfaction, val median seconds per spec, the
-    number of val results files averaged, and the paper's (satisfaction, seconds) if it has the cell
-    (``paper``), or, for a run on another network, of the column it stands in for
-    (``paper_variant_cell``)."""
+    number of val results files averaged, and the paper's (satisfaction, seconds) if it has the cell."""
     out = []
     for (env, _, label), group in _groups(headline(rows), lambda r: (r["env"], _scale(r), r["label"])).items():
         first = min(group, key=row_key)
@@ -145,7 +143,6 @@ def main(rows: list[dict]) -> list[dict]:
             "ode_steps": first["ode_steps"], "refine_steps": first["refine_steps"], "paper_method": paper,
             "paper_variant": paper_variant(first),
             "paper": paper_cell(env, paper), "scale": first.get("scale") or "",
-            "paper_variant_cell": paper_cell(env, paper_variant(first)),
             **_rates(group, val=("satisfaction", "val"), train=("satisfaction", "train"),
                      val_predicted=("satisfaction_predicted_states", "val")),
             "seconds_median": _mean(group, "seconds_median", "val"),
