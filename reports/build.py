@@ -5,6 +5,7 @@ Output folder (default ``<runs root>/../report``)::
     table.csv            the tidy table (reports.gather.COLUMNS), every scale; table.parquet too
                          with pyarrow
     paired.csv           the paired encoder comparison (reports.paired.COLUMNS)
+    paired_methods.csv   every method of an env against gcn + flow, paired (reports.paired_methods.COLUMNS)
     paired_ode_steps.csv each ODE step count against its series' most, paired (reports.paired.ODE_COLUMNS)
     paired_ood.csv       each OOD k against its series' k = 0, paired (reports.paired.OOD_COLUMNS)
     figures/<name>.pdf   and .png, one per figure (reports.figures), learning_curves from the
@@ -25,7 +26,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ablate.naming import ablate_home
-from reports import figures, paired, tables, views
+from reports import figures, paired, paired_methods, tables, views
 from reports.figures import Drawn
 from reports.gather import gather, write_table
 from reports.io import write_csv, write_text
@@ -86,6 +87,7 @@ class Built:
     scales: list[str] = field(default_factory=list)  # the scales under the root, largest first
     ode_pairs: list[dict] = field(default_factory=list)  # reports.paired.ode_steps records
     ood_pairs: list[dict] = field(default_factory=list)  # reports.paired.ood records
+    method_pairs: list[dict] = field(default_factory=list)  # reports.paired_methods records
 
 
 def default_root() -> Path:
@@ -117,6 +119,8 @@ def build(root: Path | None = None, out: Path | None = None, scenes_file: Path |
     table.append(write_csv(out / "paired_ode_steps.csv", paired.ODE_COLUMNS, ode_pairs))
     ood_pairs = paired.ood(views.at_scale(rows, scale))
     table.append(write_csv(out / "paired_ood.csv", paired.OOD_COLUMNS, ood_pairs))
+    method_pairs = paired_methods.methods(views.at_scale(rows, scale))
+    table.append(write_csv(out / "paired_methods.csv", paired_methods.COLUMNS, method_pairs))
     folder = out / "figures"
     candidates = [scale] if scale else (present or [None])
     drawn = [at_largest_scale(draw, rows, folder, candidates) for draw in figures.FIGURES.values()]
@@ -126,7 +130,7 @@ def build(root: Path | None = None, out: Path | None = None, scenes_file: Path |
     else:
         drawn.append(Drawn("scenes", None, "not drawn (--no-scenes)"))
     built = Built(root, out, table, out / "report.md", drawn, len(gathered.files), gathered.problems,
-                  pairs, scale, present, ode_pairs, ood_pairs)
+                  pairs, scale, present, ode_pairs, ood_pairs, method_pairs)
     write_text(built.report, render(built, rows))
     return built
 
@@ -158,6 +162,15 @@ ODE_PAIRED = (
     "(seed, specification) pairs (also in [`paired_ode_steps.csv`](paired_ode_steps.csv)): diff = these steps - "
     "the most, with a 95% paired bootstrap interval (9999 resamples, seed 0); McNemar p: exact, two-sided, on the "
     "discordant pairs.")
+
+
+METHODS_PAIRED = (
+    "### Paired against gcn + flow\n\nEvery method of an env against GCN + flow matching at 10 ODE steps (the "
+    "paper's TeLoGraF; of several such runs, the label with the most seeds) on the same (seed, specification) "
+    "pairs of the same dataset (also in [`paired_methods.csv`](paired_methods.csv)); a classical method, "
+    "which has no scale, is paired with the reference of each scale. Diff = the method - gcn + flow, with a "
+    "95% paired bootstrap interval (9999 resamples, seed 0); McNemar p: exact, two-sided, on the discordant "
+    "pairs.")
 
 
 OOD_PAIRED = (
@@ -212,6 +225,8 @@ def render(built: Built, rows: list[dict]) -> str:
                          "trains) fill a column only where no run on the U-Net does, named by their label and "
                          "method: they are not the paper's model either.\n\n"
                          f"{tables.paper_matrix(d.records)}")
+            if built.method_pairs:
+                parts.append(f"{METHODS_PAIRED}\n\n{tables.methods_paired_table(built.method_pairs)}")
         if d.name == "encoders":
             parts.append(paired_section(built))
         if d.name == "ode_steps" and built.ode_pairs:

@@ -132,6 +132,16 @@ def paired_table(records: list[dict]) -> str:
                       _p(r["p_mcnemar"])] for r in records])
 
 
+def methods_paired_table(records: list[dict]) -> str:
+    """Every method of an env against gcn + flow (:mod:`reports.paired_methods`)."""
+    return markdown(["scale", "env", "split", "method", "ODE steps", "vs", "seeds", "n pairs", "rate [95% CI]",
+                     "gcn + flow rate", "diff [95% CI]", "discordant (gcn + flow only / method only)", "McNemar p"],
+                    [[r["scale"] or "–", r["env"], r["split"], r["label"], fmt(r["ode_steps"], "d"),
+                      r["reference_label"], r["seeds"], r["n_pairs"], _paired_rate(r), fmt(r["reference_rate"]),
+                      _diff(r), f"{r['only_reference']} / {r['only_method']}", _p(r["p_mcnemar"])]
+                     for r in records])
+
+
 def ode_paired_table(records: list[dict]) -> str:
     """Each ODE step count against its series' most (:func:`reports.paired.ode_steps`)."""
     return markdown(["scale", "env", "method", "split", "ODE steps", "vs", "seeds", "n pairs", "rate [95% CI]",
