@@ -11,7 +11,7 @@ name: study-envs
 fixed: [scale=study, encoder.hidden=64, encoder.out_dim=64, logger.wandb=disabled]
 grid:
   env: [linear, dubins, pointmaze, antmaze, panda]
-  data.n_specs: [10000, 10000, 10000, 1536, 4000]
+  data.n_specs: [10000, 10000, 10000, 4000, 4000]
   method:
     telograf: [encoder=gcn, backbone=flow]
     # the mazes' 512 steps: the MLP did not learn them (docs/study.md); the U-Net of width 8
@@ -27,9 +27,8 @@ grid:
     grad: [method=grad]
     grad_lite: [method=grad_lite]
     cem: [method=cem]
-# AntMaze: 1,536 specifications, what two free cores generated in 25 minutes (1.0 specs/s),
-# sized to finish within one session, since a session's unfinished work is lost
-# (an earlier 4,000-specification start was lost at 28 of 63 shards; docs/study.md)
+# AntMaze: 4,000 specifications, about 80 minutes of two free cores (0.8 specs/s; resumable by
+# shard); its first cell had 1,536, which overfit them (docs/study.md)
 zip: [[env, data.n_specs]]
 exclude:
   # Linear's learned planners are the encoder study's (sweeps/study_encoders.yaml): only the

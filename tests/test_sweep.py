@@ -111,7 +111,7 @@ def test_every_shipped_sweep_file_expands(capsys) -> None:
     assert linear == ["cem", "ctg", "grad", "grad_lite", "ltldog", "telograd"]  # telograf: the encoder study's
     baselines = {c.values["env"] for c in envs if c.values["method"] in ("telograd", "ctg", "ltldog")}
     assert baselines == {"linear", "dubins", "panda"}
-    assert "data.n_specs=1536" in learned["antmaze"] and all("scale=study" in o for o in learned.values())
+    assert "data.n_specs=4000" in learned["antmaze"] and all("scale=study" in o for o in learned.values())
     mazes = {(c.values["env"], c.values["method"]) for c in envs if c.values["env"] in ("pointmaze", "antmaze")}
     assert mazes == {(e, m) for e in ("pointmaze", "antmaze") for m in ("telograf", "telograf_unet")}
     unet = [c.overrides for c in envs if c.values["method"] == "telograf_unet"]
