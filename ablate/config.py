@@ -66,6 +66,7 @@ def to_dict(config) -> dict:
 
 CONFIG_DIR = Path(__file__).parent / "configs"
 GROUPS = ("encoder", "backbone", "env")
+PRESETS = ("scale", "protocol")  # preset files: scale first, protocol after the groups
 
 
 def _choices(group: str) -> list[str]:
@@ -93,7 +94,7 @@ def compose(overrides: Sequence[str] = ()) -> DictConfig:
             raise ConfigError(f"expected key=value, got {item!r}")
         pairs.append(item.split("=", 1))
     cfg = _load(CONFIG_DIR / "base.yaml")
-    chosen = {k: v for k, v in pairs if k in GROUPS or k == "scale"}
+    chosen = {k: v for k, v in pairs if k in GROUPS or k in PRESETS}
     scale = chosen.get("scale", cfg.scale)
     if scale not in _choices("scale"):
         raise ConfigError(f"unknown scale {scale!r}; choose one of {_choices('scale')}")
@@ -104,6 +105,7 @@ def compose(overrides: Sequence[str] = ()) -> DictConfig:
             raise ConfigError(f"unknown {group} {name!r}; choose one of {_choices(group)}")
         cfg[group] = _load(CONFIG_DIR / group / f"{name}.yaml")
     OmegaConf.set_struct(cfg, True)
+    cfg = apply_protocol(cfg, chosen.get("protocol", cfg.protocol))
     dotted = [(k, v) for k, v in pairs if k not in chosen]
     valid = _all_keys(cfg)
     for key, _ in dotted:
@@ -118,6 +120,26 @@ def compose(overrides: Sequence[str] = ()) -> DictConfig:
         raise ConfigError(f"model.net={merged.model.net}: unknown network; choose one of {sorted(NETWORKS)}")
     config_rules.check(merged)
     return merged
+
+
+def apply_protocol(cfg: DictConfig, name: str) -> DictConfig:
+    """``cfg`` (struct) with ``configs/protocol/<name>.yaml`` merged: its ``all`` section, then
+    ``encoder.<encoder.name>`` and ``env.<env.name>``. A key the config does not have is an
+    error naming the protocol file."""
+    if name not in _choices("protocol"):
+        raise ConfigError(f"unknown protocol {name!r}; choose one of {_choices('protocol')}")
+    path = CONFIG_DIR / "protocol" / f"{name}.yaml"
+    preset = _load(path)
+    parts = [preset.get("all") or {}, (preset.get("encoder") or {}).get(cfg.encoder.name) or {},
+             (preset.get("env") or {}).get(cfg.env.name) or {}]
+    parts[1] = {"encoder": parts[1]} if parts[1] else {}
+    parts[2] = OmegaConf.to_container(parts[2]) if parts[2] else {}
+    try:
+        cfg = OmegaConf.merge(cfg, *parts, {"protocol": name})
+    except OmegaConfBaseException as exc:
+        raise ConfigError(f"{path}: {first_line(exc)}") from None
+    OmegaConf.set_struct(cfg, True)
+    return cfg
 
 
 def parse_value(key: str, text: str) -> DictConfig:

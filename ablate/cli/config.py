@@ -14,7 +14,7 @@ from omegaconf import DictConfig, ListConfig, OmegaConf
 
 from ablate.config import CONFIG_DIR, GROUPS, ConfigError
 
-CHOOSABLE = (*GROUPS, "scale", "model.net")  # what ablate config GROUP lists
+CHOOSABLE = (*GROUPS, "scale", "protocol", "model.net")  # what ablate config GROUP lists
 KEY_LINE = re.compile(r"^(?P<indent> *)(?P<key>[A-Za-z_][\w.-]*):(?P<rest>.*)$")
 
 
@@ -101,7 +101,7 @@ def allowed(key: str) -> str:
     group = key.split(".", 1)[0]
     if key == f"{group}.name" and group in GROUPS:
         return "one of " + ", ".join(choices(group))
-    if key in ("scale", "model.net"):
+    if key in ("scale", "protocol", "model.net"):
         return "one of " + ", ".join(choices(key))
     return RULES[key][1] if key in RULES else ""
 

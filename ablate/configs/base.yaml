@@ -4,6 +4,7 @@ seed: 0
 scale: cpu            # preset applied first: cpu (small, minutes on a laptop), study (the encoder study, hours) or paper
 encoder: gcn          # group: gcn | gat | gin | graph_transformer | gru | transformer | treelstm | lm | goal
 backbone: flow        # group: flow | ddpm | ctg | ltldog
+protocol: strict      # preset applied after the groups: strict (this project's: canonical operand order, exact executed score) | paper (the reference code's: configs/protocol/paper.yaml)
 env: linear           # group: linear | dubins | pointmaze | antmaze | panda (mazes: pip install -e ".[maze]"; panda: ".[panda]")
 data:
   path: ""            # a dataset folder; empty: build/find the one these settings describe
