@@ -21,9 +21,12 @@ from pathlib import Path
 import torch
 from omegaconf import DictConfig, OmegaConf
 
+from ablate import folder_lock
 from ablate.config_rules import first_line
 from ablate.data.shards import write_text
 
+LOCK = ".ablate-run.lock"  # held (flock) by the one process writing the run: ablate fit, or an ablate eval of it
+MARKER = "ablate-run.json"  # written by ablate fit alone: what makes a folder a run that overwrite may clear
 USED = ("config.yaml", "checkpoints", "results.json", "logs", "eval.csv", "cell.json")  # cell.json: a sweep cell
 SAME_MODEL = ("encoder", "backbone", "model", "env", "data.n_specs", "data.demos_per_spec", "data.seed")
 RANK_VARIABLES = ("RANK", "LOCAL_RANK", "SLURM_PROCID", "NODE_RANK")
@@ -47,6 +50,12 @@ def process_rank() -> int:
     """This process's local rank among Lightning's DDP processes (0 outside DDP)."""
     rank = os.environ.get("LOCAL_RANK", "0").strip()
     return int(rank) if rank.isdigit() else 0
+
+
+def holder(folder: Path) -> dict | None:
+    """The live process writing the run folder now (its pid, host, command, since), else None
+    (:mod:`ablate.folder_lock`): a run with no results and no holder was interrupted."""
+    return folder_lock.holder(Path(folder) / LOCK)
 
 
 def is_used(folder: Path) -> bool:

@@ -24,7 +24,6 @@ decides which specifications share a shard, and so the dataset's settings and by
 from __future__ import annotations
 
 import contextlib
-import fcntl
 import functools
 import json
 import logging
@@ -39,6 +38,7 @@ import numpy as np
 import torch
 
 import envs
+from ablate import folder_lock
 from ablate.config import ConfigError, apply_overrides, to_dict
 from ablate.data.shards import (
     CONFIG,
@@ -247,37 +247,19 @@ def _work(job: tuple[DataConfig, Path, int]) -> int:
 
 @contextlib.contextmanager
 def dataset_lock(root: Path, wait: bool = False) -> Iterator[Path]:
-    """Hold the folder's lock file (an exclusive ``flock``): refuse if another process holds
-    it, or with ``wait`` wait for it (``ablate fit``: two sweep cells needing one dataset). The
-    lock file is removed on the way out, and the kernel releases the lock if the process dies."""
+    """Hold the folder's lock file (an exclusive ``flock``, :mod:`ablate.folder_lock`): refuse
+    if another process holds it, or with ``wait`` wait for it (``ablate fit``: two sweep cells
+    needing one dataset). The kernel releases the lock if the process dies."""
     path = Path(root) / LOCK
-    while True:
-        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+    with contextlib.ExitStack() as stack:
         try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            if wait:
-                log.info("waiting for another process to finish the dataset %s", root)
-                fcntl.flock(fd, fcntl.LOCK_EX)
-            else:
-                os.close(fd)
-                raise DatasetError(
-                    f"{root}: another `ablate data` run is writing this dataset: a live process holds the "
-                    f"lock {path}; wait for it to end (or stop it), then rerun (the lock is released when "
-                    "that process exits, even if it is killed, so a leftover lock file never blocks)"
-                ) from None
-        try:  # the last holder may have removed the file between our open and our lock
-            same = os.path.samestat(os.fstat(fd), os.stat(path))
-        except FileNotFoundError:
-            same = False
-        if same:
-            break
-        os.close(fd)
-    try:
+            stack.enter_context(folder_lock.hold(
+                path, f"{root}: another `ablate data` run is writing this dataset", wait=wait,
+                on_wait=lambda: log.info("waiting for another process to finish the dataset %s", root)))
+        except folder_lock.FolderBusy as exc:
+            raise DatasetError(f"{exc}; wait for it to end (or stop it), then rerun (the lock is released when "
+                               "that process exits, even if it is killed, so a leftover lock file never blocks)") from None
         yield path
-    finally:
-        os.unlink(path)
-        os.close(fd)
 
 
 def _check_settings(root: Path, config: DataConfig) -> None:
