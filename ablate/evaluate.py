@@ -279,11 +279,12 @@ def weights_digest(model: torch.nn.Module) -> str:
     return digest.hexdigest()
 
 
-def write_results(folder: Path, rows: list[dict], summary: dict, settings: dict, tag: str = "") -> Path:
-    """``results{tag}.json`` (summary and settings) and ``eval{tag}.csv`` (one row per spec),
-    both written atomically."""
+def write_results(folder: Path, rows: list[dict], summary: dict, settings: dict, tag: str = "",
+                  weights: dict | None = None) -> Path:
+    """``results{tag}.json`` (summary, settings and, for a trained run, ``weights``: the
+    checkpoint scored) and ``eval{tag}.csv`` (one row per spec), both written atomically."""
     folder = Path(folder)
     write_csv(folder / f"eval{tag}.csv", list(rows[0]), rows)
     path = folder / f"results{tag}.json"
-    write_json(path, {"eval": settings, "metrics": summary})
+    write_json(path, {"eval": settings, "metrics": summary, **({"weights": weights} if weights else {})})
     return path

@@ -7,6 +7,7 @@ best by val loss), ``results.json`` and ``eval.csv``; wandb writes under ``wandb
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import subprocess
 from pathlib import Path
@@ -15,10 +16,12 @@ import torch
 from omegaconf import DictConfig, OmegaConf, open_dict
 
 from ablate import run_folder, threads
+from ablate.checkpoint_io import AtomicCheckpointIO, remove_partials
 from ablate.config import compose, compose_eval, model_name
 from ablate.data import generate
 from ablate.data.shards import load_dataset, read_json, write_json, write_text
-from ablate.evaluate import eval_items, evaluate, progress_for, recorded_settings, summarize, write_results
+from ablate.evaluate import (
+    eval_items, evaluate, progress_for, recorded_settings, summarize, weights_digest, write_results)
 from ablate.factory import (  # noqa: F401  (re-exported: where callers found them)
     build_planner, data_module, dataset_root, eval_device, learned_config, learned_method)
 from ablate.planner import Planner
@@ -68,10 +71,20 @@ def fit(overrides: list[str]) -> Path | None:
     cfg = compose(overrides)
     L.seed_everything(cfg.seed, workers=True)
     folder = run_dir(cfg)
-    extra = run_folder.is_extra_process()  # rank 0 alone claims and writes the folder
-    checkpoint = None if extra else run_folder.claim(folder, cfg)
+    extra = run_folder.is_extra_process()  # rank 0 alone claims, locks and writes the folder
+    with contextlib.nullcontext(folder) if extra else run_folder.writing(folder):
+        return _fit_in(folder, cfg, extra)
+
+
+def _fit_in(folder: Path, cfg: DictConfig, extra: bool) -> Path | None:
+    """:func:`fit` once ``folder`` is this process's (locked): claim it, build everything, and
+    only then delete an overwritten run's files, trim a resumed run's log and write."""
+    import lightning as L
+
+    claimed = run_folder.Claim() if extra else run_folder.claim(folder, cfg)
+    last = folder / "checkpoints" / "last.ckpt"
+    checkpoint = claimed.checkpoint
     if extra:
-        last = folder / "checkpoints" / "last.ckpt"
         checkpoint = run_folder.load_checkpoint(last) if cfg.run.resume and last.exists() else None
     root = dataset_root(cfg)
     manifest, _, _ = load_dataset(root)
@@ -81,6 +94,8 @@ def fit(overrides: list[str]) -> Path | None:
     cfg = OmegaConf.merge(cfg, {"data": {"path": str(root)}, "trainer": {"precision": precision},
                                 "run": {"dir": str(folder)}})  # what the run reads and does from now on
     planner, env = build_planner(cfg, manifest["stats"])
+    if checkpoint is not None:  # another model's weights are refused before any file is touched
+        run_folder.check_fits(planner, checkpoint, last)
     if cfg.trainer.compile:
         compile_for_training(planner.backbone)
     module = data_module(cfg, root, planner)
@@ -89,23 +104,26 @@ def fit(overrides: list[str]) -> Path | None:
     if processes > 1:  # every DDP process would otherwise take every core
         print(f"DDP on the CPU: {processes} processes, rank {run_folder.process_rank()} "
               f"trains with {threads.for_cpu_processes(processes)} torch thread(s)", flush=True)
-    if not extra:
-        folder.mkdir(parents=True, exist_ok=True)
-        if checkpoint is not None:  # the rows of the epoch that was cut short are trained again
-            run_folder.keep_metrics_until(folder / "logs" / "metrics.csv", int(checkpoint["epoch"]))
     trainer = L.Trainer(
         max_epochs=cfg.trainer.max_epochs, max_time=cfg.trainer.max_time, accelerator=cfg.trainer.accelerator,
         check_val_every_n_epoch=cfg.trainer.val_every_n_epochs,
         devices=cfg.trainer.devices, precision=cfg.trainer.precision, logger=_loggers(cfg, folder),
         callbacks=checkpoint_callbacks(folder, cfg.trainer.snapshot_every_n_epochs) + ([] if on_terminal() else [epoch_lines()]),
+        plugins=[AtomicCheckpointIO()],  # same-folder staging and rename, on any filesystem
         enable_progress_bar=on_terminal(),  # a log file gets one line per epoch instead
         default_root_dir=folder, log_every_n_steps=cfg.trainer.log_every_n_steps,
         deterministic=False, enable_model_summary=False)
-    if not extra:
+    if not extra:  # everything is built: only now is anything deleted or written
+        if claimed.clear:
+            run_folder.clear_run(folder)
+        folder.mkdir(parents=True, exist_ok=True)
+        remove_partials(folder / "checkpoints")  # what a killed save left
+        if checkpoint is not None:  # the rows of the epoch that was cut short are trained again
+            run_folder.keep_metrics_until(folder / "logs" / "metrics.csv", int(checkpoint["epoch"]))
+        run_folder.write_marker(folder, cfg)
         run_folder.save_config(folder, cfg)
         write_text(folder / "git.txt", _git_commit() + "\n")
         write_json(folder / "stats.json", manifest["stats"])
-    last = folder / "checkpoints" / "last.ckpt"
     try:  # weights_only whatever the environment says (the file was checked by load_checkpoint)
         trainer.fit(planner, module, ckpt_path=str(last) if checkpoint is not None else None, weights_only=True)
     finally:
@@ -113,7 +131,7 @@ def fit(overrides: list[str]) -> Path | None:
     if not trainer.is_global_zero:  # a DDP worker: rank 0 evaluates and reports
         return None
     threads.apply(threads_before)  # the evaluation alone again
-    evaluate_run(folder, planner=planner.to(eval_device(cfg)), env=env, cfg=cfg)
+    evaluate_run(folder, planner=planner.to(eval_device(cfg)), env=env, cfg=cfg, epoch=trainer.current_epoch - 1)
     return folder
 
 
@@ -170,6 +188,12 @@ def _finish_wandb(trainer) -> None:
 def load_run(folder: Path, overrides: list[str] = ()) -> tuple[DictConfig, Planner, object]:
     """Config (with ``eval`` ``overrides``), planner and env of a run; the weights are
     ``checkpoints/<eval.checkpoint>.ckpt`` (last unless overridden), read ``weights_only``."""
+    cfg, planner, env, _ = _load_run(folder, overrides)
+    return cfg, planner, env
+
+
+def _load_run(folder: Path, overrides: list[str] = ()) -> tuple[DictConfig, Planner, object, int | None]:
+    """:func:`load_run`, and the epoch of the checkpoint loaded."""
     folder = Path(folder)
     for needed in ("config.yaml", "stats.json", "checkpoints/last.ckpt"):
         if not (folder / needed).exists():
@@ -193,17 +217,27 @@ def load_run(folder: Path, overrides: list[str] = ()) -> tuple[DictConfig, Plann
     except RuntimeError as exc:  # e.g. a config.yaml that no longer describes these weights
         raise run_folder.CheckpointError(f"{weights}: does not fit the model that "
                                          f"{folder / 'config.yaml'} describes: {str(exc).splitlines()[0]}") from None
-    return cfg, planner.to(eval_device(cfg)), env
+    return cfg, planner.to(eval_device(cfg)), env, state.get("epoch")
 
 
 def evaluate_run(folder: Path, planner=None, env=None, cfg: DictConfig | None = None,
-                 overrides: list[str] = (), tag: str = "") -> dict:
-    """Evaluate a run (its config's ``eval`` section, overridable) and write its results."""
+                 overrides: list[str] = (), tag: str = "", epoch: int | None = None) -> dict:
+    """Evaluate a run (its config's ``eval`` section, overridable) and write its results, with
+    the checkpoint scored (name, epoch, weights digest). A run loaded from its folder (``ablate
+    eval``) is locked while it is scored, so never while its fit still trains it; ``planner``
+    given (``ablate fit``'s closing evaluation, epoch ``epoch``): the caller holds the lock."""
     if planner is None:
-        cfg, planner, env = load_run(folder, overrides)
-    elif overrides:
+        with run_folder.writing(folder):
+            cfg, planner, env, epoch = _load_run(folder, overrides)
+            return _evaluate(Path(folder), planner, env, cfg, tag, {"checkpoint": cfg.eval.checkpoint, "epoch": epoch})
+    if overrides:
         cfg = compose_eval(cfg, overrides)
         planner = planner.to(eval_device(cfg))  # an eval.device override is where it runs
+    return _evaluate(Path(folder), planner, env, cfg, tag, {"checkpoint": "last", "epoch": epoch})
+
+
+def _evaluate(folder: Path, planner, env, cfg: DictConfig, tag: str, weights: dict) -> dict:
+    """Score ``planner`` as ``cfg.eval`` says; ``weights`` names the checkpoint it holds."""
     bad = [name for name, p in planner.named_parameters() if not torch.isfinite(p).all()]
     if bad:
         raise ValueError(f"{folder}: the model's weights are not finite ({len(bad)} tensors, e.g. {bad[0]}): "
@@ -214,7 +248,8 @@ def evaluate_run(folder: Path, planner=None, env=None, cfg: DictConfig | None = 
     resume = progress_for(folder, tag, settings, method, items, planner)  # a killed evaluation goes on
     rows = evaluate(method, env, items, cfg.eval.ood, cfg.seed, resume=resume)
     summary = summarize(rows)
-    write_results(folder, rows, summary, settings, tag)
+    weights = {**weights, "sha256": weights_digest(planner)}
+    write_results(folder, rows, summary, settings, tag, weights=weights)
     resume.clear()
     return summary  # the commands print the rates (once)
 

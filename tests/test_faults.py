@@ -1,0 +1,169 @@
+"""Nothing lost under faults (#40): overwrite deletes only a marked run's own files, and only
+once everything is built; a resume checks the checkpoint before touching a file; checkpoints
+are staged beside their target (atomic on any filesystem, even killed mid-save); one writer
+per run folder."""
+
+from __future__ import annotations
+
+import errno
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import textwrap
+from pathlib import Path
+
+import pytest
+import torch
+
+from ablate import checkpoint_io, folder_lock, run_folder
+from ablate.cli import main
+from test_run_safety import copy_of, finished_run, fit_args, one_line_error  # noqa: F401 (finished_run: a fixture)
+
+
+def snapshot(folder: Path) -> dict[str, bytes]:
+    """Every file under ``folder`` (relative path -> bytes), the lock file aside."""
+    return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*"))
+            if p.is_file() and p.name != run_folder.LOCK}
+
+
+def test_overwrite_refuses_a_folder_that_only_looks_like_a_run(tiny_data, tmp_path, capsys):
+    folder = tmp_path / "thesis"
+    (folder / "logs").mkdir(parents=True)
+    (folder / "thesis.tex").write_text("three years")
+    assert main(fit_args(tiny_data, folder, "run.overwrite=true")) == 2
+    one_line_error(capsys, "not a run folder", "thesis.tex")
+    assert (folder / "thesis.tex").read_text() == "three years" and (folder / "logs").is_dir()
+
+
+def test_overwrite_refuses_an_unmarked_run(tiny_data, finished_run, tmp_path, capsys):
+    run = copy_of(finished_run, tmp_path)
+    (run / run_folder.MARKER).unlink()  # a run from before the marker, or a look-alike
+    before = snapshot(run)
+    assert main(fit_args(tiny_data, run, "run.overwrite=true")) == 2
+    one_line_error(capsys, run_folder.MARKER, "delete it yourself")
+    assert snapshot(run) == before
+
+
+def test_overwrite_deletes_only_what_the_run_wrote(tiny_data, finished_run, tmp_path):
+    run = copy_of(finished_run, tmp_path)
+    (run / "notes.txt").write_text("why this run")
+    old = (run / "checkpoints" / "last.ckpt").read_bytes()
+    assert main(fit_args(tiny_data, run, "run.overwrite=true", "seed=3")) == 0
+    assert (run / "notes.txt").read_text() == "why this run"
+    assert (run / "checkpoints" / "last.ckpt").read_bytes() != old
+    assert not list(run.glob("results-*.json"))  # the old run's tagged results went with it
+
+
+def test_overwrite_deletes_nothing_when_the_new_run_cannot_be_built(finished_run, tmp_path, capsys):
+    run = copy_of(finished_run, tmp_path)
+    before = snapshot(run)
+    assert main(fit_args(tmp_path / "nonexistent", run, "run.overwrite=true")) == 2
+    assert "nonexistent" in capsys.readouterr().err
+    assert snapshot(run) == before
+
+
+def test_resume_refuses_another_models_checkpoint_before_touching_a_file(tiny_data, finished_run, tmp_path, capsys):
+    run = copy_of(finished_run, tmp_path)
+    last = run / "checkpoints" / "last.ckpt"
+    state = torch.load(last, weights_only=True)
+    name = next(k for k, v in state["state_dict"].items() if v.ndim == 1)
+    state["state_dict"][name] = torch.zeros(state["state_dict"][name].shape[0] + 3)
+    torch.save(state, last)
+    before = snapshot(run)
+    assert main(fit_args(tiny_data, run, "run.resume=true", "trainer.max_epochs=3")) == 2
+    one_line_error(capsys, "does not fit the model", f"size mismatch for {name}", "nothing was changed")
+    assert snapshot(run) == before
+
+
+def test_a_second_writer_is_refused_while_the_first_holds_the_run(tiny_data, finished_run, tmp_path, capsys):
+    run = copy_of(finished_run, tmp_path)
+    before = snapshot(run)
+    with folder_lock.hold(run / run_folder.LOCK, "test"):
+        assert run_folder.holder(run)["pid"] == os.getpid()
+        assert main(fit_args(tiny_data, run, "run.resume=true", "trainer.max_epochs=3")) == 2
+        one_line_error(capsys, "in use by another process", f"pid {os.getpid()}")
+        assert main(["eval", f"run={run}", "n_specs=1", "samples=2", "split=val"]) == 2
+        one_line_error(capsys, "in use by another process")
+    assert snapshot(run) == before
+    assert run_folder.holder(run) is None
+
+
+def test_an_evaluation_records_the_checkpoint_it_scored(finished_run):
+    from ablate.data.shards import read_json
+
+    weights = read_json(finished_run / "results.json")["weights"]
+    state = torch.load(finished_run / "checkpoints" / "last.ckpt", weights_only=True)
+    assert weights["checkpoint"] == "last" and weights["epoch"] == state["epoch"] == 1
+    assert len(weights["sha256"]) == 64
+
+
+def test_checkpoints_are_never_staged_in_the_temporary_directory(tiny_data, tmp_path, monkeypatch):
+    """Lightning's own writer stages in tempfile's folder and moves across filesystems (a
+    copy into last.ckpt); ablate fit's must not stage there at all."""
+    def no_staging(*args, **kwargs):
+        raise AssertionError("a checkpoint was staged by tempfile.mkstemp")
+
+    monkeypatch.setattr(tempfile, "mkstemp", no_staging)
+    folder = tmp_path / "run"
+    assert main(fit_args(tiny_data, folder)) == 0
+    assert run_folder.load_checkpoint(folder / "checkpoints" / "last.ckpt")["epoch"] == 0
+
+
+def test_save_atomic_works_where_renames_across_folders_fail(tmp_path, monkeypatch):
+    real = os.replace
+
+    def same_folder_only(src, dst, *args, **kwargs):
+        if Path(src).parent != Path(dst).parent:
+            raise OSError(errno.EXDEV, "Invalid cross-device link")
+        return real(src, dst, *args, **kwargs)
+
+    monkeypatch.setattr(os, "replace", same_folder_only)
+    monkeypatch.setattr(os, "rename", same_folder_only)
+    target = tmp_path / "checkpoints" / "last.ckpt"
+    checkpoint_io.save_atomic({"state_dict": {"w": torch.ones(3)}}, target)
+    assert torch.equal(torch.load(target, weights_only=True)["state_dict"]["w"], torch.ones(3))
+    assert sorted(p.name for p in target.parent.iterdir()) == ["last.ckpt"]
+
+
+def test_a_failed_save_keeps_the_old_checkpoint_and_no_staging_file(tmp_path, monkeypatch):
+    target = tmp_path / "last.ckpt"
+    checkpoint_io.save_atomic({"epoch": 1}, target)
+
+    def disk_full(fd):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(os, "fsync", disk_full)
+    with pytest.raises(OSError, match="No space"):
+        checkpoint_io.save_atomic({"epoch": 2}, target)
+    assert torch.load(target, weights_only=True) == {"epoch": 1}
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["last.ckpt"]
+
+
+KILLED_SAVE = textwrap.dedent("""
+    import os, sys, time, torch
+    from ablate import checkpoint_io
+    target = sys.argv[1]
+    checkpoint_io.save_atomic({"epoch": 1, "w": torch.zeros(4)}, target)
+    def slow(fd):  # the new bytes are written, not yet renamed: the moment a kill hurts most
+        print("saving", flush=True)
+        time.sleep(60)
+    os.fsync = slow
+    checkpoint_io.save_atomic({"epoch": 2, "w": torch.ones(4_000_000)}, target)
+""")
+
+
+@pytest.mark.heavy(5)
+def test_kill_9_during_a_save_leaves_the_old_checkpoint(tmp_path):
+    target = tmp_path / "checkpoints" / "last.ckpt"
+    proc = subprocess.Popen([sys.executable, "-c", KILLED_SAVE, str(target)], stdout=subprocess.PIPE, text=True)
+    try:
+        assert proc.stdout.readline().strip() == "saving"
+        assert checkpoint_io.partial_path(target).stat().st_size > 16_000_000
+    finally:
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=30)
+    assert torch.load(target, weights_only=True)["epoch"] == 1
+    assert checkpoint_io.remove_partials(target.parent) == [checkpoint_io.partial_path(target)]
+    assert sorted(p.name for p in target.parent.iterdir()) == ["last.ckpt"]
