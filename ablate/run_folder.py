@@ -164,20 +164,33 @@ def clear_run(folder: Path) -> list[Path]:
 def writing(folder: Path) -> Iterator[Path]:
     """Be the one process writing ``folder`` (its lock, :mod:`ablate.folder_lock`) while the
     block runs: a second ``ablate fit`` into it, or an ``ablate eval`` of it, is refused. A
-    folder this call made is removed again if it is left empty."""
+    folder this call made is removed again if it is left empty. Re-entrant in one process."""
     folder = Path(folder)
+    key = os.path.realpath(folder)
+    if key in _HELD:  # this process holds it already (a sweep cell around its fit and evaluations)
+        yield folder
+        return
     made = not folder.exists()
     if folder.exists() and not folder.is_dir():
         raise RunFolderError(f"run.dir={folder}: exists and is not a folder")
     folder.mkdir(parents=True, exist_ok=True)
     try:
-        with folder_lock.hold(folder / LOCK, f"run.dir={folder} is in use by another process"):
-            yield folder
-    except folder_lock.FolderBusy as exc:
-        raise RunFolderError(f"{exc}; wait for it to end or choose another run.dir") from None
+        with contextlib.ExitStack() as stack:
+            try:
+                stack.enter_context(folder_lock.hold(folder / LOCK, f"run.dir={folder} is in use by another process"))
+            except folder_lock.FolderBusy as exc:
+                raise RunFolderError(f"{exc}; wait for it to end or choose another run.dir") from None
+            _HELD.add(key)
+            try:
+                yield folder
+            finally:
+                _HELD.discard(key)
     finally:
         if made and folder.is_dir() and not any(folder.iterdir()):
             folder.rmdir()
+
+
+_HELD: set[str] = set()  # the run folders this process holds (writing() is re-entrant)
 
 
 def check_fits(model: torch.nn.Module, checkpoint: dict, path: Path) -> None:

@@ -6,6 +6,7 @@ per run folder."""
 from __future__ import annotations
 
 import errno
+import json
 import os
 import signal
 import subprocess
@@ -167,3 +168,51 @@ def test_kill_9_during_a_save_leaves_the_old_checkpoint(tmp_path):
     assert torch.load(target, weights_only=True)["epoch"] == 1
     assert checkpoint_io.remove_partials(target.parent) == [checkpoint_io.partial_path(target)]
     assert sorted(p.name for p in target.parent.iterdir()) == ["last.ckpt"]
+
+
+def test_results_are_checked_before_they_are_trusted(finished_run, tmp_path):
+    from ablate.results_check import ResultsError, check_results
+
+    run = copy_of(finished_run, tmp_path)
+    path = run / "results.json"
+    assert check_results(path)["metrics"]["val"]["n_specs"] == 1
+    good = path.read_text()
+    data = json.loads(good)
+    for edit, message in ((7.5, "not a rate"), (float("nan"), "not a rate"), (1 - data["metrics"]["val"]["satisfaction"], "gives")):
+        data["metrics"]["val"]["satisfaction"] = edit
+        path.write_text(json.dumps(data))
+        with pytest.raises(ResultsError, match=message):
+            check_results(path)
+    path.write_text(good[: len(good) // 2])
+    with pytest.raises(ResultsError, match=r"results\.json: not readable JSON"):
+        check_results(path)
+    path.write_text(good)
+    csv_path = run / "eval.csv"
+    csv_path.write_text(csv_path.read_text().splitlines()[0] + "\n")  # the header alone: rows lost
+    with pytest.raises(ResultsError, match=r"n_specs=1, but eval\.csv has 0 rows of val"):
+        check_results(path)
+
+
+@pytest.mark.heavy(20)
+def test_a_sweep_redoes_untrusted_results_and_skips_a_cell_another_process_runs(tiny_data, tmp_path, capsys):
+    from ablate.sweep.run import run_sweep
+    from ablate.sweep.spec import load
+
+    spec = {"name": "t", "fixed": ["env=linear", f"data.path={tiny_data}", "data.workers=1"],
+            "grid": {"method": {"cem": ["method=cem", "iterations=2"]}},
+            "eval": {"fixed": ["split=val", "n_specs=1", "samples=4"]}}
+    path = tmp_path / "s.yaml"
+    path.write_text(json.dumps(spec))
+    root = tmp_path / "runs"
+    assert run_sweep(path, root, progress=False)[1] == 0
+    folder = root / "t" / load(path).cells[0].id
+    results = next(folder.glob("results*.json"))
+    results.write_text(results.read_text()[:20])  # killed mid-write by hand
+    summary, failed = run_sweep(path, root, progress=False)
+    assert failed == 0 and "skipped (done)" not in summary and "redoing:" in capsys.readouterr().err
+    assert json.loads(results.read_text())["metrics"]["val"]["n_specs"] == 1
+    results.write_text("{")
+    with folder_lock.hold(folder / run_folder.LOCK, "test"):
+        summary, failed = run_sweep(path, root, progress=False)
+    assert "skipped (running elsewhere)" in summary and "still running in another process" in summary
+    assert results.read_text() == "{"  # not touched while another process holds the cell

@@ -8,7 +8,9 @@ import json
 import os
 from pathlib import Path
 
+from ablate import folder_lock, run_folder
 from ablate.config import GROUPS, ConfigError
+from ablate.results_check import problem
 from ablate.data import generate
 from ablate.data.shards import write_json
 from ablate.methods.base import METHODS, classical
@@ -133,7 +135,7 @@ def _status(cell: Cell, folder: Path) -> str:
 
 def _headline(cell: Cell, folder: Path) -> str:
     """Satisfaction per split of the cell's last evaluation, e.g. ``val 0.516``."""
-    files = [p for p in result_files(cell, folder) if p.exists()]
+    files = [p for p in result_files(cell, folder) if p.exists() and problem(p) is None]
     if not files:
         return "-"
     metrics = json.loads(files[-1].read_text())["metrics"]
@@ -218,7 +220,8 @@ def run_sweep(path: str | Path, root: str | Path | None = None, executor: str | 
     check_settings(sweep, folders)
     for c in sweep.cells:  # before a done cell is skipped: its results must be its own
         check_owner(c, folders[c.id])
-    todo = [c for c in sweep.cells if not is_done(c, folders[c.id])]
+    busy = {c.id: run_folder.holder(folders[c.id]) for c in sweep.cells}  # run now by another process
+    todo = [c for c in sweep.cells if not busy[c.id] and not is_done(c, folders[c.id])]
     for c in todo:
         folders[c.id].mkdir(parents=True, exist_ok=True)
         write_json(folders[c.id] / CELL_FILE, {"sweep": sweep.name, "cell": c.id, **c.to_json()})
@@ -237,7 +240,9 @@ def run_sweep(path: str | Path, root: str | Path | None = None, executor: str | 
     for c in sweep.cells:
         folder = folders[c.id]
         outcome = by_folder.get(folder)
-        if outcome is None:
+        if outcome is None and busy[c.id]:
+            status, note = "skipped (running elsewhere)", folder_lock.describe(busy[c.id])
+        elif outcome is None:
             status, note = "skipped (done)", ""
         elif outcome.ok and is_done(c, folder):
             status, note = f"ran {outcome.seconds:.0f} s", ""
@@ -245,6 +250,9 @@ def run_sweep(path: str | Path, root: str | Path | None = None, executor: str | 
             failed += 1
             status, note = "FAILED", f"log: {outcome.log}"
         rows.append((c.id, status, _headline(c, folder), note))
-    summary = table(rows, ("cell", "status", "satisfaction", "")) + (
-        f"\n{failed} of {len(sweep.cells)} cells failed" if failed else f"\nall {len(sweep.cells)} cells done")
+    elsewhere = sum(1 for c in sweep.cells if busy[c.id] and folders[c.id] not in by_folder)
+    end = (f"{failed} of {len(sweep.cells)} cells failed" if failed else
+           f"{elsewhere} of {len(sweep.cells)} cells still running in another process" if elsewhere else
+           f"all {len(sweep.cells)} cells done")
+    summary = table(rows, ("cell", "status", "satisfaction", "")) + "\n" + end
     return summary, failed
