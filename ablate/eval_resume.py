@@ -26,6 +26,21 @@ from ablate.data.shards import write_json
 log = logging.getLogger(__name__)
 
 
+ROW_KEYS = ("spec", "split", "satisfied", "best_rho")  # what every saved row must have
+
+
+def check_rows(rows, specs) -> None:
+    """Raise ValueError unless ``rows`` are rows of the first ``len(rows)`` of ``specs``
+    (``[[split, index], ...]``), in order, each with :data:`ROW_KEYS`."""
+    if not isinstance(rows, list) or (specs is not None and len(rows) > len(specs)):
+        raise ValueError(f"{len(rows) if isinstance(rows, list) else 'no'} rows for {len(specs or [])} specifications")
+    for i, row in enumerate(rows):
+        if not isinstance(row, dict) or any(k not in row for k in ROW_KEYS):
+            raise ValueError(f"row {i} is malformed (it needs {', '.join(ROW_KEYS)})")
+        if specs is not None and [row["split"], row["spec"]] != list(specs[i]):
+            raise ValueError(f"row {i} is of {row['split']} {row['spec']}, not of {specs[i][0]} {specs[i][1]}")
+
+
 def partial_path(folder: Path, tag: str = "") -> Path:
     """``eval<tag>.partial.json`` in ``folder``: where the evaluation tagged ``tag`` keeps its progress."""
     return Path(folder) / f"eval{tag}.partial.json"
@@ -50,10 +65,11 @@ class EvalProgress:
             saved = json.loads(self.path.read_text())
             if saved["key"] != json.loads(json.dumps(self.key)):
                 raise ValueError("other settings")
+            rows = saved["rows"]
+            check_rows(rows, self.key.get("specs"))  # before either stream is touched
             state = torch.tensor(list(bytes.fromhex(saved["torch_state"])), dtype=torch.uint8)
             generator.set_state(state)
             rng.bit_generator.state = saved["numpy_state"]
-            rows = saved["rows"]
         except (OSError, ValueError, KeyError, TypeError, RuntimeError) as exc:
             stale = self.path.with_name(self.path.name + ".stale")
             os.replace(self.path, stale)

@@ -110,3 +110,26 @@ def test_the_key_holds_the_weights_so_a_model_trained_further_starts_over(tmp_pa
     fresh = RandomControls(env)
     evaluate(fresh, env, items(), seed=3, progress=False, resume=after)
     assert fresh.calls == 4  # nothing reused
+
+
+@pytest.mark.parametrize("edit", ["too many rows", "a row without its columns", "another specification's row"])
+def test_a_partial_file_whose_rows_do_not_match_the_specifications_is_set_aside(tmp_path, edit) -> None:
+    env = envs.make("linear")
+    whole = evaluate(RandomControls(env), env, items(), seed=3, progress=False)
+    progress = progress_for(tmp_path, "", {"samples": 6}, RandomControls(env), items())
+    progress.every = 0.0
+    with pytest.raises(Stop):
+        evaluate(RandomControls(env, stop_at=3), env, items(), seed=3, progress=False, resume=progress)
+    path = tmp_path / "eval.partial.json"
+    saved = json.loads(path.read_text())
+    if edit == "too many rows":
+        saved["rows"] = saved["rows"] * 3  # 6 rows for 4 specifications
+    elif edit == "a row without its columns":
+        del saved["rows"][1]["satisfied"]
+    else:
+        saved["rows"][1]["spec"] = 3
+    path.write_text(json.dumps(saved))
+    fresh = RandomControls(env)
+    rows = evaluate(fresh, env, items(), seed=3, progress=False, resume=progress)
+    assert fresh.calls == 4 and without_seconds(rows) == without_seconds(whole)
+    assert (tmp_path / "eval.partial.json.stale").exists()
