@@ -50,11 +50,20 @@ def _splits(value) -> bool:
 
 
 COUNT = at_least(1)
+SEED_MAX = 2**32 - 1  # numpy's and Lightning's seeds are 32-bit
+SAMPLES_MAX = 65_536  # plans per specification held at once (all K are scored together)
+
+
+def between(low: int, high: int) -> Rule:
+    return (lambda v: low <= v <= high), f"an integer from {low} to {high:,}"
+
+
+SEED = between(0, SEED_MAX)
 DEVICE: Rule = ((lambda v: v in ("auto", "cpu") or (v == "cuda" and torch.cuda.is_available())),
                 "auto or cpu, or cuda where torch sees a CUDA device (torch.cuda.is_available())")
 RULES: dict[str, Rule] = {
-    "seed": at_least(0),
-    "data.n_specs": COUNT, "data.demos_per_spec": COUNT, "data.seed": at_least(0), "data.workers": COUNT,
+    "seed": SEED,
+    "data.n_specs": COUNT, "data.demos_per_spec": COUNT, "data.seed": SEED, "data.workers": COUNT,
     "model.dim": COUNT, "model.x0_dim": COUNT,
     "optim.lr": positive(), "optim.final_lr": positive(),
     "optim.decay_fraction": ((lambda v: 0 < v <= 1), "in (0, 1]"),
@@ -65,7 +74,7 @@ RULES: dict[str, Rule] = {
     "trainer.precision": one_of(*PRECISIONS),
     "trainer.num_workers": at_least(0), "trainer.val_every_n_epochs": COUNT, "trainer.log_every_n_steps": COUNT,
     "trainer.snapshot_every_n_epochs": at_least(0),
-    "eval.n_specs": COUNT, "eval.samples": COUNT, "eval.ode_steps": COUNT, "eval.ood": at_least(0),
+    "eval.n_specs": COUNT, "eval.samples": between(1, SAMPLES_MAX), "eval.ode_steps": COUNT, "eval.ood": at_least(0),
     "eval.refine_steps": at_least(0), "eval.refine_keep": COUNT, "eval.refine_lr": positive(),
     "eval.refine_stop_rho": ((lambda v: v is None or math.isfinite(v)), "a finite number (or null)"),
     "eval.refine_check_every": COUNT, "eval.precision": one_of("auto", "bf16", "fp32"), "eval.specs": one_of("solved", "all"),

@@ -26,6 +26,7 @@ from ablate.factory import (  # noqa: F401  (re-exported: where callers found th
     build_planner, data_module, dataset_root, eval_device, learned_config, learned_method)
 from ablate.planner import Planner
 from ablate.precision import trainer_precision
+from ablate.results_check import refuse_nan_rows
 from ablate.progress import epoch_lines, on_terminal
 from backbones.networks import compile_for_training
 
@@ -247,6 +248,7 @@ def _evaluate(folder: Path, planner, env, cfg: DictConfig, tag: str, weights: di
     settings = recorded_settings(OmegaConf.to_container(cfg.eval))
     resume = progress_for(folder, tag, settings, method, items, planner)  # a killed evaluation goes on
     rows = evaluate(method, env, items, cfg.eval.ood, cfg.seed, resume=resume)
+    refuse_nan_rows(rows, items, folder)
     summary = summarize(rows)
     weights = {**weights, "sha256": weights_digest(planner)}
     write_results(folder, rows, summary, settings, tag, weights=weights)

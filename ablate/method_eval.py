@@ -23,6 +23,7 @@ from ablate.data import generate
 from ablate.data.shards import load_dataset
 from ablate.evaluate import eval_items, evaluate, progress_for, recorded_settings, summarize, write_results
 from ablate.methods.base import classical
+from ablate.results_check import refuse_nan_rows
 from ablate.run_folder import RunFolderError, save_config
 
 log = logging.getLogger(__name__)
@@ -74,6 +75,7 @@ def evaluate_method(name: str, overrides: list[str], tag: str = "") -> tuple[Pat
     resume = progress_for(folder, tag, written, method, items)  # a killed evaluation goes on
     with on_device(method, device):
         rows = evaluate(method, env, items, cfg.eval.ood, cfg.seed, resume=resume)
+    refuse_nan_rows(rows, items, folder)
     summary = summarize(rows)
     write_results(folder, rows, summary, written, tag)
     resume.clear()

@@ -69,6 +69,19 @@ def check_results(path: Path) -> dict:
     return data
 
 
+def refuse_nan_rows(rows: list[dict], items: list, where: Path) -> None:
+    """Refuse (ValueError naming the first one) rows whose best robustness is NaN: a diverged
+    model, or a start state that is not finite; such a result is never written. ``items``:
+    the evaluated specifications, in the order of ``rows`` (each with ``x0``)."""
+    bad = [i for i, r in enumerate(rows) if isinstance(r.get("best_rho"), float) and math.isnan(r["best_rho"])]
+    if bad:
+        row, x0 = rows[bad[0]], getattr(items[bad[0]], "x0", None)
+        start = [float(v) for v in x0] if x0 is not None else "?"
+        raise ValueError(f"{where}: {len(bad)} of {len(rows)} specifications have a NaN robustness (first: "
+                         f"{row.get('split')} specification {row.get('spec')}, start state {start}): a diverged "
+                         "model or a non-finite start state; nothing written")
+
+
 def problem(path: Path) -> str | None:
     """Why the results file at ``path`` cannot be trusted, or None."""
     try:

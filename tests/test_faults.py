@@ -216,3 +216,23 @@ def test_a_sweep_redoes_untrusted_results_and_skips_a_cell_another_process_runs(
         summary, failed = run_sweep(path, root, progress=False)
     assert "skipped (running elsewhere)" in summary and "still running in another process" in summary
     assert results.read_text() == "{"  # not touched while another process holds the cell
+
+
+def test_an_evaluation_whose_plans_are_nan_writes_nothing(finished_run, tmp_path, capsys):
+    run = copy_of(finished_run, tmp_path)
+    last = run / "checkpoints" / "last.ckpt"
+    state = torch.load(last, weights_only=True)
+    for name, value in state["state_dict"].items():  # finite weights, overflowing activations
+        if value.is_floating_point() and value.ndim == 2:
+            state["state_dict"][name] = torch.full_like(value, 3e38)
+    torch.save(state, last)
+    assert main(["eval", f"run={run}", "n_specs=1", "samples=2", "split=val"]) == 2
+    one_line_error(capsys, "NaN robustness", "start state", "nothing written")
+    assert not list(run.glob("results-*.json"))
+
+
+def test_seeds_and_samples_are_bounded_with_the_key_named(capsys):
+    assert main(["data", "seed=100000000000000000000000"]) == 2
+    one_line_error(capsys, "seed=100000000000000000000000", "4,294,967,295")
+    assert main(["fit", "eval.samples=1000000000"]) == 2
+    one_line_error(capsys, "eval.samples=1000000000", "65,536")

@@ -40,6 +40,7 @@ import torch
 import envs
 from ablate import folder_lock
 from ablate.config import ConfigError, apply_overrides, to_dict
+from ablate.config_rules import SEED_MAX
 from ablate.data.shards import (
     CONFIG,
     MANIFEST,
@@ -104,6 +105,8 @@ def check_config(config: DataConfig) -> None:
         value = get(key)
         if isinstance(value, bool) or not isinstance(value, int) or value < low:
             raise ConfigError(f"data setting {key}={value!r} is out of range: it must be an integer >= {low}")
+    if config.seed > SEED_MAX:
+        raise ConfigError(f"data setting seed={config.seed!r} is out of range: it must be an integer from 0 to {SEED_MAX:,}")
     for key in POSITIVE:
         value = get(key)
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not value > 0:
