@@ -235,3 +235,14 @@ def test_a_waiting_run_waits_for_the_lock_then_finds_the_dataset(tmp_path) -> No
         assert not (out / "config.json").exists()
     waiter.join(timeout=120)
     assert done == [out] and (out / "dataset.json").exists() and not (out / LOCK).exists()
+
+
+def test_a_complete_dataset_with_a_truncated_shard_is_repaired_not_called_complete(root, caplog) -> None:
+    shard = shard_path(root, 1)
+    good = files(root)
+    shard.write_bytes(shard.read_bytes()[:100])  # killed mid-copy, or a full disk
+    with caplog.at_level(logging.WARNING):
+        assert run(small(root), progress=False) == root
+    assert "damaged shard" in caplog.text and shard.name in caplog.text
+    assert shard.read_bytes() == good[shard.name]  # made again, byte for byte (the draws depend on the seed only)
+    load_dataset(root)

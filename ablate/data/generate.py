@@ -47,6 +47,8 @@ from ablate.data.shards import (
     SCHEMA_VERSION,
     DatasetError,
     Shard,
+    ShardMismatch,
+    dataset_shards,
     expected_fields,
     read_json,
     read_shard,
@@ -298,6 +300,20 @@ def _is_complete(root: Path, config: DataConfig) -> bool:
     return True
 
 
+def damaged_shards(root: Path) -> list[str]:
+    """Why each shard that ``dataset.json`` lists fails to read back (truncated, edited,
+    missing: checked against its checksum), one message per shard; [] when all are sound."""
+    out = []
+    try:
+        for _ in dataset_shards(root, read_json(root / MANIFEST)):
+            pass
+    except ShardMismatch:
+        raise
+    except DatasetError as exc:  # the first bad shard; after it is made again the next is checked
+        out.append(str(exc))
+    return out
+
+
 def run(config: DataConfig, progress: bool = True, wait: bool = False) -> Path:
     """Generate (or finish) the dataset; returns its folder. Idempotent. Another process
     generating the same folder: refused, or with ``wait`` waited for."""
@@ -305,12 +321,17 @@ def run(config: DataConfig, progress: bool = True, wait: bool = False) -> Path:
     envs.make(config.env)  # fail fast on an unknown env, listing the choices
     root = dataset_dir(config)
     if _is_complete(root, config):  # no lock: a finished dataset may be on read-only storage
-        log.info("dataset already complete: %s", root)
-        return root
+        damaged = damaged_shards(root)
+        if not damaged:
+            log.info("dataset already complete: %s", root)
+            return root
+        log.warning("%s: %d damaged shard(s), regenerating them: %s", root, len(damaged), damaged[0])
     root.mkdir(parents=True, exist_ok=True)
     with dataset_lock(root, wait):
         _check_settings(root, config)
         settings = content_settings(config)
+        if (root / MANIFEST).exists() and damaged_shards(root):  # what was damaged is made again
+            (root / MANIFEST).unlink()
         if (root / MANIFEST).exists():  # finished; only its config.json was gone
             write_json(root / CONFIG, settings)
             return root
