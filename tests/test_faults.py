@@ -236,3 +236,13 @@ def test_seeds_and_samples_are_bounded_with_the_key_named(capsys):
     one_line_error(capsys, "seed=100000000000000000000000", "4,294,967,295")
     assert main(["fit", "eval.samples=1000000000"]) == 2
     one_line_error(capsys, "eval.samples=1000000000", "65,536")
+
+
+@pytest.mark.parametrize("executor, message", [({"name": "submitit", "parameters": {"bogus": 1}}, "bogus"),
+                                               ({"name": "slurmish"}, "unknown executor 'slurmish'")])
+def test_executor_settings_are_checked_before_anything_is_made(tmp_path, capsys, executor, message):
+    path = tmp_path / "s.yaml"
+    path.write_text(json.dumps({"name": "t", "grid": {"method": {"cem": ["method=cem"]}}, "executor": executor}))
+    assert main(["sweep", str(path), "--root", str(tmp_path / "runs")]) == 2
+    one_line_error(capsys, "s.yaml", message)
+    assert not (tmp_path / "runs").exists()

@@ -88,6 +88,28 @@ def _submitit_cell(cell_json: str) -> str:
     return cell_json
 
 
+def check_submitit(options: dict, where: str) -> None:
+    """Refuse, before anything is made, submitit settings that ``run_submitit`` would fail on:
+    the package missing, an unknown ``parameters`` key (submitit's own check, on an executor
+    in a temporary folder that submits nothing)."""
+    import tempfile
+
+    try:
+        import submitit
+    except ImportError:
+        raise ValueError("the submitit executor needs the submitit package: pip install -e '.[slurm]'") from None
+    parameters = options.get("parameters") or {}
+    if not isinstance(parameters, dict):
+        raise ValueError(f"{where}: executor.parameters: expected a mapping, got {parameters!r}")
+    with tempfile.TemporaryDirectory() as folder:
+        try:
+            executor = submitit.AutoExecutor(folder=folder, cluster=options.get("cluster"))
+            executor.update_parameters(**parameters)
+        except (NameError, TypeError, ValueError, RuntimeError) as exc:
+            reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+            raise ValueError(f"{where}: executor: submitit refuses these settings: {reason}") from None
+
+
 def run_submitit(folders: list[Path], root: Path, options: dict, progress: bool = True) -> list[Outcome]:
     """Submit every cell as one task of a submitit array job and wait for them.
 

@@ -15,7 +15,7 @@ from ablate.data import generate
 from ablate.data.shards import write_json
 from ablate.methods.base import METHODS, classical
 from ablate.sweep.cell import CELL_FILE, classical_overrides, is_done, result_files
-from ablate.sweep.executors import run_local, run_submitit
+from ablate.sweep.executors import check_submitit, run_local, run_submitit
 from ablate.sweep.spec import Cell, Sweep, load, settings_key
 
 
@@ -171,6 +171,10 @@ def dry_run(path: str | Path, root: str | Path | None = None, extra: list[str] =
     compose (:func:`check_settings`); only those matching ``patterns`` (:func:`only`) if given."""
     sweep = only(load(path, extra), list(patterns))
     root = Path(root) if root else generate.ablate_home() / "runs"
+    if name not in ("local", "submitit"):
+        raise ValueError(f"{path}: unknown executor {name!r}; choose local or submitit")
+    if name == "submitit":
+        check_submitit(options, str(path))
     folders = {c.id: cell_folder(root, sweep, c) for c in sweep.cells}
     check_settings(sweep, folders)
     for c in sweep.cells:
@@ -216,6 +220,10 @@ def run_sweep(path: str | Path, root: str | Path | None = None, executor: str | 
     options.pop("name", None)  # when --executor chose
     if cluster is not None:
         options["cluster"] = cluster
+    if name not in ("local", "submitit"):
+        raise ValueError(f"{path}: unknown executor {name!r}; choose local or submitit")
+    if name == "submitit":
+        check_submitit(options, str(path))
     folders = {c.id: cell_folder(root, sweep, c) for c in sweep.cells}
     check_settings(sweep, folders)
     for c in sweep.cells:  # before a done cell is skipped: its results must be its own
