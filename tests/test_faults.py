@@ -246,3 +246,14 @@ def test_executor_settings_are_checked_before_anything_is_made(tmp_path, capsys,
     assert main(["sweep", str(path), "--root", str(tmp_path / "runs")]) == 2
     one_line_error(capsys, "s.yaml", message)
     assert not (tmp_path / "runs").exists()
+
+
+def test_ablate_eval_goes_on_with_the_fits_own_evaluation_when_it_was_cut_short(finished_run, tmp_path, capsys):
+    run = copy_of(finished_run, tmp_path)
+    (run / "results.json").unlink()
+    (run / "eval.csv").unlink()
+    (run / "eval.partial.json").write_text("{}")  # what a kill during the fit's closing evaluation leaves
+    assert main(["eval", f"run={run}"]) == 0
+    assert "continuing the fit's own evaluation" in capsys.readouterr().out
+    assert (run / "results.json").exists() and not list(run.glob("results-*.json"))
+    assert not (run / "eval.partial.json").exists()

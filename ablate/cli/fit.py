@@ -62,6 +62,9 @@ def run_eval(args: argparse.Namespace) -> int:
     if scenes:  # not an eval key: parsed off here, before the eval settings are checked
         return _run_scenes(key, value, scenes[-1].split("=", 1)[1], [o for o in rest if o not in scenes])
     tag = result_tag(rest)
+    if key == "run" and not rest and _fit_eval_unfinished(value):
+        tag = ""  # the fit's own evaluation, cut short: go on with it (eval.partial.json), not another
+        print(f"continuing the fit's own evaluation of {value} (results.json)", flush=True)
     if key == "run":
         folder, summary = value, evaluate_run(value, overrides=rest, tag=tag)
     else:
@@ -71,6 +74,16 @@ def run_eval(args: argparse.Namespace) -> int:
               f"{m['seconds_median']:.3f} s/spec median")
     print(f"results: {folder}")
     return 0
+
+
+def _fit_eval_unfinished(folder: str) -> bool:
+    """True where a run's fit was stopped in its closing evaluation: no ``results.json``,
+    its progress in ``eval.partial.json``."""
+    from pathlib import Path
+
+    from ablate.eval_resume import partial_path
+
+    return not (Path(folder) / "results.json").exists() and partial_path(Path(folder)).exists()
 
 
 def _run_scenes(key: str, value: str, count: str, rest: list[str]) -> int:
