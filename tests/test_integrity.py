@@ -246,3 +246,22 @@ def test_a_complete_dataset_with_a_truncated_shard_is_repaired_not_called_comple
     assert "damaged shard" in caplog.text and shard.name in caplog.text
     assert shard.read_bytes() == good[shard.name]  # made again, byte for byte (the draws depend on the seed only)
     load_dataset(root)
+
+
+def test_a_full_disk_is_one_line_naming_the_folder_and_leaves_no_temporary(tmp_path, monkeypatch, capsys) -> None:
+    import ablate.data.shards as shards
+
+    real = shards.h5py.File
+
+    def full(path, *args, **kwargs):  # the file is made, then the disk fills while it is written
+        handle = real(path, *args, **kwargs)
+        handle.close()
+        raise OSError(f"Unable to synchronously create dataset (file write failed: errno = 28, error message "
+                      f"= 'No space left on device', file name = '{path}')")
+
+    monkeypatch.setattr(shards.h5py, "File", full)
+    out = tmp_path / "d"
+    assert main(["data", "env=linear", "n_specs=4", "shard_size=2", "workers=1", f"out={out}"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "the disk is full" in err and str(out) in err and "Traceback" not in err
+    assert not [p.name for p in out.iterdir() if ".tmp-" in p.name]

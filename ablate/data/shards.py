@@ -24,6 +24,7 @@ read with the checks their files allow and a warning to regenerate them.
 from __future__ import annotations
 
 import csv
+import errno
 import hashlib
 import io
 import json
@@ -125,19 +126,33 @@ def content_digest(attrs: dict, specs: dict, demos: dict) -> str:
 
 def write_shard(path: Path, shard: Shard) -> None:
     """Write a shard atomically; identical content gives identical bytes (no timestamps)."""
-    tmp = temp_beside(Path(path))
+    path = Path(path)
+    tmp = temp_beside(path)
     attrs = {k: v for k, v in shard.attrs.items() if k != DIGEST}
     attrs[DIGEST] = content_digest(attrs, shard.specs, shard.demos)
-    with h5py.File(tmp, "w", track_order=True) as f:
-        for key, value in attrs.items():
-            f.attrs[key] = value
-        for group, arrays in (("specs", shard.specs), ("demos", shard.demos)):
-            g = f.create_group(group, track_order=True)
-            for key, value in arrays.items():
-                if value.dtype.kind in "UO":
-                    value = np.array([str(v) for v in value], dtype=h5py.string_dtype())
-                g.create_dataset(key, data=value, track_times=False)
-    os.replace(tmp, path)
+    try:
+        with h5py.File(tmp, "w", track_order=True) as f:
+            for key, value in attrs.items():
+                f.attrs[key] = value
+            for group, arrays in (("specs", shard.specs), ("demos", shard.demos)):
+                g = f.create_group(group, track_order=True)
+                for key, value in arrays.items():
+                    if value.dtype.kind in "UO":
+                        value = np.array([str(v) for v in value], dtype=h5py.string_dtype())
+                    g.create_dataset(key, data=value, track_times=False)
+        os.replace(tmp, path)
+    except BaseException as exc:
+        tmp.unlink(missing_ok=True)  # never a stale temporary beside the shards
+        if isinstance(exc, OSError) and disk_full(exc):
+            raise DatasetError(f"{path.parent}: the disk is full (no space left on device) while writing "
+                               f"{path.name}; free space there (df -h {path.parent}) and rerun: the finished "
+                               "shards are kept") from None
+        raise
+
+
+def disk_full(exc: OSError) -> bool:
+    """True for a write that failed for want of space (h5py's errors carry the errno in text)."""
+    return exc.errno in (errno.ENOSPC, errno.EDQUOT) or "No space left on device" in str(exc)
 
 
 def expected_fields(settings: dict, index: int) -> dict:
