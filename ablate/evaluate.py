@@ -25,6 +25,7 @@ import torch
 
 from ablate.data.shards import write_csv, write_json
 from ablate.eval_resume import EvalProgress, partial_path
+from ablate.plan_quality import plan_quality, summarize_quality
 from ablate.progress import tracked
 from ablate.stl import parse, robustness
 from ablate.stl.robustness import finite_or_lowest
@@ -181,12 +182,14 @@ def evaluate(method, env, items: list[EvalSpec], ood: int = 0, seed: int = 0,
             best_pred = rho_pred[finite_or_lowest(rho_pred).argmax()].item()
         _sync(device)
         seconds = time.perf_counter() - start  # simulated envs: executing the best is not planning time
-        best, _ = best_score(formula, env, x0, plans.controls, plans.predicted, ranked)
+        best, executed = best_score(formula, env, x0, plans.controls, plans.predicted, ranked)
+        executed = ranked.planned[ranked.best] if executed is None else executed  # the rollout off the mazes
         rows.append({
             "spec": item.index, "split": item.split, "template": TEMPLATES[item.template],
             "nodes": formula.num_nodes, "ood": ood, "best_rho": best, "satisfied": best > 0,
             "best_rho_predicted": best_pred, "satisfied_predicted": best_pred > 0,
             "seconds": seconds, "solver_iterations": plans.solver_iterations,
+            **plan_quality(env, formula, plans.predicted[ranked.best], executed),  # the plan that decided
         })
         if resume:
             resume.save(rows, generator, rng)
@@ -213,6 +216,7 @@ def summarize(rows: list[dict]) -> dict:
         steps = [r["solver_iterations"] for r in part if r.get("solver_iterations") is not None]
         out[split]["solver_iterations_median"] = statistics.median(steps) if steps else None  # Grad, refinement
         out[split]["solver_iterations_mean"] = statistics.fmean(steps) if steps else None
+        out[split].update(summarize_quality(part))  # plan quality: ablate/plan_quality.py
     return out
 
 

@@ -4,7 +4,8 @@ execute (best predicted-states robustness), execute it, and print per specificat
 median: the planned path's longest step and the demonstrations' (the simulator caps the speed),
 the share of planned positions inside wall cells, the mismatch between the planned velocities
 and the planned positions' differences (PointMaze; AntMaze stores no velocities), the
-tracking error of the execution, and both robustness values.
+tracking error of the execution (mean and max), and both robustness values. The measures
+are :mod:`ablate.plan_quality`'s, as ``ablate eval`` records them per specification.
 
     python tools/plan_gap.py RUN [--specs 16] [--samples 256] [--ode-steps 10] [--split val]
 """
@@ -22,13 +23,8 @@ from ablate.data.shards import load_dataset
 from ablate.evaluate import best_score, eval_specs, rank_plans
 from ablate.factory import dataset_root
 from ablate.fit import load_run
+from ablate.plan_quality import plan_quality
 from ablate.stl import parse
-
-
-def in_walls(env, xy: np.ndarray) -> float:
-    """The share of positions (T+1, 2) in a wall cell of the env's maze."""
-    grid = env.grid
-    return float(np.mean([not grid.is_free(grid.xy_to_cell(p)) for p in xy]))
 
 
 def main() -> None:
@@ -55,13 +51,13 @@ def main() -> None:
         rho_exec, executed = best_score(formula, env, x0, controls, predicted, ranked)  # as ablate eval scores it
         plan = predicted[ranked.best]
         xy = plan[:, :2].numpy()
-        step = np.linalg.norm(np.diff(xy, axis=0), axis=-1)
+        quality = plan_quality(env, formula, plan, executed)  # as ablate eval records it
         rows.append({
             "spec": item.index, "template": item.template,
             "rho_plan": ranked.rho[ranked.best].item(),
             "rho_exec": rho_exec,
-            "longest_step": float(step.max()), "in_walls": in_walls(env, xy),
-            "track_error": float(np.linalg.norm(executed[:, :2].numpy() - xy, axis=-1).mean()),
+            "longest_step": quality["plan_longest_step"], "in_walls": quality["plan_in_obstacles"],
+            "track_error": quality["plan_gap_mean"], "track_error_max": quality["plan_gap_max"],
             "start_error": float(np.linalg.norm(xy[0] - item.x0[:2])),
         })
         if plan.shape[1] >= 4:  # PointMaze stores vx, vy; AntMaze stores xy only
