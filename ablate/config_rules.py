@@ -99,6 +99,9 @@ RULES: dict[str, Rule] = {
     "backbone.score_hidden": COUNT, "backbone.score_layers": COUNT, "backbone.score_clip": positive(),
     "backbone.noise_max": non_negative(), "backbone.score_weight": non_negative(),
     "backbone.score_margin": non_negative(),
+    "model.knots": ((lambda v: not isinstance(v, bool) and isinstance(v, int) and (v == 0 or v >= 2)),
+                    "0 (off) or the number of knots, >= 2"),
+    "model.knot_interpolation": one_of("linear", "cubic"),
 }
 
 

@@ -65,9 +65,15 @@ def build_planner(cfg: DictConfig, stats: dict) -> tuple[Planner, object]:
         takes = inspect.signature(encoders.ENCODERS[name]).parameters if name in encoders.ENCODERS else {}
         sizes = {"hidden": width, "out_dim": width, **({"layers": layers} if "layers" in takes else {})}
         kwargs.update(score_encoder=encoders.make(name, **sizes), positions=env.positions)
+    knots = OmegaConf.select(cfg, "model.knots", default=0)  # 0: the backbone generates all T rows
     backbone = backbones.make(
-        cfg.backbone.name, channels=env.state_dim + env.control_dim, horizon=env.horizon,
+        cfg.backbone.name, channels=env.state_dim + env.control_dim, horizon=knots or env.horizon,
         cond_dim=encoder.out_dim + cfg.model.x0_dim, dim=cfg.model.dim, net=cfg.model.net, **kwargs)
+    if knots:
+        from backbones.knots import Knots
+
+        backbone = Knots(backbone, env.horizon, knots,
+                         OmegaConf.select(cfg, "model.knot_interpolation", default="linear"))
     planner = Planner(encoder, backbone, Normalizer(stats), env.state_dim, env.control_dim,
                       x0_dim=cfg.model.x0_dim, lr=cfg.optim.lr, final_lr=cfg.optim.final_lr,
                       decay_fraction=cfg.optim.decay_fraction)

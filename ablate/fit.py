@@ -98,7 +98,7 @@ def _fit_in(folder: Path, cfg: DictConfig, extra: bool) -> Path | None:
     if checkpoint is not None:  # another model's weights are refused before any file is touched
         run_folder.check_fits(planner, checkpoint, last)
     if cfg.trainer.compile:
-        compile_for_training(planner.backbone)
+        compile_for_training(getattr(planner.backbone, "inner", planner.backbone))  # model.knots: the wrapped one
     module = data_module(cfg, root, planner)
     processes = cpu_processes(cfg)
     threads_before = torch.get_num_threads()

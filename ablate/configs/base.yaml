@@ -19,6 +19,8 @@ model:
   net: unet           # the backbone's network: unet (the paper's temporal U-Net) | mlp (residual MLP, far cheaper per call)
   dim: 32             # base width: U-Net channels dim x (1, 2, 4, 8); MLP hidden width 16 x dim
   x0_dim: 32          # width of the initial-state embedding beside the encoder's
+  knots: 0            # K > 0: the backbone generates K knots, interpolated to the horizon (a deviation from the paper; unguided backbones); 0: all T rows
+  knot_interpolation: linear  # how knots become the T rows: linear | cubic (natural spline)
 optim:
   lr: 5.0e-4
   final_lr: 5.0e-5    # reached by cosine decay at decay_fraction of training, then constant
