@@ -37,8 +37,9 @@ def _csv_rows(path: Path) -> list[dict]:
         raise ResultsError(f"{path}: not a readable csv ({exc})") from None
 
 
-def check_results(path: Path) -> dict:
-    """The results file at ``path``, read and checked against its eval csv; raises
+def check_results(path: Path, require_rows: bool = True) -> dict:
+    """The results file at ``path``, read and checked against its eval csv (where that is
+    missing: an error with ``require_rows``, else only the rates are checked); raises
     :class:`ResultsError` naming the file and the first problem."""
     path = Path(path)
     try:
@@ -50,12 +51,19 @@ def check_results(path: Path) -> dict:
     metrics = data.get("metrics") if isinstance(data, dict) else None
     if not isinstance(metrics, dict) or not metrics:
         raise ResultsError(f"{path}: no metrics")
-    rows = _csv_rows(eval_csv_of(path))
+    rows = _csv_rows(eval_csv_of(path)) if require_rows or eval_csv_of(path).exists() else None
     for split, m in metrics.items():
         where = f"{path}: metrics.{split}"
         if not isinstance(m, dict):
             raise ResultsError(f"{where}: not a mapping")
         rate = _rate(m.get("satisfaction"), f"{where}.satisfaction")
+        for key in ("satisfaction_predicted_states",):
+            if m.get(key) is not None:
+                _rate(m[key], f"{where}.{key}")
+        for template, value in (m.get("per_template") or {}).items():
+            _rate(value, f"{where}.per_template.{template}")
+        if rows is None:
+            continue
         n = m.get("n_specs")
         part = [r for r in rows if r.get("split") == split]
         if not isinstance(n, int) or isinstance(n, bool) or n < 1 or len(part) != n:

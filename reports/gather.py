@@ -41,6 +41,7 @@ from pathlib import Path
 import yaml
 
 from ablate.naming import model_name
+from ablate.results_check import check_results
 from reports.io import write_csv, write_parquet
 from reports.stats import successes, wilson
 
@@ -126,6 +127,7 @@ def read_record(results: Path) -> dict:
     problem = results_problem(data)
     if problem:
         raise ValueError(problem)
+    check_results(results, require_rows=False)  # rates in [0, 1], and what its eval csv gives, where it has one
     settings, metrics = data.get("eval") or {}, data["metrics"]
     config = _read_yaml(folder / "config.yaml")
     cell = json.loads((folder / "cell.json").read_text()) if (folder / "cell.json").exists() else {}

@@ -8,6 +8,7 @@ from __future__ import annotations
 import errno
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -257,3 +258,22 @@ def test_ablate_eval_goes_on_with_the_fits_own_evaluation_when_it_was_cut_short(
     assert "continuing the fit's own evaluation" in capsys.readouterr().out
     assert (run / "results.json").exists() and not list(run.glob("results-*.json"))
     assert not (run / "eval.partial.json").exists()
+
+
+@pytest.mark.parametrize("damage, message", [("rate", "not a rate in [0, 1]"), ("rows", "rows of val")])
+def test_a_report_leaves_out_results_it_cannot_trust_and_says_why(finished_run, tmp_path, damage, message):
+    from reports.gather import gather
+
+    root = tmp_path / "runs"
+    run = Path(shutil.copytree(finished_run, root / "a"))
+    ours = lambda g: [r for r in g.rows if r["results_file"] == "results.json"]  # noqa: E731
+    assert ours(gather(root)) and not gather(root).problems
+    if damage == "rate":
+        data = json.loads((run / "results.json").read_text())
+        data["metrics"]["val"]["satisfaction"] = 7.5
+        (run / "results.json").write_text(json.dumps(data))
+    else:
+        (run / "eval.csv").write_text((run / "eval.csv").read_text().splitlines()[0] + "\n")
+    gathered = gather(root)
+    assert len(gathered.problems) == 1 and message in gathered.problems[0] and str(run) in gathered.problems[0]
+    assert not ours(gathered)
