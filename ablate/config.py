@@ -129,17 +129,31 @@ def apply_protocol(cfg: DictConfig, name: str) -> DictConfig:
     if name not in _choices("protocol"):
         raise ConfigError(f"unknown protocol {name!r}; choose one of {_choices('protocol')}")
     path = CONFIG_DIR / "protocol" / f"{name}.yaml"
-    preset = _load(path)
-    parts = [preset.get("all") or {}, (preset.get("encoder") or {}).get(cfg.encoder.name) or {},
-             (preset.get("env") or {}).get(cfg.env.name) or {}]
-    parts[1] = {"encoder": parts[1]} if parts[1] else {}
-    parts[2] = OmegaConf.to_container(parts[2]) if parts[2] else {}
+    parts = protocol_parts(name, cfg.encoder.name, cfg.env.name)
     try:
         cfg = OmegaConf.merge(cfg, *parts, {"protocol": name})
     except OmegaConfBaseException as exc:
         raise ConfigError(f"{path}: {first_line(exc)}") from None
     OmegaConf.set_struct(cfg, True)
     return cfg
+
+
+def protocol_parts(name: str, encoder: str, env: str) -> list:
+    """What ``configs/protocol/<name>.yaml`` sets for ``encoder`` and ``env``, as the configs
+    merged in order: its ``all`` section, ``{encoder: <its encoder.<encoder> section>}``, and
+    its ``env.<env>`` section."""
+    preset = _load(CONFIG_DIR / "protocol" / f"{name}.yaml")
+    parts = [preset.get("all") or {}, (preset.get("encoder") or {}).get(encoder) or {},
+             (preset.get("env") or {}).get(env) or {}]
+    parts[1] = {"encoder": parts[1]} if parts[1] else {}
+    parts[2] = OmegaConf.to_container(parts[2]) if parts[2] else {}
+    return parts
+
+
+def protocol_keys(cfg: DictConfig) -> list[str]:
+    """The dotted keys the config's protocol set (sorted, each once)."""
+    parts = protocol_parts(cfg.protocol, cfg.encoder.name, cfg.env.name)
+    return sorted({key for part in parts for key in _all_keys(OmegaConf.create(part))})
 
 
 def parse_value(key: str, text: str) -> DictConfig:

@@ -92,6 +92,16 @@ RULES: dict[str, Rule] = {
     "backbone.score_margin": non_negative(),
 }
 
+RULES.update({  # the evaluation and data keys of the paper's protocol (issue 41)
+    "eval.shuffle_operands": ((lambda v: isinstance(v, bool)), "true or false"),
+    "eval.formula_seed": at_least(0),
+    "eval.paper_tau": ((lambda v: v is None or (math.isfinite(v) and v > 0)),
+                       "a finite number > 0 (or null: the reference's per env)"),
+    "data.template_ratios": ((lambda v: len(v) == 4 and sum(v) > 0 and all(math.isfinite(x) and x >= 0 for x in v)),
+                             "4 numbers >= 0, not all 0 (shares of single, multi, sequential, partial)"),
+    "data.sequential_windows": one_of("budgeted", "reference"),
+})
+
 
 def first_line(exc: BaseException) -> str:
     """An exception's message as one line (its type's name where it has none)."""

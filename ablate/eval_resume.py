@@ -1,10 +1,10 @@
 """Interrupted evaluations resume where they stopped.
 
-While :func:`ablate.evaluate.evaluate` runs, the rows so far and the state of both random
-streams (the torch generator that samples plans, the numpy one that duplicates OOD children)
-are written to ``eval<tag>.partial.json`` beside the results, atomically, at most every
-``every`` seconds. A rerun with the same key (settings, specifications and, for a trained
-run, a digest of its weights) loads them and goes on, so its rows are those of an
+While :func:`ablate.evaluate.evaluate` runs, the rows so far and the state of the torch
+generator that samples plans (and of a numpy stream where the caller has one; the evaluated
+formulas have their own streams per specification) are written to ``eval<tag>.partial.json``
+beside the results, atomically, at most every ``every`` seconds. A rerun with the same key
+(settings, specifications and, for a trained run, a digest of its weights) loads them and goes on, so its rows are those of an
 uninterrupted run (``seconds`` aside). A partial file under another key, or unreadable, is set
 aside (renamed ``.stale``), never mixed in. The file is removed once
 the results are written."""
@@ -41,8 +41,8 @@ class EvalProgress:
     every: float = 30.0
     _last: float = field(default=0.0, init=False)
 
-    def load(self, generator: torch.Generator, rng: np.random.Generator) -> list[dict]:
-        """The rows saved by an earlier run with this key (restoring both streams to where it
+    def load(self, generator: torch.Generator, rng: np.random.Generator | None = None) -> list[dict]:
+        """The rows saved by an earlier run with this key (restoring the streams to where it
         stopped), or [] when there are none."""
         if not self.path.exists():
             return []
@@ -52,7 +52,8 @@ class EvalProgress:
                 raise ValueError("other settings")
             state = torch.tensor(list(bytes.fromhex(saved["torch_state"])), dtype=torch.uint8)
             generator.set_state(state)
-            rng.bit_generator.state = saved["numpy_state"]
+            if rng is not None:
+                rng.bit_generator.state = saved["numpy_state"]
             rows = saved["rows"]
         except (OSError, ValueError, KeyError, TypeError, RuntimeError) as exc:
             stale = self.path.with_name(self.path.name + ".stale")
@@ -63,13 +64,13 @@ class EvalProgress:
         self._last = time.monotonic()
         return rows
 
-    def save(self, rows: list[dict], generator: torch.Generator, rng: np.random.Generator) -> None:
-        """Write the rows so far and both streams' states, if ``every`` seconds have passed."""
+    def save(self, rows: list[dict], generator: torch.Generator, rng: np.random.Generator | None = None) -> None:
+        """Write the rows so far and the streams' states, if ``every`` seconds have passed."""
         if time.monotonic() - self._last < self.every:
             return
         write_json(self.path, {"key": self.key, "rows": rows,
                                "torch_state": bytes(generator.get_state().tolist()).hex(),
-                               "numpy_state": rng.bit_generator.state})
+                               "numpy_state": None if rng is None else rng.bit_generator.state})
         self._last = time.monotonic()
 
     def clear(self) -> None:

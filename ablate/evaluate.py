@@ -28,7 +28,8 @@ from ablate.eval_resume import EvalProgress, partial_path
 from ablate.progress import tracked
 from ablate.stl import parse, robustness
 from ablate.stl.robustness import finite_or_lowest
-from ablate.stl.augment import augment
+from ablate.paper_score import paper_scores, reference_tau
+from ablate.stl.augment import augment, shuffle_operands
 from ablate.stl.templates import TEMPLATES
 
 SPLITS = {"train": 0, "val": 1}
@@ -156,21 +157,58 @@ def _sync(device: torch.device) -> None:
         torch.cuda.synchronize(device)
 
 
+FORMULA_STREAMS = {"ood": 1, "shuffle": 2}  # one random stream per variant kind, per specification
+
+
+def formula_rng(kind: str, item: EvalSpec, formula_seed: int, k: int = 0) -> np.random.Generator:
+    """The stream a variant of ``item``'s formula is drawn from: a function of the
+    specification (its index and text), ``k`` and the eval's ``formula_seed`` only, so every
+    run (any training seed, encoder or method) evaluated with these settings sees the same
+    variant."""
+    import hashlib
+
+    words = np.frombuffer(hashlib.sha256(item.formula.encode()).digest()[:16], dtype=np.uint32).tolist()
+    return np.random.default_rng([formula_seed, FORMULA_STREAMS[kind], k, item.index, *words])
+
+
+def eval_formula(item: EvalSpec, ood: int = 0, shuffle: bool = False, formula_seed: int = 0):
+    """The formula a method is given for ``item``: its text parsed, then with ``ood`` > 0 every
+    &/| node given 1..ood copies of its operands (:func:`ablate.stl.augment.augment`), then with
+    ``shuffle`` every &/| node's operands permuted (the reference's validation order: it
+    shuffles after its OOD copies); meaning and exact robustness unchanged."""
+    formula = parse(item.formula)
+    if ood:
+        formula = augment(formula, ood, formula_rng("ood", item, formula_seed, ood))
+    if shuffle:
+        formula = shuffle_operands(formula, formula_rng("shuffle", item, formula_seed))
+    return formula
+
+
+def formula_settings(settings) -> dict:
+    """:func:`evaluate`'s formula and paper-score keywords from an ``eval`` config section
+    (keys a run made before them lacks get their defaults)."""
+    return {"shuffle": bool(settings.get("shuffle_operands", False)),
+            "formula_seed": int(settings.get("formula_seed", 0)), "paper_tau": settings.get("paper_tau")}
+
+
 def evaluate(method, env, items: list[EvalSpec], ood: int = 0, seed: int = 0,
-             progress: bool = True, resume: EvalProgress | None = None) -> list[dict]:
+             progress: bool = True, resume: EvalProgress | None = None, *, shuffle: bool = False,
+             formula_seed: int = 0, paper_tau: float | None = None) -> list[dict]:
     """One row per specification: best exact robustness of the rollouts of ``method``'s
     controls (:class:`ablate.methods.Method`), of its predicted states, satisfaction of each,
-    and seconds from featurising the formula to the last score. With ``resume``, rows saved by
-    an interrupted run with the same settings are reused and progress is saved as it goes."""
+    the paper's score (``best_rho_paper``: the reference's smooth robustness, best of the
+    predicted states, of the original formula, :mod:`ablate.paper_score`; temperature
+    ``paper_tau`` or the reference's for the env), and seconds from featurising the formula to
+    the last exact score. ``seed`` drives the sampling; the formulas (:func:`eval_formula`)
+    depend on ``formula_seed`` only. With ``resume``, rows saved by an interrupted run with the
+    same settings are reused and progress is saved as it goes."""
     device = method.device
     generator = torch.Generator(device=device).manual_seed(seed)
-    rng = np.random.default_rng(seed)
-    rows = resume.load(generator, rng) if resume else []  # its key names these items
+    tau = reference_tau(env.name, paper_tau)
+    rows = resume.load(generator) if resume else []  # its key names these items
     for item in tracked(items[len(rows):], len(items) - len(rows), f"eval {method.name}", "spec",
                         enabled=progress):
-        formula = parse(item.formula)
-        if ood:
-            formula = augment(formula, ood, rng)
+        formula = eval_formula(item, ood, shuffle, formula_seed)
         _sync(device)
         start = time.perf_counter()
         x0 = torch.as_tensor(item.x0, dtype=torch.float32, device=device)
@@ -182,14 +220,17 @@ def evaluate(method, env, items: list[EvalSpec], ood: int = 0, seed: int = 0,
         _sync(device)
         seconds = time.perf_counter() - start  # simulated envs: executing the best is not planning time
         best, _ = best_score(formula, env, x0, plans.controls, plans.predicted, ranked)
+        paper = paper_scores(parse(item.formula), env, plans.predicted, tau)
+        best_paper = paper[finite_or_lowest(paper).argmax()].item()
         rows.append({
             "spec": item.index, "split": item.split, "template": TEMPLATES[item.template],
             "nodes": formula.num_nodes, "ood": ood, "best_rho": best, "satisfied": best > 0,
             "best_rho_predicted": best_pred, "satisfied_predicted": best_pred > 0,
+            "best_rho_paper": best_paper, "satisfied_paper": best_paper > 0,
             "seconds": seconds, "solver_iterations": plans.solver_iterations,
         })
         if resume:
-            resume.save(rows, generator, rng)
+            resume.save(rows, generator)
     return rows
 
 
@@ -203,8 +244,14 @@ def summarize(rows: list[dict]) -> dict:
             "n_specs": len(part),
             "satisfaction": float(np.mean([r["satisfied"] for r in part])),
             "satisfaction_predicted_states": float(np.mean([r["satisfied_predicted"] for r in part])),
+            # the reference's score (best of K by its smooth robustness of the predicted states)
+            "satisfaction_paper": float(np.mean([r["satisfied_paper"] for r in part])),
             "per_template": {
                 t: float(np.mean([r["satisfied"] for r in part if r["template"] == t]))
+                for t in TEMPLATES if any(r["template"] == t for r in part)
+            },
+            "per_template_paper": {
+                t: float(np.mean([r["satisfied_paper"] for r in part if r["template"] == t]))
                 for t in TEMPLATES if any(r["template"] == t for r in part)
             },
             "seconds_median": statistics.median(seconds),
@@ -279,11 +326,20 @@ def weights_digest(model: torch.nn.Module) -> str:
     return digest.hexdigest()
 
 
-def write_results(folder: Path, rows: list[dict], summary: dict, settings: dict, tag: str = "") -> Path:
-    """``results{tag}.json`` (summary and settings) and ``eval{tag}.csv`` (one row per spec),
-    both written atomically."""
+def write_results(folder: Path, rows: list[dict], summary: dict, settings: dict, tag: str = "",
+                  model: dict | None = None) -> Path:
+    """``results{tag}.json`` (summary, settings and, for a trained run, ``model``: its parameter
+    counts, :func:`parameter_counts`) and ``eval{tag}.csv`` (one row per spec), both written
+    atomically."""
     folder = Path(folder)
     write_csv(folder / f"eval{tag}.csv", list(rows[0]), rows)
     path = folder / f"results{tag}.json"
-    write_json(path, {"eval": settings, "metrics": summary})
+    write_json(path, {"eval": settings, "metrics": summary, **({"model": model} if model else {})})
     return path
+
+
+def parameter_counts(planner: torch.nn.Module) -> dict:
+    """``encoder_parameters`` (the formula encoder's, frozen ones included) and
+    ``planner_parameters`` (everything: encoder, backbone network, initial-state MLP)."""
+    return {"encoder_parameters": sum(p.numel() for p in planner.encoder.parameters()),
+            "planner_parameters": sum(p.numel() for p in planner.parameters())}

@@ -39,8 +39,16 @@ def dataset_root(cfg: DictConfig) -> Path:
         return Path(cfg.data.path)
     return generate.run(generate.env_defaults(generate.DataConfig(
         env=cfg.env.name, n_specs=cfg.data.n_specs, demos_per_spec=cfg.data.demos_per_spec,
-        seed=cfg.data.seed, workers=cfg.data.workers, device=OmegaConf.select(cfg, "data.device", default="auto"))),
-        wait=True)  # sweep cells may share one dataset
+        seed=cfg.data.seed, workers=cfg.data.workers, device=OmegaConf.select(cfg, "data.device", default="auto"),
+        **template_settings(cfg))), wait=True)  # sweep cells may share one dataset
+
+
+def template_settings(cfg: DictConfig) -> dict:
+    """``data.template_ratios`` and ``data.sequential_windows`` as dataset settings (a run made
+    before them: uniform and budgeted, what its dataset had)."""
+    ratios = OmegaConf.select(cfg, "data.template_ratios", default=None)
+    return {"template_ratios": list(ratios) if ratios is not None else list(generate.UNIFORM),
+            "sequential_windows": OmegaConf.select(cfg, "data.sequential_windows", default="budgeted")}
 
 
 def build_planner(cfg: DictConfig, stats: dict) -> tuple[Planner, object]:

@@ -18,7 +18,8 @@ from ablate import run_folder, threads
 from ablate.config import compose, compose_eval, model_name
 from ablate.data import generate
 from ablate.data.shards import load_dataset, read_json, write_json, write_text
-from ablate.evaluate import eval_items, evaluate, progress_for, recorded_settings, summarize, write_results
+from ablate.evaluate import (eval_items, evaluate, formula_settings, parameter_counts, progress_for, recorded_settings,
+                             summarize, write_results)
 from ablate.factory import (  # noqa: F401  (re-exported: where callers found them)
     build_planner, data_module, dataset_root, eval_device, learned_config, learned_method)
 from ablate.planner import Planner
@@ -212,9 +213,9 @@ def evaluate_run(folder: Path, planner=None, env=None, cfg: DictConfig | None = 
     method = learned_method(cfg, planner, env)
     settings = recorded_settings(OmegaConf.to_container(cfg.eval))
     resume = progress_for(folder, tag, settings, method, items, planner)  # a killed evaluation goes on
-    rows = evaluate(method, env, items, cfg.eval.ood, cfg.seed, resume=resume)
+    rows = evaluate(method, env, items, cfg.eval.ood, cfg.seed, resume=resume, **formula_settings(cfg.eval))
     summary = summarize(rows)
-    write_results(folder, rows, summary, settings, tag)
+    write_results(folder, rows, summary, settings, tag, model=parameter_counts(planner))
     resume.clear()
     return summary  # the commands print the rates (once)
 

@@ -21,7 +21,8 @@ from omegaconf import OmegaConf
 from ablate.config import ConfigError, compose
 from ablate.data import generate
 from ablate.data.shards import load_dataset
-from ablate.evaluate import eval_items, evaluate, progress_for, recorded_settings, summarize, write_results
+from ablate.evaluate import (eval_items, evaluate, formula_settings, progress_for, recorded_settings, summarize,
+                             write_results)
 from ablate.methods.base import classical
 from ablate.run_folder import RunFolderError, save_config
 
@@ -73,7 +74,7 @@ def evaluate_method(name: str, overrides: list[str], tag: str = "") -> tuple[Pat
     written = {**recorded_settings(OmegaConf.to_container(cfg.eval)), "method": record["method"]}
     resume = progress_for(folder, tag, written, method, items)  # a killed evaluation goes on
     with on_device(method, device):
-        rows = evaluate(method, env, items, cfg.eval.ood, cfg.seed, resume=resume)
+        rows = evaluate(method, env, items, cfg.eval.ood, cfg.seed, resume=resume, **formula_settings(cfg.eval))
     summary = summarize(rows)
     write_results(folder, rows, summary, written, tag)
     resume.clear()

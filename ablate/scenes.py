@@ -31,9 +31,7 @@ import torch
 from omegaconf import OmegaConf
 
 from ablate.data.shards import write_json
-from ablate.evaluate import EvalSpec, best_score, eval_items, rank_plans, result_tag
-from ablate.stl import parse
-from ablate.stl.augment import augment
+from ablate.evaluate import EvalSpec, best_score, eval_formula, eval_items, formula_settings, rank_plans, result_tag
 from ablate.stl.templates import TEMPLATES
 
 SHOW = 4  # best trajectories kept per scene
@@ -48,17 +46,16 @@ def _states(t: torch.Tensor) -> list:
     return np.round(t.detach().cpu().double().numpy(), 6).tolist()
 
 
-def plan_scenes(method, env, items: list[EvalSpec], ood: int = 0, seed: int = 0, show: int = SHOW) -> list[dict]:
+def plan_scenes(method, env, items: list[EvalSpec], ood: int = 0, seed: int = 0, show: int = SHOW,
+                shuffle: bool = False, formula_seed: int = 0) -> list[dict]:
     """One scene (see the module's docstring) per item, planned by ``method``
-    (:class:`ablate.methods.Method`) in ``env``."""
+    (:class:`ablate.methods.Method`) in ``env``, each formula the one the evaluation gives
+    (:func:`ablate.evaluate.eval_formula`)."""
     device = method.device
     generator = torch.Generator(device=device).manual_seed(seed)
-    rng = np.random.default_rng(seed)
     out = []
     for item in items:
-        formula = parse(item.formula)
-        if ood:
-            formula = augment(formula, ood, rng)
+        formula = eval_formula(item, ood, shuffle, formula_seed)
         x0 = torch.as_tensor(item.x0, dtype=torch.float32, device=device)
         plans = method.plan(formula, x0, generator)
         ranked = rank_plans(formula, env, x0, plans.controls, plans.predicted)  # as the evaluation ranks
@@ -94,7 +91,8 @@ def write_scenes(folder: Path, n: int, overrides: list[str] = (), show: int = SH
         raise ValueError(f"{dataset_root(cfg)}: no {'/'.join(cfg.eval.splits)} specification to plan "
                          f"(eval.specs={cfg.eval.specs}: {'any' if cfg.eval.specs == 'all' else 'one with a demonstration'})")
     method = learned_method(cfg, planner, env)
-    scenes = plan_scenes(method, env, items, cfg.eval.ood, cfg.seed, show)
+    variants = formula_settings(cfg.eval)
+    scenes = plan_scenes(method, env, items, cfg.eval.ood, cfg.seed, show, variants["shuffle"], variants["formula_seed"])
     path = scenes_path(folder, overrides)
     write_json(path, {"run": str(folder.resolve()), "env": env.name, "seed": cfg.seed,
                       "eval": OmegaConf.to_container(cfg.eval), "overrides": overrides,

@@ -49,9 +49,11 @@ COLUMNS = ["sweep", "cell", "label", "run_dir", "results_file", "method", "encod
            "successes", "trials", "ci_low", "ci_high", "checkpoint", "specs"]
 INTS = ("seed", "n_specs", "samples", "ode_steps", "ood", "refine_steps", "successes", "trials")
 FLOATS = ("value", "ci_low", "ci_high")
-RATES = ("satisfaction", "satisfaction_predicted_states")  # and template_<name>: satisfaction-type metrics
+RATES = ("satisfaction", "satisfaction_predicted_states",  # and template_<name>: satisfaction-type metrics
+         "satisfaction_paper")  # the reference's score (ablate.paper_score); results before it lack it
 BASE_METRICS = ("satisfaction", "satisfaction_predicted_states", "seconds_median", "seconds_mean",
-                "solver_iterations_median")  # the last: Grad's and refinement's gradient steps
+                "solver_iterations_median",  # Grad's and refinement's gradient steps
+                "satisfaction_paper")
 SKIP_DIRS = {"wandb", "checkpoints", "logs"}
 RESULTS = re.compile(r"results(-.+)?\.json")
 # config keys that do not change what a run is (left out of its setup signature)

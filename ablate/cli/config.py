@@ -61,8 +61,14 @@ def config_table(overrides: list[str]) -> str:
     rows = [(key, show(value), type_name(value), allowed(key), notes.get(key, ""))
             for key, value in leaves(cfg)]
     title = "ablate fit " + " ".join(overrides) if overrides else "the defaults (ablate fit)"
+    from ablate.config import protocol_keys
+
+    set_by = protocol_keys(cfg)
+    marked = (f"protocol={cfg.protocol} sets {len(set_by)} keys (marked *): {', '.join(set_by)}; "
+              "a key=value override still wins\n") if set_by else ""
+    rows = [(f"{key} *" if key in set_by else key, *rest) for key, *rest in rows]
     return (f"{title}: the composed config; set any key as key=value, choose a group's file with "
-            f"GROUP=NAME (ablate config --groups)\n" + table(rows, ("key", "value", "type", "allowed", "comment")))
+            f"GROUP=NAME (ablate config --groups)\n" + marked + table(rows, ("key", "value", "type", "allowed", "comment")))
 
 
 def leaves(cfg: DictConfig, prefix: str = "") -> list[tuple[str, object]]:

@@ -43,7 +43,8 @@ def run_fit(args: argparse.Namespace) -> int:
     metrics = read_json(folder / "results.json")["metrics"]
     for split, m in metrics.items():
         print(f"{split}: satisfaction {m['satisfaction']:.3f} over {m['n_specs']} specs "
-              f"(predicted states {m['satisfaction_predicted_states']:.3f})")
+              f"(predicted states {m['satisfaction_predicted_states']:.3f}; the paper's score "
+              f"{m['satisfaction_paper']:.3f})")
     print(f"run: {folder}")
     return 0
 

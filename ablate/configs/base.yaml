@@ -15,6 +15,8 @@ data:
   device: auto        # where the demonstration solver runs if the dataset is made: auto (cuda where available) | cpu | cuda
   augment_k: 0        # OOD augmentation in training: each train formula gets copies with 1..k duplicated &/| operands (0: none)
   augment_variants: 4 # how many augmented copies per train formula (an item reads the original or one copy)
+  template_ratios: [1, 1, 1, 1]  # relative shares of single, multi, sequential, partial (uniform: spec i is template i % 4; else drawn at random; the reference's: [1, 3, 2, 4])
+  sequential_windows: budgeted   # the sequential template's nested F windows: budgeted (fit the horizon together) | reference (each ta ~ U{0..7}, tb ~ U{H-8..H-1} at horizon H = 64, a stay per goal; not the mazes)
 model:
   net: unet           # the backbone's network: unet (the paper's temporal U-Net) | mlp (residual MLP, far cheaper per call)
   dim: 32             # base width: U-Net channels dim x (1, 2, 4, 8); MLP hidden width 16 x dim
@@ -50,6 +52,9 @@ eval:
   splits: [train, val]
   specs: solved       # solved: the first n_specs with a demonstration, from its start | all: the first n_specs, solved or not, from their own starts
   checkpoint: last    # the weights evaluated: last | best | epoch-NNNN (a snapshot, see trainer.snapshot_every_n_epochs)
+  shuffle_operands: false  # true: every &/| node's operands permuted at random, recursively, after the OOD copies (the reference's validation order)
+  formula_seed: 0     # seed of the evaluated formulas' variants (OOD copies, shuffled operands), with each specification's index and text; not the training seed
+  paper_tau: null     # temperature of the paper's score (satisfaction_paper); null: the reference's per env (10 linear/dubins, 5000 mazes, 500 panda)
 logger:
   wandb: offline      # online | offline | disabled
 run:

@@ -1,6 +1,8 @@
 """``ablate data``: demonstrations for procedurally generated specifications, in HDF5 shards.
 
-Specification i uses template ``TEMPLATES[i % 4]`` (so each template gets a quarter), the
+Specification i uses template ``TEMPLATES[i % 4]`` (so each template gets a quarter; with
+``template_ratios`` not all equal, a template drawn with those shares from its own stream
+``default_rng([seed, i, TEMPLATE_STREAM])``), the
 random stream ``default_rng([seed, i])`` for its objects, start states and control inits,
 and the validation split iff ``i % 5 == 4`` (20%, and 20% of every template). A shard holds
 ``shard_size`` consecutive specifications and is solved as one batch, so its bytes depend
@@ -57,7 +59,7 @@ from ablate.data.shards import (
 from ablate.naming import ablate_home  # noqa: F401  (generate.ablate_home: its callers' name)
 from ablate.progress import Counter
 from ablate.solver import DEVICES, DeviceError, SolverConfig, resolve_device, solve
-from ablate.stl.templates import TEMPLATES
+from ablate.stl.templates import SEQUENTIAL_WINDOWS, TEMPLATES
 from envs.base import Solution
 
 log = logging.getLogger(__name__)
@@ -69,6 +71,8 @@ MINIMUM = {"n_specs": 1, "demos_per_spec": 1, "workers": 1, "seed": 0, "shard_si
            "solver.init_knots": 0}
 POSITIVE = ("solver.lr", "solver.tau")  # must be > 0
 ADDED_LATER = {"init_knots": 0}  # solver field -> the value that reproduces the datasets before it
+UNIFORM = [1.0, 1.0, 1.0, 1.0]  # template_ratios of the datasets before the key: spec i is template i % 4
+TEMPLATE_STREAM = 1  # the third word of a specification's template stream (non-uniform ratios)
 
 
 @dataclass
@@ -83,6 +87,9 @@ class DataConfig:
     out: str = ""  # default: $ABLATE_HOME/data/<env>-n<n_specs>-d<demos>-s<seed>
     early_stop: bool = True  # stop a task once demos_per_spec start states are solved
     solver: SolverConfig = field(default_factory=SolverConfig)
+    # relative shares of single, multi, sequential, partial (the reference's: [1, 3, 2, 4])
+    template_ratios: list[float] = field(default_factory=lambda: list(UNIFORM))
+    sequential_windows: str = "budgeted"  # budgeted | reference (ablate.stl.templates._sequential)
 
     @property
     def n_shards(self) -> int:
@@ -108,7 +115,30 @@ def check_config(config: DataConfig) -> None:
         value = get(key)
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not value > 0:
             raise ConfigError(f"data setting {key}={value!r} is out of range: it must be a number > 0")
+    template_shares(config.template_ratios)
+    if config.sequential_windows not in SEQUENTIAL_WINDOWS:
+        raise ConfigError(f"data setting sequential_windows={config.sequential_windows!r}: must be one of "
+                          f"{', '.join(SEQUENTIAL_WINDOWS)}")
+    cls = envs.ENVS.get(config.env)
+    if config.sequential_windows != "budgeted" and cls is not None and cls.simulated:
+        raise ConfigError(f"data setting sequential_windows={config.sequential_windows}: env {config.env} draws no "
+                          "windows (its maze tasks are timed from their demonstrations); use budgeted")
     solver_device(config)
+
+
+def template_shares(ratios) -> np.ndarray | None:
+    """Template probabilities (4,) from ``data.template_ratios``, or None where they are all
+    equal (spec i is then template i % 4); anything but 4 finite numbers >= 0, not all 0, is a
+    :class:`ConfigError` naming the key."""
+    values = list(ratios) if isinstance(ratios, (list, tuple)) else None
+    if (values is None or len(values) != len(TEMPLATES)
+            or not all(isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v) and v >= 0
+                       for v in values) or sum(values) <= 0):
+        raise ConfigError(f"data setting template_ratios={ratios!r}: must be {len(TEMPLATES)} numbers >= 0, not all 0 "
+                          f"(shares of {', '.join(TEMPLATES)})")
+    if len(set(float(v) for v in values)) == 1:
+        return None
+    return np.asarray(values, dtype=np.float64) / sum(values)
 
 
 def solver_device(config: DataConfig) -> torch.device:
@@ -137,9 +167,16 @@ def data_config(overrides: list[str]) -> DataConfig:
 
 
 def dataset_dir(config: DataConfig) -> Path:
+    """``out``, else ``$ABLATE_HOME/data/<env>-n<n>-d<demos>-s<seed>``, with ``-t<r1>.<r2>.<r3>.<r4>``
+    for template ratios not all equal and ``-w<windows>`` for windows other than budgeted, so
+    datasets of other template settings never share a folder."""
     if config.out:
         return Path(config.out)
     name = f"{config.env}-n{config.n_specs}-d{config.demos_per_spec}-s{config.seed}"
+    if template_shares(config.template_ratios) is not None:
+        name += "-t" + ".".join(f"{float(v):g}" for v in config.template_ratios)
+    if config.sequential_windows != "budgeted":
+        name += f"-w{config.sequential_windows}"
     return ablate_home() / "data" / name
 
 
@@ -153,34 +190,59 @@ def content_settings(config: DataConfig) -> dict:
     for key, before in ADDED_LATER.items():
         if settings["solver"][key] == before:
             settings["solver"].pop(key)
+    if template_shares(settings["template_ratios"]) is None:  # the same for every list of equal ratios
+        settings.pop("template_ratios")
+    else:
+        settings["template_ratios"] = [float(v) for v in settings["template_ratios"]]
+    if settings["sequential_windows"] == "budgeted":
+        settings.pop("sequential_windows")
     return settings
 
 
-def sample_tasks(env, seed: int, ids: list[int]) -> tuple[list, list[np.random.Generator]]:
+def task_env(settings: dict):
+    """The env of a dataset's ``settings`` (a :class:`DataConfig` or its content settings),
+    its scene drawing sequential windows as ``sequential_windows`` says."""
+    get = settings.get if isinstance(settings, dict) else functools.partial(getattr, settings)
+    env = envs.make(get("env"))
+    windows = get("sequential_windows", "budgeted")
+    return env if windows == "budgeted" else replace(env, scene=replace(env.scene, sequential_windows=windows))
+
+
+def template_of(seed: int, index: int, shares: np.ndarray | None) -> str:
+    """Specification ``index``'s template: ``index % 4`` (``shares`` None: uniform), else drawn
+    with ``shares`` from the specification's own template stream."""
+    if shares is None:
+        return TEMPLATES[index % len(TEMPLATES)]
+    rng = np.random.default_rng([seed, index, TEMPLATE_STREAM])
+    return TEMPLATES[int(rng.choice(len(TEMPLATES), p=shares))]
+
+
+def sample_tasks(env, seed: int, ids: list[int], ratios=UNIFORM) -> tuple[list, list[np.random.Generator]]:
     """The tasks of specifications ``ids`` of a dataset with ``seed`` (specification i from its
-    own stream ``default_rng([seed, i])``, template ``i % 4``) and those streams after sampling,
-    which the demonstration goes on drawing from."""
+    own stream ``default_rng([seed, i])``, template :func:`template_of` under ``ratios``) and
+    those streams after sampling, which the demonstration goes on drawing from."""
+    shares = template_shares(ratios)
     rngs = [np.random.default_rng([seed, i]) for i in ids]
-    return [env.sample_task(TEMPLATES[i % len(TEMPLATES)], r) for i, r in zip(ids, rngs)], rngs
+    return [env.sample_task(template_of(seed, i, shares), r) for i, r in zip(ids, rngs)], rngs
 
 
 def own_starts(settings: dict, ids: list[int]) -> dict[int, np.ndarray]:
     """Each specification's own initial state, rebuilt from a dataset's ``settings`` (its
-    manifest's: env and seed): {index: x0 (n,)}. It is the first start state the demonstration
-    solver tried, whether or not it solved the specification from there."""
-    env = envs.make(settings["env"])
-    tasks, _ = sample_tasks(env, settings["seed"], list(ids))
+    manifest's: env, seed and template settings): {index: x0 (n,)}. It is the first start
+    state the demonstration solver tried, whether or not it solved the specification from there."""
+    env = task_env(settings)
+    tasks, _ = sample_tasks(env, settings["seed"], list(ids), settings.get("template_ratios", UNIFORM))
     return {i: np.asarray(t.x0, dtype=np.float32) for i, t in zip(ids, tasks)}
 
 
 def generate_shard(config: DataConfig, index: int) -> Shard:
     """Sample and solve the specifications of shard ``index`` (one batched solve on
     ``config.device``; the solution comes to the CPU here, once, to be written)."""
-    env = envs.make(config.env)
+    env = task_env(config)
     device = solver_device(config)
     first = index * config.shard_size
     ids = list(range(first, min(first + config.shard_size, config.n_specs)))
-    tasks, rngs = sample_tasks(env, config.seed, ids)
+    tasks, rngs = sample_tasks(env, config.seed, ids, config.template_ratios)
     tasks, sol = env.demonstrate(tasks, rngs, config.solver_config(), functools.partial(solve, device=device))
     S, K = sol.robustness.shape
     feasible = env.feasible(sol.states.flatten(0, 1), sol.controls.flatten(0, 1)).view(S, K).cpu().numpy()

@@ -1,4 +1,5 @@
-"""Out-of-distribution augmentation (paper sec. 5.5): duplicate operands of ``&`` and ``|``.
+"""Formula variants that keep the meaning. OOD augmentation (paper sec. 5.5) duplicates operands
+of ``&`` and ``|``; :func:`shuffle_operands` permutes them.
 
 ``A & B`` may become ``A & B & B``: min and max ignore repeated operands, so the exact
 robustness of every trajectory is unchanged while the syntax tree grows.
@@ -24,4 +25,15 @@ def augment(formula: Formula, k: int, rng: np.random.Generator) -> Formula:
     if isinstance(formula, (And, Or)):
         extra = int(rng.integers(1, k + 1))
         children += tuple(children[i] for i in rng.integers(0, len(children), size=extra))
+    return formula.with_children(children) if children else formula
+
+
+def shuffle_operands(formula: Formula, rng: np.random.Generator) -> Formula:
+    """Permute the operands of every ``&``/``|`` node at random, recursively (the reference
+    code's validation-time ``rand_aug``). Min and max do not depend on the order, so the
+    exact and the smooth robustness of every trajectory are unchanged; only the order an
+    encoder reads (a sequence's tokens, a graph's node numbering) changes."""
+    children = tuple(shuffle_operands(c, rng) for c in formula.children)
+    if isinstance(formula, (And, Or)):
+        children = tuple(children[i] for i in rng.permutation(len(children)))
     return formula.with_children(children) if children else formula

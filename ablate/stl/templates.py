@@ -1,7 +1,8 @@
 """The paper's four specification templates (eq. 5) with object placement from a scene config.
 
 ``single``: one reach and the avoids. ``multi``: an and/or tree (depth <= 2) of reaches and the
-avoids. ``sequential``: ``F(O_1 & F(O_2 & ...))`` with nested windows that fit the horizon.
+avoids. ``sequential``: ``F(O_1 & F(O_2 & ...))`` with nested windows that fit the horizon
+(``sequential_windows="budgeted"``) or drawn as the reference code draws them (``"reference"``).
 ``partial``: orderings ``!O_p U[0,T] O_q`` ("q before p") joined with reaches, and the avoids.
 
 A reach is ``F[ta,tb] O`` or, with probability ``stay_prob``, ``F[ta,tb] G[0,td] O``; an avoid
@@ -28,6 +29,7 @@ from ablate.stl.formula import (
 )
 
 TEMPLATES: tuple[str, ...] = ("single", "multi", "sequential", "partial")
+SEQUENTIAL_WINDOWS: tuple[str, ...] = ("budgeted", "reference")
 
 
 @dataclass(frozen=True)
@@ -54,8 +56,12 @@ class SceneConfig:
     stay_prob: float = 0.5
     stay_steps: tuple[int, int] = (3, 9)
     max_tries: int = 1000
+    sequential_windows: str = "budgeted"  # budgeted | reference (see _sequential)
 
     def __post_init__(self) -> None:
+        if self.sequential_windows not in SEQUENTIAL_WINDOWS:
+            raise ValueError(f"SceneConfig: sequential_windows={self.sequential_windows!r}; choose one of "
+                             f"{', '.join(SEQUENTIAL_WINDOWS)}")
         dim = len(self.lower)
         if len(self.upper) != dim or len(self.start_lower) != dim or len(self.start_upper) != dim:
             raise ValueError("SceneConfig: lower, upper, start_lower, start_upper differ in length")
@@ -155,6 +161,11 @@ def reach(obj: Atom, first: int, last: int, scene: SceneConfig, rng: np.random.G
     """``F[ta,tb] O`` with first <= ta < tb <= last, or with a stay ``F[ta,tb] G[0,td] O``."""
     ta = int(rng.integers(first, last))
     tb = int(rng.integers(ta + 1, last + 1))
+    return reach_window(obj, ta, tb, scene, rng)
+
+
+def reach_window(obj: Atom, ta: int, tb: int, scene: SceneConfig, rng: np.random.Generator) -> Formula:
+    """``F[ta,tb] O`` or, with probability ``stay_prob``, ``F[ta,tb] G[0,td] O``."""
     if rng.random() < scene.stay_prob:
         td = int(rng.integers(scene.stay_steps[0], scene.stay_steps[1] + 1))
         return Eventually(ta, tb, Always(0, td, obj))
@@ -191,8 +202,28 @@ def _multi(goals, obstacles, scene, rng) -> Formula:
     return _conj([root(tuple(operands)), *_avoid(obstacles, scene)])
 
 
+def reference_window(horizon: int, rng: np.random.Generator) -> tuple[int, int]:
+    """A nested sequential window as the reference draws it (``generate_scene_v1.py``,
+    ``_random_f_interval(small_a=True)``, with ``nt`` = the horizon H): ``ta ~ U{0..m-1}``,
+    ``tb ~ U{H-m..H-1}``, m = 16 for H > 64, 8 for 32 < H <= 64, else 4. Loose: together the
+    nested windows need not fit the horizon, so the order matters more than the timing."""
+    m = 16 if horizon > 64 else 8 if horizon > 32 else 4
+    return int(rng.integers(0, m)), int(rng.integers(horizon - m, horizon))
+
+
 def _sequential(goals, obstacles, scene, rng) -> Formula:
-    """``F[a1,b1](O_1 & F[a2,b2](O_2 & ... F[an,bn] O_n))``; sum of the b's <= T."""
+    """``F[a1,b1](O_1 & F[a2,b2](O_2 & ... F[an,bn] O_n))``. Budgeted: each window within
+    ``horizon // n`` steps, so the sum of the b's is <= T; only the innermost goal may get a
+    stay. Reference: every window from :func:`reference_window`, and every goal a stay with
+    probability ``stay_prob`` (``F[a,b](G[0,td] O_1 & F[..](...))``), as the reference has."""
+    if scene.sequential_windows == "reference":
+        ta, tb = reference_window(scene.horizon, rng)
+        node = reach_window(goals[-1], ta, tb, scene, rng)
+        for goal in reversed(goals[:-1]):
+            ta, tb = reference_window(scene.horizon, rng)
+            visit = reach_window(goal, ta, tb, scene, rng)  # F[ta,tb] O or F[ta,tb] G[0,td] O
+            node = Eventually(ta, tb, And((visit.child, node)))
+        return _conj([node, *_avoid(obstacles, scene)])
     budget = scene.horizon // len(goals)
     node = reach(goals[-1], 0, budget - 1, scene, rng)
     for goal in reversed(goals[:-1]):
