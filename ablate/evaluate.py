@@ -204,7 +204,7 @@ def evaluate(method, env, items: list[EvalSpec], ood: int = 0, seed: int = 0,
     same settings are reused and progress is saved as it goes."""
     device = method.device
     generator = torch.Generator(device=device).manual_seed(seed)
-    tau = reference_tau(env.name, paper_tau)
+    tau = reference_tau(env, paper_tau)
     rows = resume.load(generator) if resume else []  # its key names these items
     for item in tracked(items[len(rows):], len(items) - len(rows), f"eval {method.name}", "spec",
                         enabled=progress):
@@ -220,18 +220,25 @@ def evaluate(method, env, items: list[EvalSpec], ood: int = 0, seed: int = 0,
         _sync(device)
         seconds = time.perf_counter() - start  # simulated envs: executing the best is not planning time
         best, _ = best_score(formula, env, x0, plans.controls, plans.predicted, ranked)
-        paper = paper_scores(parse(item.formula), env, plans.predicted, tau)
-        best_paper = paper[finite_or_lowest(paper).argmax()].item()
+        best_paper = None  # an env the reference does not have, and no eval.paper_tau: not scored
+        if tau is not None:
+            paper = paper_scores(parse(item.formula), env, plans.predicted, tau)
+            best_paper = paper[finite_or_lowest(paper).argmax()].item()
         rows.append({
             "spec": item.index, "split": item.split, "template": TEMPLATES[item.template],
             "nodes": formula.num_nodes, "ood": ood, "best_rho": best, "satisfied": best > 0,
             "best_rho_predicted": best_pred, "satisfied_predicted": best_pred > 0,
-            "best_rho_paper": best_paper, "satisfied_paper": best_paper > 0,
+            "best_rho_paper": best_paper, "satisfied_paper": None if best_paper is None else best_paper > 0,
             "seconds": seconds, "solver_iterations": plans.solver_iterations,
         })
         if resume:
             resume.save(rows, generator)
     return rows
+
+
+def _rate(flags: list) -> float | None:
+    """The share of true flags; None where any is None (not scored)."""
+    return None if any(f is None for f in flags) else float(np.mean(flags))
 
 
 def summarize(rows: list[dict]) -> dict:
@@ -245,13 +252,13 @@ def summarize(rows: list[dict]) -> dict:
             "satisfaction": float(np.mean([r["satisfied"] for r in part])),
             "satisfaction_predicted_states": float(np.mean([r["satisfied_predicted"] for r in part])),
             # the reference's score (best of K by its smooth robustness of the predicted states)
-            "satisfaction_paper": float(np.mean([r["satisfied_paper"] for r in part])),
+            "satisfaction_paper": _rate([r.get("satisfied_paper") for r in part]),
             "per_template": {
                 t: float(np.mean([r["satisfied"] for r in part if r["template"] == t]))
                 for t in TEMPLATES if any(r["template"] == t for r in part)
             },
             "per_template_paper": {
-                t: float(np.mean([r["satisfied_paper"] for r in part if r["template"] == t]))
+                t: _rate([r.get("satisfied_paper") for r in part if r["template"] == t])
                 for t in TEMPLATES if any(r["template"] == t for r in part)
             },
             "seconds_median": statistics.median(seconds),

@@ -27,19 +27,27 @@ UNTIL1_ENVS = ("pointmaze", "antmaze")  # train_gstl_v1.py: use_until1
 MAZE_GOAL_RADIUS = 1.0  # world units
 
 
-def reference_tau(env_name: str, tau: float | None = None) -> float:
-    """``tau`` where given (``eval.paper_tau``), else the reference's for ``env_name``."""
+def reference_env(env) -> str | None:
+    """The reference env ``env`` is, or derives from (its class or a base class registered
+    under a name of ``REFERENCE_TAU``), else None."""
+    for cls in type(env).__mro__:
+        name = cls.__dict__.get("name")
+        if isinstance(name, str) and name in REFERENCE_TAU:
+            return name
+    return None
+
+
+def reference_tau(env, tau: float | None = None) -> float | None:
+    """``tau`` where given (``eval.paper_tau``), else the reference's for ``env`` (an env or its
+    name); None for an env the reference does not have (no paper score is recorded there)."""
     if tau is not None:
         return float(tau)
-    if env_name not in REFERENCE_TAU:
-        raise ValueError(f"eval.paper_tau: no reference temperature for env {env_name!r} "
-                         f"(known: {', '.join(REFERENCE_TAU)}); set eval.paper_tau")
-    return REFERENCE_TAU[env_name]
+    return REFERENCE_TAU.get(env if isinstance(env, str) else reference_env(env))
 
 
 def world_scale(env) -> float:
     """Reference length units per formula unit: the maze cell width, 0.1 m per Panda unit, else 1."""
-    if env.name == "panda":
+    if reference_env(env) == "panda":
         from envs.panda import UNIT
 
         return UNIT
@@ -68,7 +76,7 @@ def reference_formula(formula: Formula, scale: float, maze: bool) -> Formula:
 def paper_scores(formula: Formula, env, predicted: Tensor, tau: float) -> Tensor:
     """The reference's robustness of each of K plans: predicted states (K, T+1, n) -> (K,)."""
     scale = world_scale(env)
-    maze = env.name in UNTIL1_ENVS
+    maze = reference_env(env) in UNTIL1_ENVS
     positions = env.positions(predicted)[:, :-1].float() * scale  # rows x_0 .. x_{T-1}
     with torch.no_grad():
         return reference_robustness(reference_formula(formula, scale, maze), positions, tau, until1=maze)

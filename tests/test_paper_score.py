@@ -4,6 +4,8 @@ against a step-by-step evaluation of the reference's semantics."""
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 import pytest
@@ -16,6 +18,7 @@ from ablate.evaluate import EvalSpec, evaluate, summarize
 from ablate.paper_score import REFERENCE_TAU, paper_scores, reference_tau
 from ablate.stl import Always, And, Atom, Box, Eventually, Not, Or, TrueF, Until, parse, robustness
 from ablate.stl.reference import EMPTY, reference_robustness
+from envs.linear import LinearEnv
 from tests.strategies import formulas, trace
 
 
@@ -159,9 +162,40 @@ def test_evaluations_record_the_paper_score_per_specification_and_per_split() ->
 
 
 def test_the_temperature_is_the_reference_s_per_env_unless_set() -> None:
-    assert [reference_tau(e) for e in ("linear", "dubins", "pointmaze", "antmaze", "panda")] == [10, 10, 5000, 5000, 500]
+    names = ("linear", "dubins", "pointmaze", "antmaze", "panda")
+    assert [reference_tau(envs.make(e)) for e in names] == [10, 10, 5000, 5000, 500]
     assert reference_tau("linear", 3.0) == 3.0
-    with pytest.raises(ValueError, match="eval.paper_tau.*'toy'"):
-        reference_tau("toy")
+
+    @dataclass(frozen=True)
+    class Toy(envs.Env):
+        name: ClassVar[str] = "toy"
+
+    @dataclass(frozen=True)
+    class Shifted(LinearEnv):  # derives from Linear: Linear's temperature and units
+        name: ClassVar[str] = "linear-shifted"
+
+    assert reference_tau(Toy()) is None and reference_tau(Shifted()) == 10
     with pytest.raises(ValueError, match="tau"):
         reference_robustness(parse("circle(0,0,1)"), still(0.0, 0.0), 0.0)
+
+
+@dataclass(frozen=True)
+class Unknown(envs.Env):
+    """A single integrator the reference does not have (not derived from its Linear)."""
+
+    name: ClassVar[str] = "unknown"
+    state_dim: ClassVar[int] = 2
+    control_dim: ClassVar[int] = 2
+    integrate = LinearEnv.integrate
+
+
+def test_an_env_the_reference_does_not_have_records_no_paper_score_unless_given_a_tau() -> None:
+    from tests.test_eval_formulas import Recorder, _items
+
+    items = _items(envs.make("linear"), 2)
+    rows = evaluate(Recorder(Unknown()), Unknown(), items, progress=False)
+    assert all(r["best_rho_paper"] is None and r["satisfied_paper"] is None for r in rows)
+    assert summarize(rows)["val"]["satisfaction_paper"] is None
+    given = evaluate(Recorder(Unknown()), Unknown(), items, progress=False, paper_tau=10.0)
+    linear = evaluate(Recorder(envs.make("linear")), envs.make("linear"), items, progress=False)
+    assert [r["best_rho_paper"] for r in given] == [r["best_rho_paper"] for r in linear]
