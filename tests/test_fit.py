@@ -166,9 +166,13 @@ def test_fit_eval_and_resume_end_to_end(tiny_data, tmp_path, capsys) -> None:
     for split in ("train", "val"):
         m = results["metrics"][split]
         assert m["n_specs"] == 2 and 0 <= m["satisfaction"] <= 1 and m["seconds_median"] > 0
+        assert 0 <= m["satisfaction_paper"] <= 1  # the reference's score, beside ours
+    weights = torch.load(run_dir / "checkpoints" / "last.ckpt", weights_only=True)["state_dict"]
+    assert results["model"]["encoder_parameters"] == sum(v.numel() for k, v in weights.items() if k.startswith("encoder."))
+    assert results["model"]["planner_parameters"] > results["model"]["encoder_parameters"] > 0
     with open(run_dir / "eval.csv") as f:
         rows = list(csv.DictReader(f))
-    assert len(rows) == 4 and {"best_rho", "best_rho_predicted", "seconds"} <= set(rows[0])
+    assert len(rows) == 4 and {"best_rho", "best_rho_predicted", "best_rho_paper", "seconds"} <= set(rows[0])
     # eval of the saved run with other settings
     assert main(["eval", f"run={run_dir}", "split=val", "n_specs=1", "samples=2", "ode_steps=1"]) == 0
     tagged = json.loads((run_dir / "results-splitval-n_specs1-samples2-ode_steps1.json").read_text())

@@ -138,3 +138,23 @@ def test_a_dataset_of_the_paper_s_settings_records_them_and_rebuilds_its_starts(
     tasks, _ = sample_tasks(env, 0, list(range(6)), PAPER)
     assert all(np.allclose(starts[i], t.x0) for i, t in enumerate(tasks))
     assert [str(t.formula) for t in tasks] == list(shard.specs["formula"])
+
+
+def test_the_paper_protocol_sets_the_reference_s_data_and_evaluation(capsys) -> None:
+    from ablate.cli import main
+
+    for env in ("linear", "dubins", "panda"):
+        cfg = compose(["protocol=paper", f"env={env}"])
+        assert (cfg.eval.shuffle_operands, list(cfg.data.template_ratios), cfg.data.sequential_windows) == \
+            (True, PAPER, "reference")
+    maze = compose(["protocol=paper", "env=pointmaze"])  # the mazes draw no windows
+    assert (maze.eval.shuffle_operands, maze.data.sequential_windows) == (True, "budgeted")
+    strict = compose([])
+    assert (strict.eval.shuffle_operands, list(strict.data.template_ratios), strict.data.sequential_windows) == \
+        (False, [1, 1, 1, 1], "budgeted")
+    assert main(["config", "protocol=paper"]) == 0
+    out = capsys.readouterr().out
+    assert "protocol=paper sets" in out and "eval.shuffle_operands" in out.splitlines()[1]
+    assert any(line.startswith("eval.shuffle_operands *") for line in out.splitlines())
+    assert not any(line.startswith("eval.ood *") for line in out.splitlines())
+    assert main(["config"]) == 0 and "(marked *)" not in capsys.readouterr().out  # strict sets nothing
