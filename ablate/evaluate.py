@@ -3,8 +3,12 @@
 For each specification: sample ``samples`` plans in one batch, roll their controls through the
 env's dynamics, score every rollout with exact robustness, keep the best. A specification is
 satisfied if its best rollout has robustness > 0. The reference scored the model's predicted
-states instead; that score is reported beside ours. Runtime per specification runs from
-featurising the formula to the last score (the GPU is synchronised before reading the clock).
+states instead, by its own smooth robustness: both that (the paper's score,
+:mod:`ablate.paper_score`) and the exact robustness of the predicted states are reported
+beside ours. The formula each method is given is the dataset's, optionally with OOD copies and
+shuffled operands drawn from streams of the specification alone (:func:`eval_formula`).
+Runtime per specification runs from featurising the formula to the last exact score (the GPU
+is synchronised before reading the clock).
 
 Simulated envs (mazes: ``env.simulated``) have no batched torch dynamics: the plan with the
 best predicted-states robustness is selected (as the paper does) and executed in the

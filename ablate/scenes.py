@@ -92,7 +92,8 @@ def write_scenes(folder: Path, n: int, overrides: list[str] = (), show: int = SH
                          f"(eval.specs={cfg.eval.specs}: {'any' if cfg.eval.specs == 'all' else 'one with a demonstration'})")
     method = learned_method(cfg, planner, env)
     variants = formula_settings(cfg.eval)
-    scenes = plan_scenes(method, env, items, cfg.eval.ood, cfg.seed, show, variants["shuffle"], variants["formula_seed"])
+    scenes = plan_scenes(method, env, items, cfg.eval.ood, cfg.seed, show,
+                         variants["shuffle"], variants["formula_seed"])
     path = scenes_path(folder, overrides)
     write_json(path, {"run": str(folder.resolve()), "env": env.name, "seed": cfg.seed,
                       "eval": OmegaConf.to_container(cfg.eval), "overrides": overrides,

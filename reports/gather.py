@@ -4,11 +4,12 @@ A run is a folder holding ``results*.json`` (``ablate fit`` writes ``results.jso
 ``ablate eval`` a ``results-<tag>.json``, with ``eval.csv`` / ``eval-<tag>.csv`` beside it),
 its ``config.yaml`` and, for sweep cells, ``cell.json``. The table has one row per
 (results file, split, metric), columns :data:`COLUMNS`; metrics: ``satisfaction``,
-``satisfaction_predicted_states``, ``seconds_median``, ``seconds_mean``,
+``satisfaction_predicted_states``, ``satisfaction_paper`` (the reference's score:
+``ablate.paper_score``; absent from results written before it), ``seconds_median``, ``seconds_mean``,
 ``solver_iterations_median`` (Grad's and refinement's gradient steps, where taken), ``template_<name>``
 (per-template satisfaction) and ``nodes_mean`` (mean formula size of the split's specs, from
-the eval csv). Rate rows (``satisfaction``, ``satisfaction_predicted_states``, ``template_*``)
-also carry ``successes`` of ``trials`` and their 95% Wilson score interval ``ci_low`` ..
+the eval csv). Rate rows (``satisfaction``, ``satisfaction_predicted_states``,
+``satisfaction_paper``, ``template_*``) also carry ``successes`` of ``trials`` and their 95% Wilson score interval ``ci_low`` ..
 ``ci_high`` (:func:`reports.stats.wilson`): trials are the split's ``n_specs`` (a template's:
 its specifications in the eval csv), successes the rate times the trials where that is a whole
 number; those columns are empty on other rows and where the counts are not known. ``specs``: which

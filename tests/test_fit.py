@@ -168,7 +168,8 @@ def test_fit_eval_and_resume_end_to_end(tiny_data, tmp_path, capsys) -> None:
         assert m["n_specs"] == 2 and 0 <= m["satisfaction"] <= 1 and m["seconds_median"] > 0
         assert 0 <= m["satisfaction_paper"] <= 1  # the reference's score, beside ours
     weights = torch.load(run_dir / "checkpoints" / "last.ckpt", weights_only=True)["state_dict"]
-    assert results["model"]["encoder_parameters"] == sum(v.numel() for k, v in weights.items() if k.startswith("encoder."))
+    encoder = sum(v.numel() for k, v in weights.items() if k.startswith("encoder."))
+    assert results["model"]["encoder_parameters"] == encoder
     assert results["model"]["planner_parameters"] > results["model"]["encoder_parameters"] > 0
     with open(run_dir / "eval.csv") as f:
         rows = list(csv.DictReader(f))

@@ -153,7 +153,7 @@ def test_evaluations_record_the_paper_score_per_specification_and_per_split() ->
     rows = evaluate(Recorder(env), env, items, progress=False)
     ood = evaluate(Recorder(env), env, items, ood=3, shuffle=True, progress=False)
     for row in rows:
-        assert set(row) >= {"best_rho_paper", "satisfied_paper"} and row["satisfied_paper"] == (row["best_rho_paper"] > 0)
+        assert row["satisfied_paper"] == (row["best_rho_paper"] > 0)
     # scored on the original formula, as the reference does: OOD copies and order change nothing
     assert [r["best_rho_paper"] for r in rows] == [r["best_rho_paper"] for r in ood]
     summary = summarize(rows)["val"]
@@ -199,3 +199,18 @@ def test_an_env_the_reference_does_not_have_records_no_paper_score_unless_given_
     given = evaluate(Recorder(Unknown()), Unknown(), items, progress=False, paper_tau=10.0)
     linear = evaluate(Recorder(envs.make("linear")), envs.make("linear"), items, progress=False)
     assert [r["best_rho_paper"] for r in given] == [r["best_rho_paper"] for r in linear]
+
+
+def test_the_tidy_table_carries_the_paper_score_as_a_rate(tmp_path) -> None:
+    from ablate.evaluate import write_results
+    from reports.gather import gather
+    from tests.test_eval_formulas import Recorder, _items
+
+    env = envs.make("linear")
+    rows = evaluate(Recorder(env), env, _items(env, 4), progress=False)
+    for row, satisfied in zip(rows, (True, False, True, True)):  # a known rate: 3 of 4
+        row["satisfied_paper"] = satisfied
+    (tmp_path / "run").mkdir()
+    write_results(tmp_path / "run", rows, summarize(rows), {"samples": 4})
+    (paper,) = [r for r in gather(tmp_path).rows if r["metric"] == "satisfaction_paper"]
+    assert (paper["value"], paper["successes"], paper["trials"]) == (0.75, 3, 4) and paper["ci_low"] < 0.75

@@ -68,7 +68,8 @@ def config_table(overrides: list[str]) -> str:
               "a key=value override still wins\n") if set_by else ""
     rows = [(f"{key} *" if key in set_by else key, *rest) for key, *rest in rows]
     return (f"{title}: the composed config; set any key as key=value, choose a group's file with "
-            f"GROUP=NAME (ablate config --groups)\n" + marked + table(rows, ("key", "value", "type", "allowed", "comment")))
+            f"GROUP=NAME (ablate config --groups)\n" + marked
+            + table(rows, ("key", "value", "type", "allowed", "comment")))
 
 
 def leaves(cfg: DictConfig, prefix: str = "") -> list[tuple[str, object]]:
