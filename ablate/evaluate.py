@@ -3,8 +3,12 @@
 For each specification: sample ``samples`` plans in one batch, roll their controls through the
 env's dynamics, score every rollout with exact robustness, keep the best. A specification is
 satisfied if its best rollout has robustness > 0. The reference scored the model's predicted
-states instead; that score is reported beside ours. Runtime per specification runs from
-featurising the formula to the last score (the GPU is synchronised before reading the clock).
+states instead, by its own smooth robustness: both that (the paper's score,
+:mod:`ablate.paper_score`) and the exact robustness of the predicted states are reported
+beside ours. The formula each method is given is the dataset's, optionally with OOD copies and
+shuffled operands drawn from streams of the specification alone (:func:`eval_formula`).
+Runtime per specification runs from featurising the formula to the last exact score (the GPU
+is synchronised before reading the clock).
 
 Simulated envs (mazes: ``env.simulated``) have no batched torch dynamics: the plan with the
 best predicted-states robustness is selected (as the paper does) and executed in the
@@ -29,7 +33,8 @@ from ablate.plan_quality import plan_quality, summarize_quality
 from ablate.progress import tracked
 from ablate.stl import parse, robustness
 from ablate.stl.robustness import finite_or_lowest
-from ablate.stl.augment import augment
+from ablate.paper_score import paper_scores, reference_tau
+from ablate.stl.augment import augment, shuffle_operands
 from ablate.stl.templates import TEMPLATES
 
 SPLITS = {"train": 0, "val": 1}
@@ -157,21 +162,58 @@ def _sync(device: torch.device) -> None:
         torch.cuda.synchronize(device)
 
 
+FORMULA_STREAMS = {"ood": 1, "shuffle": 2}  # one random stream per variant kind, per specification
+
+
+def formula_rng(kind: str, item: EvalSpec, formula_seed: int, k: int = 0) -> np.random.Generator:
+    """The stream a variant of ``item``'s formula is drawn from: a function of the
+    specification (its index and text), ``k`` and the eval's ``formula_seed`` only, so every
+    run (any training seed, encoder or method) evaluated with these settings sees the same
+    variant."""
+    import hashlib
+
+    words = np.frombuffer(hashlib.sha256(item.formula.encode()).digest()[:16], dtype=np.uint32).tolist()
+    return np.random.default_rng([formula_seed, FORMULA_STREAMS[kind], k, item.index, *words])
+
+
+def eval_formula(item: EvalSpec, ood: int = 0, shuffle: bool = False, formula_seed: int = 0):
+    """The formula a method is given for ``item``: its text parsed, then with ``ood`` > 0 every
+    &/| node given 1..ood copies of its operands (:func:`ablate.stl.augment.augment`), then with
+    ``shuffle`` every &/| node's operands permuted (the reference's validation order: it
+    shuffles after its OOD copies); meaning and exact robustness unchanged."""
+    formula = parse(item.formula)
+    if ood:
+        formula = augment(formula, ood, formula_rng("ood", item, formula_seed, ood))
+    if shuffle:
+        formula = shuffle_operands(formula, formula_rng("shuffle", item, formula_seed))
+    return formula
+
+
+def formula_settings(settings) -> dict:
+    """:func:`evaluate`'s formula and paper-score keywords from an ``eval`` config section
+    (keys a run made before them lacks get their defaults)."""
+    return {"shuffle": bool(settings.get("shuffle_operands", False)),
+            "formula_seed": int(settings.get("formula_seed", 0)), "paper_tau": settings.get("paper_tau")}
+
+
 def evaluate(method, env, items: list[EvalSpec], ood: int = 0, seed: int = 0,
-             progress: bool = True, resume: EvalProgress | None = None) -> list[dict]:
+             progress: bool = True, resume: EvalProgress | None = None, *, shuffle: bool = False,
+             formula_seed: int = 0, paper_tau: float | None = None) -> list[dict]:
     """One row per specification: best exact robustness of the rollouts of ``method``'s
     controls (:class:`ablate.methods.Method`), of its predicted states, satisfaction of each,
-    and seconds from featurising the formula to the last score. With ``resume``, rows saved by
-    an interrupted run with the same settings are reused and progress is saved as it goes."""
+    the paper's score (``best_rho_paper``: the reference's smooth robustness, best of the
+    predicted states, of the original formula, :mod:`ablate.paper_score`; temperature
+    ``paper_tau`` or the reference's for the env), and seconds from featurising the formula to
+    the last exact score. ``seed`` drives the sampling; the formulas (:func:`eval_formula`)
+    depend on ``formula_seed`` only. With ``resume``, rows saved by an interrupted run with the
+    same settings are reused and progress is saved as it goes."""
     device = method.device
     generator = torch.Generator(device=device).manual_seed(seed)
-    rng = np.random.default_rng(seed)
-    rows = resume.load(generator, rng) if resume else []  # its key names these items
+    tau = reference_tau(env, paper_tau)
+    rows = resume.load(generator) if resume else []  # its key names these items
     for item in tracked(items[len(rows):], len(items) - len(rows), f"eval {method.name}", "spec",
                         enabled=progress):
-        formula = parse(item.formula)
-        if ood:
-            formula = augment(formula, ood, rng)
+        formula = eval_formula(item, ood, shuffle, formula_seed)
         _sync(device)
         start = time.perf_counter()
         x0 = torch.as_tensor(item.x0, dtype=torch.float32, device=device)
@@ -184,16 +226,26 @@ def evaluate(method, env, items: list[EvalSpec], ood: int = 0, seed: int = 0,
         seconds = time.perf_counter() - start  # simulated envs: executing the best is not planning time
         best, executed = best_score(formula, env, x0, plans.controls, plans.predicted, ranked)
         executed = ranked.planned[ranked.best] if executed is None else executed  # the rollout off the mazes
+        best_paper = None  # an env the reference does not have, and no eval.paper_tau: not scored
+        if tau is not None:
+            paper = paper_scores(parse(item.formula), env, plans.predicted, tau)
+            best_paper = paper[finite_or_lowest(paper).argmax()].item()
         rows.append({
             "spec": item.index, "split": item.split, "template": TEMPLATES[item.template],
             "nodes": formula.num_nodes, "ood": ood, "best_rho": best, "satisfied": best > 0,
             "best_rho_predicted": best_pred, "satisfied_predicted": best_pred > 0,
+            "best_rho_paper": best_paper, "satisfied_paper": None if best_paper is None else best_paper > 0,
             "seconds": seconds, "solver_iterations": plans.solver_iterations,
             **plan_quality(env, formula, plans.predicted[ranked.best], executed),  # the plan that decided
         })
         if resume:
-            resume.save(rows, generator, rng)
+            resume.save(rows, generator)
     return rows
+
+
+def _rate(flags: list) -> float | None:
+    """The share of true flags; None where any is None (not scored)."""
+    return None if any(f is None for f in flags) else float(np.mean(flags))
 
 
 def summarize(rows: list[dict]) -> dict:
@@ -206,8 +258,14 @@ def summarize(rows: list[dict]) -> dict:
             "n_specs": len(part),
             "satisfaction": float(np.mean([r["satisfied"] for r in part])),
             "satisfaction_predicted_states": float(np.mean([r["satisfied_predicted"] for r in part])),
+            # the reference's score (best of K by its smooth robustness of the predicted states)
+            "satisfaction_paper": _rate([r.get("satisfied_paper") for r in part]),
             "per_template": {
                 t: float(np.mean([r["satisfied"] for r in part if r["template"] == t]))
+                for t in TEMPLATES if any(r["template"] == t for r in part)
+            },
+            "per_template_paper": {
+                t: _rate([r.get("satisfied_paper") for r in part if r["template"] == t])
                 for t in TEMPLATES if any(r["template"] == t for r in part)
             },
             "seconds_median": statistics.median(seconds),
@@ -284,11 +342,20 @@ def weights_digest(model: torch.nn.Module) -> str:
 
 
 def write_results(folder: Path, rows: list[dict], summary: dict, settings: dict, tag: str = "",
-                  weights: dict | None = None) -> Path:
+                  weights: dict | None = None, model: dict | None = None) -> Path:
     """``results{tag}.json`` (summary, settings and, for a trained run, ``weights``: the
-    checkpoint scored) and ``eval{tag}.csv`` (one row per spec), both written atomically."""
+    checkpoint scored, and ``model``: its parameter counts, :func:`parameter_counts`) and
+    ``eval{tag}.csv`` (one row per spec), both written atomically."""
     folder = Path(folder)
     write_csv(folder / f"eval{tag}.csv", list(rows[0]), rows)
     path = folder / f"results{tag}.json"
-    write_json(path, {"eval": settings, "metrics": summary, **({"weights": weights} if weights else {})})
+    extra = {**({"weights": weights} if weights else {}), **({"model": model} if model else {})}
+    write_json(path, {"eval": settings, "metrics": summary, **extra})
     return path
+
+
+def parameter_counts(planner: torch.nn.Module) -> dict:
+    """``encoder_parameters`` (the formula encoder's, frozen ones included) and
+    ``planner_parameters`` (everything: encoder, backbone network, initial-state MLP)."""
+    return {"encoder_parameters": sum(p.numel() for p in planner.encoder.parameters()),
+            "planner_parameters": sum(p.numel() for p in planner.parameters())}

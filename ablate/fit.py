@@ -20,8 +20,8 @@ from ablate.checkpoint_io import AtomicCheckpointIO, remove_partials
 from ablate.config import compose, compose_eval, model_name
 from ablate.data import generate
 from ablate.data.shards import load_dataset, read_json, write_json, write_text
-from ablate.evaluate import (
-    eval_items, evaluate, progress_for, recorded_settings, summarize, weights_digest, write_results)
+from ablate.evaluate import (eval_items, evaluate, formula_settings, parameter_counts, progress_for, recorded_settings,
+                             summarize, weights_digest, write_results)
 from ablate.factory import (  # noqa: F401  (re-exported: where callers found them)
     build_planner, data_module, dataset_root, eval_device, learned_config, learned_method)
 from ablate.planner import Planner
@@ -247,11 +247,11 @@ def _evaluate(folder: Path, planner, env, cfg: DictConfig, tag: str, weights: di
     method = learned_method(cfg, planner, env)
     settings = recorded_settings(OmegaConf.to_container(cfg.eval))
     resume = progress_for(folder, tag, settings, method, items, planner)  # a killed evaluation goes on
-    rows = evaluate(method, env, items, cfg.eval.ood, cfg.seed, resume=resume)
+    rows = evaluate(method, env, items, cfg.eval.ood, cfg.seed, resume=resume, **formula_settings(cfg.eval))
     refuse_nan_rows(rows, items, folder)
     summary = summarize(rows)
     weights = {**weights, "sha256": weights_digest(planner)}
-    write_results(folder, rows, summary, settings, tag, weights=weights)
+    write_results(folder, rows, summary, settings, tag, weights=weights, model=parameter_counts(planner))
     resume.clear()
     return summary  # the commands print the rates (once)
 

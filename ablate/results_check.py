@@ -57,7 +57,7 @@ def check_results(path: Path, require_rows: bool = True) -> dict:
         if not isinstance(m, dict):
             raise ResultsError(f"{where}: not a mapping")
         rate = _rate(m.get("satisfaction"), f"{where}.satisfaction")
-        for key in ("satisfaction_predicted_states",):
+        for key in ("satisfaction_predicted_states", "satisfaction_paper"):
             if m.get(key) is not None:
                 _rate(m[key], f"{where}.{key}")
         for template, value in (m.get("per_template") or {}).items():
