@@ -90,6 +90,11 @@ RULES: dict[str, Rule] = {
     "backbone.score_hidden": COUNT, "backbone.score_layers": COUNT, "backbone.score_clip": positive(),
     "backbone.noise_max": non_negative(), "backbone.score_weight": non_negative(),
     "backbone.score_margin": non_negative(),
+    "encoder.readout": one_of("linear", "mean"), "encoder.last_activation": one_of("relu", "none"),
+    "model.attention": ((lambda v: isinstance(v, bool)), "true or false"),
+    "model.channel_weights": ((lambda v: v is None or (isinstance(v, (list, ListConfig)) and len(v) > 0 and all(
+        not isinstance(w, bool) and isinstance(w, (int, float)) and math.isfinite(w) and w >= 0 for w in v)
+        and sum(v) > 0)), "null or a non-empty list of finite weights >= 0, not all 0"),
 }
 
 
@@ -128,6 +133,9 @@ def check(cfg: DictConfig, prefix: str = "") -> None:
     if not prefix and cfg.model.net == "unet" and cfg.model.dim % UNET_GROUPS:
         raise ConfigValueError(f"model.dim={cfg.model.dim}: the U-Net (model.net=unet) needs a multiple of "
                                f"{UNET_GROUPS} (its GroupNorm groups); or use model.net=mlp")
+    if not prefix and OmegaConf.select(cfg, "model.attention") and cfg.model.net != "unet":
+        raise ConfigValueError(f"model.attention=true: only the U-Net has attention (model.net={cfg.model.net}); "
+                               "use model.net=unet or model.attention=false")
     if not prefix and cfg.run.resume and cfg.run.overwrite:
         raise ConfigValueError("run.resume=true and run.overwrite=true: choose one (continue the run, or delete it)")
     finetune = OmegaConf.select(cfg, "encoder.finetune_layers")

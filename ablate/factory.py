@@ -50,7 +50,9 @@ def build_planner(cfg: DictConfig, stats: dict) -> tuple[Planner, object]:
     Backbone keys added since a run was made get their group file's defaults (an old run's
     ``config.yaml`` builds the model its weights fit). A backbone with a ``score_encoder`` key
     (ltldog) gets that encoder built here, ``hidden`` = ``out_dim`` = ``score_hidden`` and
-    ``layers`` = ``score_layers`` where the encoder takes layers, and the env's ``positions``."""
+    ``layers`` = ``score_layers`` where the encoder takes layers, and the env's ``positions``.
+    ``model.attention`` and ``model.channel_weights`` (keys an old run's config may lack: off)
+    go to the backbone; the weights must be one per channel of the env's rows."""
     import backbones
     import encoders
     from ablate.data.module import Normalizer
@@ -65,9 +67,17 @@ def build_planner(cfg: DictConfig, stats: dict) -> tuple[Planner, object]:
         takes = inspect.signature(encoders.ENCODERS[name]).parameters if name in encoders.ENCODERS else {}
         sizes = {"hidden": width, "out_dim": width, **({"layers": layers} if "layers" in takes else {})}
         kwargs.update(score_encoder=encoders.make(name, **sizes), positions=env.positions)
+    channels = env.state_dim + env.control_dim
     backbone = backbones.make(
-        cfg.backbone.name, channels=env.state_dim + env.control_dim, horizon=env.horizon,
-        cond_dim=encoder.out_dim + cfg.model.x0_dim, dim=cfg.model.dim, net=cfg.model.net, **kwargs)
+        cfg.backbone.name, channels=channels, horizon=env.horizon, cond_dim=encoder.out_dim + cfg.model.x0_dim,
+        dim=cfg.model.dim, net=cfg.model.net, attention=OmegaConf.select(cfg, "model.attention", default=False),
+        **kwargs)
+    weights = OmegaConf.select(cfg, "model.channel_weights", default=None)
+    if weights is not None:
+        if len(weights) != channels:
+            raise ValueError(f"model.channel_weights: {len(weights)} weights for the {channels} channels of env "
+                             f"{cfg.env.name} (rows: {env.control_dim} controls, then {env.state_dim} states)")
+        backbone.set_channel_weights(list(weights))
     planner = Planner(encoder, backbone, Normalizer(stats), env.state_dim, env.control_dim,
                       x0_dim=cfg.model.x0_dim, lr=cfg.optim.lr, final_lr=cfg.optim.final_lr,
                       decay_fraction=cfg.optim.decay_fraction)

@@ -3,7 +3,9 @@
 Config name = registry key = file name (``flow`` -> ``backbones/flow.py`` -> ``FlowMatching``).
 Every backbone is a :class:`Backbone` (an ``nn.Module``) with the same small interface:
 
-- ``loss(x1, cond) -> scalar``: training loss on clean trajectories x1: (B, T, C), cond: (B, D);
+- ``loss(x1, cond) -> scalar``: training loss on clean trajectories x1: (B, T, C), cond: (B, D),
+  a mean squared error over (B, T, C), each channel weighted by ``set_channel_weights`` (uniform
+  unless set: ``model.channel_weights``);
 - ``sample(cond, steps, guide=None, generator=None) -> (B, T, C)``;
 
 and two optional capabilities, declared by the class (the planner asks the declaration, not
@@ -21,7 +23,7 @@ with respect to x), and a guide returning zeros reproduces the unguided samples 
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
@@ -52,6 +54,30 @@ class Backbone(nn.Module, ABC):
 
     name: ClassVar[str]
     guided: ClassVar[bool] = False  # True: guide() builds a guide for a formula
+
+    def __init__(self) -> None:
+        super().__init__()
+        # (C,) loss weight per channel, mean 1, or None (uniform); not saved: the config sets it
+        self.register_buffer("channel_weights", None, persistent=False)
+
+    def set_channel_weights(self, weights: Sequence[float] | None) -> None:
+        """Weight channel c of the training loss by ``weights[c] / mean(weights)`` (None:
+        uniform), the reference code's per-channel loss mask (its AntMaze: xy 1, torques 0.05)."""
+        if weights is None:
+            self.channel_weights = None
+            return
+        w = torch.as_tensor(list(weights), dtype=torch.float32)
+        if w.ndim != 1 or not len(w) or not torch.isfinite(w).all() or (w < 0).any() or w.sum() <= 0:
+            raise ValueError(f"channel weights must be finite, >= 0 and not all 0, got {list(weights)}")
+        self.channel_weights = w / w.mean()
+
+    def mse(self, prediction: Tensor, target: Tensor) -> Tensor:
+        """Mean over (B, T, C) of the squared error, each channel weighted by
+        ``channel_weights`` (mean 1) where set: ``mean(err^2 * w / mean(w))``."""
+        squared = (prediction - target).square()
+        if self.channel_weights is None:
+            return squared.mean()
+        return (squared * self.channel_weights.to(squared.dtype)).mean()
 
     @abstractmethod
     def loss(self, x1: Tensor, cond: Tensor) -> Tensor:

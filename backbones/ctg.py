@@ -25,8 +25,9 @@ class CTG(FlowMatching):
 
     def __init__(self, channels: int = 4, horizon: int = 64, cond_dim: int = 288, dim: int = 32,
                  train_steps: int = 100, guide_steps: int = 10, guide_iters: int = 3, guide_lr: float = 0.1,
-                 guide_scale: float = 1.0, margin: float = 0.5, tau: float = 20.0, net: str = "unet") -> None:
-        super().__init__(channels, horizon, cond_dim, dim, train_steps, net)
+                 guide_scale: float = 1.0, margin: float = 0.5, tau: float = 20.0, net: str = "unet",
+                 attention: bool = False) -> None:
+        super().__init__(channels, horizon, cond_dim, dim, train_steps, net, attention)
         self.guide_steps, self.guide_iters, self.guide_lr = guide_steps, guide_iters, guide_lr
         self.guide_scale, self.margin, self.tau = guide_scale, margin, tau
 

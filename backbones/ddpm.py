@@ -38,11 +38,11 @@ class DDPM(Backbone):
 
     def __init__(
         self, channels: int = 4, horizon: int = 64, cond_dim: int = 288, dim: int = 32,
-        steps: int = 100, clip: float = 5.0, net: str = "unet",
+        steps: int = 100, clip: float = 5.0, net: str = "unet", attention: bool = False,
     ) -> None:
         super().__init__()
         self.channels, self.horizon, self.steps, self.clip = channels, horizon, steps, clip
-        self.net = make_network(net, channels, horizon, cond_dim, dim)
+        self.net = make_network(net, channels, horizon, cond_dim, dim, attention)
         self.register_buffer("alpha_bar", torch.tensor(cosine_alpha_bar(steps), dtype=torch.float32))
 
     def epsilon(self, x: Tensor, k: Tensor, cond: Tensor) -> Tensor:
@@ -50,14 +50,14 @@ class DDPM(Backbone):
         return call_network(self, x, k.float() / self.steps, cond)
 
     def loss(self, x1: Tensor, cond: Tensor) -> Tensor:
-        """MSE on eps; x1: (B, T, C) clean data, cond: (B, cond_dim).
+        """MSE on eps (channels weighted where set); x1: (B, T, C) clean data, cond: (B, cond_dim).
 
         Random draws, in this order: eps = randn_like(x1), then k = randint(0, K, (B,))."""
         eps = torch.randn_like(x1)
         k = torch.randint(0, self.steps, (x1.shape[0],), device=x1.device)
         ab = self.alpha_bar[k][:, None, None]
         xk = ab.sqrt() * x1 + (1 - ab).sqrt() * eps
-        return (self.epsilon(xk, k, cond) - eps).square().mean()
+        return self.mse(self.epsilon(xk, k, cond), eps)
 
     def timesteps(self, steps: int) -> list[int]:
         """``steps`` evenly strided training steps, descending from K-1 (ending at 0 when steps > 1)."""

@@ -26,18 +26,19 @@ class FlowMatching(Backbone):
 
     def __init__(
         self, channels: int = 4, horizon: int = 64, cond_dim: int = 288, dim: int = 32, train_steps: int = 100,
-        net: str = "unet",
+        net: str = "unet", attention: bool = False,
     ) -> None:
         super().__init__()
         self.channels, self.horizon, self.train_steps = channels, horizon, train_steps
-        self.net = make_network(net, channels, horizon, cond_dim, dim)
+        self.net = make_network(net, channels, horizon, cond_dim, dim, attention)
 
     def velocity(self, x: Tensor, t: Tensor, cond: Tensor) -> Tensor:
         """x: (B, T, C), t: (B,) in [0, 1], cond: (B, cond_dim) -> velocity (B, T, C)."""
         return call_network(self, x, t, cond)
 
     def loss(self, x1: Tensor, cond: Tensor) -> Tensor:
-        """MSE between v(X_t, t) and X1 - X0; x1: (B, T, C), cond: (B, cond_dim).
+        """MSE between v(X_t, t) and X1 - X0 (channels weighted where set); x1: (B, T, C),
+        cond: (B, cond_dim).
 
         Random draws, in this order: x0 = randn_like(x1), then k = randint(0, N_s, (B,))."""
         x0 = torch.randn_like(x1)
@@ -45,7 +46,7 @@ class FlowMatching(Backbone):
         t = k.to(x1.dtype) / self.train_steps
         tb = t[:, None, None]
         xt = tb * x1 + (1 - tb) * x0
-        return (self.velocity(xt, t, cond) - (x1 - x0)).square().mean()
+        return self.mse(self.velocity(xt, t, cond), x1 - x0)
 
     @torch.no_grad()
     def sample(

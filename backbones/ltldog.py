@@ -72,8 +72,8 @@ class LTLDoG(FlowMatching):
                  guide_scale: float = 1.0, score_hidden: int = 64, score_clip: float = 1.0,
                  noise_max: float = 1.0, score_weight: float = 1.0, score_margin: float = 0.05,
                  net: str = "unet", score_encoder: nn.Module | None = None,
-                 positions: Positions | None = None) -> None:
-        super().__init__(channels, horizon, cond_dim, dim, train_steps, net)
+                 positions: Positions | None = None, attention: bool = False) -> None:
+        super().__init__(channels, horizon, cond_dim, dim, train_steps, net, attention)
         self.guide_steps, self.guide_iters, self.guide_lr = guide_steps, guide_iters, guide_lr
         self.guide_scale, self.score_margin = guide_scale, score_margin
         self.score_clip, self.noise_max, self.score_weight = score_clip, noise_max, score_weight

@@ -20,12 +20,17 @@ from backbones.unet import TemporalUNet
 NETWORKS: Registry[Callable[[int, int, int, int], nn.Module]] = Registry("network")
 NETWORKS.register(lambda channels, horizon, cond_dim, dim: TemporalUNet(channels, cond_dim, dim), name="unet")
 NETWORKS.register(TrajectoryMLP, name="mlp")
+WITH_ATTENTION = {"unet": lambda channels, horizon, cond_dim, dim: TemporalUNet(channels, cond_dim, dim, attention=True)}
 
 
-def make_network(net: str, channels: int, horizon: int, cond_dim: int, dim: int) -> nn.Module:
+def make_network(net: str, channels: int, horizon: int, cond_dim: int, dim: int, attention: bool = False) -> nn.Module:
     """The network ``net``: x (B, T, C), t (B,), cond (B, cond_dim) -> (B, T, C), for horizon T;
-    an unknown name lists the choices."""
-    network = NETWORKS.make(net, channels, horizon, cond_dim, dim)
+    an unknown name lists the choices. ``attention``: the U-Net's linear attention at every
+    level (``model.attention``; a network without attention refuses it)."""
+    NETWORKS[net]  # an unknown name lists the choices
+    if attention and net not in WITH_ATTENTION:
+        raise ValueError(f"model.attention=true: the {net} network has no attention; use model.net=unet")
+    network = (WITH_ATTENTION[net] if attention else NETWORKS[net])(channels, horizon, cond_dim, dim)
     network.check_horizon(horizon)
     return network
 

@@ -82,7 +82,7 @@ def test_groups_lists_every_groups_choices(capsys) -> None:
 def test_a_group_lists_its_choices_with_their_settings(capsys) -> None:
     assert main(["config", "encoder", "scale", "model.net"]) == 0
     out = capsys.readouterr().out
-    assert out.startswith("encoder: 9 choices, default gcn; choose one with encoder=NAME")
+    assert out.startswith("encoder: 10 choices, default gcn; choose one with encoder=NAME")
     line = next(line for line in out.splitlines() if line.strip().startswith("transformer "))
     assert "heads=2" in line and "attention=eager" in line
     assert "paper  data.n_specs=40000" in out and "The paper's sizes" in out

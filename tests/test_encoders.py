@@ -32,7 +32,7 @@ from ablate.stl.encode import node_features
 from encoders import ENCODERS, Encoder, make, to_device
 
 NAMES = sorted(ENCODERS)
-INVARIANT = ["gcn", "gat", "gin", "graph_transformer", "goal", "treelstm"]  # set/tree models: And/Or operand order is irrelevant
+INVARIANT = ["gcn", "gat", "gin", "graph_transformer", "goal", "treelstm", "treelstm_hop"]  # set/tree models: And/Or operand order is irrelevant
 ORDERED = ["gru", "transformer"]  # sequence models read the infix order
 
 A, B, C = Circle(1, 2, 0.5), Box(-1, 0, 1), Circle(2, -2, 0.75)

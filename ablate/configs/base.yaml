@@ -2,7 +2,7 @@
 # line; a bare group name (encoder=treelstm) selects configs/<group>/<name>.yaml.
 seed: 0
 scale: cpu            # preset applied first: cpu (small, minutes on a laptop), study (the encoder study, hours) or paper
-encoder: gcn          # group: gcn | gat | gin | graph_transformer | gru | transformer | treelstm | lm | goal
+encoder: gcn          # group: gcn | gat | gin | graph_transformer | gru | transformer | treelstm | treelstm_hop | lm | goal
 backbone: flow        # group: flow | ddpm | ctg | ltldog
 protocol: strict      # preset applied after the groups: strict (this project's: canonical operand order, exact executed score) | paper (the reference code's: configs/protocol/paper.yaml)
 env: linear           # group: linear | dubins | pointmaze | antmaze | panda (mazes: pip install -e ".[maze]"; panda: ".[panda]")
@@ -19,6 +19,8 @@ model:
   net: unet           # the backbone's network: unet (the paper's temporal U-Net) | mlp (residual MLP, far cheaper per call)
   dim: 32             # base width: U-Net channels dim x (1, 2, 4, 8); MLP hidden width 16 x dim
   x0_dim: 32          # width of the initial-state embedding beside the encoder's
+  attention: false    # true: a residual, pre-norm LinearAttention after every U-Net level's blocks (the reference's; needs net=unet)
+  channel_weights: null  # per-channel loss weights in row order (controls, then next states), divided by their mean; null: uniform
 optim:
   lr: 5.0e-4
   final_lr: 5.0e-5    # reached by cosine decay at decay_fraction of training, then constant

@@ -2,3 +2,5 @@ name: gcn
 hidden: 256
 out_dim: 256
 layers: 4
+last_activation: relu  # after the last GCNConv: relu (this project's) | none (the reference's: ReLU between layers only)
+readout: linear        # linear: mean over the nodes, then Linear(hidden, out_dim) | mean: the mean is the embedding, last layer out_dim wide (the reference's)

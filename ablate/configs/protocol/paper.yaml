@@ -4,6 +4,14 @@
 # env. `ablate config protocol=paper` shows every key it sets.
 all: {}
 
-encoder: {}
+# the reference's encoders (z_models.py; train_gstl_v1.py defaults): width 256 everywhere
+encoder:
+  gcn: {hidden: 256, out_dim: 256, layers: 5, last_activation: none, readout: mean}  # [8] + [256]*4 + [256] GCNConv, ReLU between, mean readout, no head
+  gru: {hidden: 256, out_dim: 256, layers: 4}  # --gru_hidden_dim 256 --gru_num_layers 4
+  transformer: {hidden: 256, out_dim: 256, layers: 4, heads: 2, ffn: 256}  # --emsize 256 --nhead 2 --nhid 256 --nlayers 4 (its Linear run; Dubins, mazes: 2)
+  treelstm: {hidden: 256, out_dim: 256}
+  treelstm_hop: {hidden: 256, out_dim: 256, layers: 4}  # --tree_hidden_dim 256 --tree_num_layers 4
 
-env: {}
+# per env; rows are (controls, next states), so AntMaze's are 8 torques, then x, y
+env:
+  antmaze: {model: {channel_weights: [0.05, 0.05, 0.05, 0.05, 0.05, 0.05, 0.05, 0.05, 1.0, 1.0]}}  # --partial_traj: xy 1.0, torques 0.05 (:1398)
