@@ -92,6 +92,7 @@ RULES: dict[str, Rule] = {
     "backbone.score_margin": non_negative(),
     "encoder.readout": one_of("linear", "mean"), "encoder.last_activation": one_of("relu", "none"),
     "model.attention": ((lambda v: isinstance(v, bool)), "true or false"),
+    "trainer.spec_batches": ((lambda v: isinstance(v, bool)), "true or false"),
     "model.channel_weights": ((lambda v: v is None or (isinstance(v, (list, ListConfig)) and len(v) > 0 and all(
         not isinstance(w, bool) and isinstance(w, (int, float)) and math.isfinite(w) and w >= 0 for w in v)
         and sum(v) > 0)), "null or a non-empty list of finite weights >= 0, not all 0"),

@@ -93,7 +93,8 @@ def data_module(cfg: DictConfig, root: Path, planner: Planner) -> STLDataModule:
                          collate=encoder.collate, num_workers=cfg.trainer.num_workers,
                          augment_k=OmegaConf.select(cfg, "data.augment_k", default=0),
                          augment_variants=OmegaConf.select(cfg, "data.augment_variants", default=4),
-                         augment_seed=cfg.seed)
+                         augment_seed=cfg.seed,
+                         spec_batches=OmegaConf.select(cfg, "trainer.spec_batches", default=False))
 
 
 def eval_device(cfg: DictConfig) -> torch.device:

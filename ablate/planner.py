@@ -51,9 +51,18 @@ class Planner(L.LightningModule):
         self.x0_mlp = nn.Sequential(nn.Linear(state_dim, x0_dim), nn.Mish(), nn.Linear(x0_dim, x0_dim))
         self.lr, self.final_lr, self.decay_fraction = lr, final_lr, decay_fraction
 
-    def condition(self, cond_batch: Any, x0: Tensor) -> Tensor:
-        """Formula batch and standardised x0 (B, n) -> condition (B, d + x0_dim)."""
-        return torch.cat([self.encoder(cond_batch), self.x0_mlp(x0)], dim=-1)
+    def condition(self, cond_batch: Any, x0: Tensor, index: Tensor | None = None) -> Tensor:
+        """Formula batch (U formulas) and standardised x0 (B, n) -> condition (B, d + x0_dim).
+        ``index`` (B,): the formula of each row (each distinct formula encoded once); None:
+        row b reads formula b (U = B)."""
+        embedding = self.encoder(cond_batch)  # (U, d)
+        if index is not None:
+            embedding = embedding[index]
+        return torch.cat([embedding, self.x0_mlp(x0)], dim=-1)
+
+    def batch_condition(self, batch: dict) -> Tensor:
+        """The condition (B, d + x0_dim) of a training batch (its ``cond``, ``cond_index``, ``x0``)."""
+        return self.condition(batch["cond"], batch["x0"], batch.get("cond_index"))
 
     @staticmethod
     def rows(batch: dict) -> Tensor:
@@ -62,7 +71,7 @@ class Planner(L.LightningModule):
 
     def _loss(self, batch: dict, stage: str) -> Tensor:
         rows = self.rows(batch)
-        loss = self.backbone.loss(rows, self.condition(batch["cond"], batch["x0"]))
+        loss = self.backbone.loss(rows, self.batch_condition(batch))
         # epoch-level (val) values are averaged over DDP processes, so that every process
         # and the best checkpoint see the same val/loss; a no-op in one process
         log = {"batch_size": len(batch["x0"]), "sync_dist": stage == "val"}

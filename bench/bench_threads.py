@@ -57,7 +57,7 @@ def measure(kind: str, threads: int, repeats: int, data: str) -> dict:
         optimizer = torch.optim.Adam(planner.parameters(), lr=1e-4)
 
         def unit():
-            loss = planner.backbone.loss(planner.rows(batch), planner.condition(batch["cond"], batch["x0"]))
+            loss = planner.backbone.loss(planner.rows(batch), planner.batch_condition(batch))
             optimizer.zero_grad()
             loss.backward()
             optimizer.step()

@@ -85,7 +85,7 @@ def measure(kind: str, encoder: str, variant: str, steps: int, repeats: int, dev
 
         def step():
             with torch.autocast(device.type, dtype=dtype, enabled=dtype is not None):
-                loss = planner.backbone.loss(planner.rows(batch), planner.condition(batch["cond"], batch["x0"]))
+                loss = planner.backbone.loss(planner.rows(batch), planner.batch_condition(batch))
             optimizer.zero_grad()
             loss.backward()
             optimizer.step()

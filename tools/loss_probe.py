@@ -28,7 +28,7 @@ def val_loss_per_channel(planner, loader, batches: int = 2) -> list[float]:
             if i == batches:
                 break
             rows = planner.rows(batch)
-            cond = planner.condition(batch["cond"], batch["x0"])
+            cond = planner.batch_condition(batch)
             x0, t = torch.randn(rows.shape, generator=generator), torch.rand(len(rows), generator=generator)
             xt = t[:, None, None] * rows + (1 - t[:, None, None]) * x0
             total = total + (planner.backbone.velocity(xt, t, cond) - (rows - x0)).square().mean((0, 1))
@@ -55,7 +55,7 @@ def main(argv: list[str]) -> None:
         except StopIteration:
             batches = iter(data.train_dataloader())
             batch = next(batches)
-        loss = planner.backbone.loss(planner.rows(batch), planner.condition(batch["cond"], batch["x0"]))
+        loss = planner.backbone.loss(planner.rows(batch), planner.batch_condition(batch))
         optimizer.zero_grad()
         loss.backward()
         optimizer.step()

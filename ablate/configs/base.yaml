@@ -37,6 +37,7 @@ trainer:
   val_every_n_epochs: 1  # val loss (and the best checkpoint) every N epochs; last.ckpt is written every epoch either way
   snapshot_every_n_epochs: 0  # also keep checkpoints/epoch-NNNN.ckpt every N epochs (0: none), for learning curves
   log_every_n_steps: 10
+  spec_batches: false # true: a training batch holds each of its specifications' demonstrations side by side (half the formulas to encode); false: items drawn one by one at random (the reference's)
 eval:
   n_specs: 64         # per split
   samples: 256        # trajectories sampled per specification; the best is kept

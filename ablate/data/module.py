@@ -11,7 +11,7 @@ import lightning as L
 import numpy as np
 import torch
 from torch import Tensor
-from torch.utils.data import DataLoader, Dataset
+from torch.utils.data import DataLoader, Dataset, Sampler
 
 from ablate.data.shards import load_dataset
 from ablate.stl import Formula, parse
@@ -44,7 +44,8 @@ class Normalizer:
 class DemoDataset(Dataset):
     """Demonstrations of one split. Item: dict with ``states`` (T+1, n) and ``controls``
     (T, m), normalised; ``x0`` (n,) normalised like the states; ``cond`` the formula's
-    features; ``spec`` the specification index; ``formula`` its STL text.
+    features; ``cond_key`` (spec index, variant: 0 the original) which features those are;
+    ``spec`` the specification index; ``formula`` its STL text.
 
     ``variants`` (spec index -> features of OOD-augmented copies of its formula, the same
     meaning): each item then draws its ``cond`` uniformly from the original and those copies,
@@ -57,18 +58,38 @@ class DemoDataset(Dataset):
         self.spec = demos["spec_index"]
         self.features, self.formulas, self.variants = features, formulas, variants or {}
 
-    def cond(self, spec: int) -> Any:
+    def cond(self, spec: int) -> tuple[Any, int]:
+        """The features an item of ``spec`` reads and which they are (0: the original)."""
         extra = self.variants.get(spec, ())
         pick = int(torch.randint(len(extra) + 1, ())) if extra else 0
-        return extra[pick - 1] if pick else self.features[spec]
+        return (extra[pick - 1] if pick else self.features[spec]), pick
 
     def __len__(self) -> int:
         return len(self.spec)
 
     def __getitem__(self, i: int) -> dict:
+        spec = int(self.spec[i])
+        cond, pick = self.cond(spec)
         return {"states": self.states[i], "controls": self.controls[i], "x0": self.states[i, 0],
-                "cond": self.cond(int(self.spec[i])), "spec": int(self.spec[i]),
-                "formula": self.formulas[int(self.spec[i])]}
+                "cond": cond, "cond_key": (spec, pick), "spec": spec, "formula": self.formulas[spec]}
+
+
+class SpecGroupedSampler(Sampler[int]):
+    """Training order with each specification's demonstrations side by side: the
+    specifications in a fresh random order every epoch (torch's global generator), the items of
+    each in stored order. Cut into batches, a batch then holds every demonstration of most of
+    its specifications (2 per specification: B / 2 distinct formulas), which the batch
+    encodes once each."""
+
+    def __init__(self, spec: np.ndarray) -> None:
+        self.groups = [np.flatnonzero(spec == s) for s in np.unique(spec)]
+
+    def __len__(self) -> int:
+        return sum(len(g) for g in self.groups)
+
+    def __iter__(self):
+        for k in torch.randperm(len(self.groups)).tolist():
+            yield from self.groups[k].tolist()
 
 
 class STLDataModule(L.LightningDataModule):
@@ -79,13 +100,23 @@ class STLDataModule(L.LightningDataModule):
     ``augment_variants`` copies whose ``&``/``|`` nodes carry 1..k duplicated operands, k drawn
     from 1..``augment_k`` per copy (:func:`ablate.stl.augment.augment`; robustness unchanged),
     made once from ``augment_seed``; a training item reads the original or one copy at random.
-    Validation formulas are never augmented."""
+    Validation formulas are never augmented.
+
+    A batch encodes each distinct formula once (``dedup=True``): its ``cond`` holds the
+    distinct features in order of first appearance (U of them) and ``cond_index`` (B,) the
+    row of ``cond`` each item reads (the demonstrations of one specification share a row);
+    ``dedup=False``: one ``cond`` row per item, ``cond_index`` = 0..B-1. Training batches are
+    drawn item by item at random (a batch of 256 from thousands of specifications holds few
+    pairs), or, with ``spec_batches=True``, by :class:`SpecGroupedSampler` (the demonstrations
+    of a specification in one batch: half as many formulas to encode)."""
 
     def __init__(self, root: str | Path, batch_size: int = 256, featurize: Featurize = graph,
                  collate: Collate = collate_graphs, num_workers: int = 0, augment_k: int = 0,
-                 augment_variants: int = 4, augment_seed: int = 0) -> None:
+                 augment_variants: int = 4, augment_seed: int = 0, dedup: bool = True,
+                 spec_batches: bool = False) -> None:
         super().__init__()
         self.root, self.batch_size, self.num_workers = Path(root), batch_size, num_workers
+        self.dedup, self.spec_batches = dedup, spec_batches
         self.featurize, self.collate_cond = featurize, collate
         self.augment_k, self.augment_variants, self.augment_seed = augment_k, augment_variants, augment_seed
         self.datasets: dict[str, DemoDataset] = {}
@@ -122,14 +153,25 @@ class STLDataModule(L.LightningDataModule):
 
     def collate(self, items: list[dict]) -> dict:
         out = {k: torch.stack([it[k] for it in items]) for k in ("states", "controls", "x0")}
-        out["cond"] = self.collate_cond([it["cond"] for it in items])
+        rows: dict[Any, int] = {}  # cond_key (or the item's position) -> its row in out["cond"]
+        firsts, index = [], []  # the first item of each row; each item's row
+        for k, it in enumerate(items):
+            key = it["cond_key"] if self.dedup else k
+            if key not in rows:
+                rows[key] = len(firsts)
+                firsts.append(it["cond"])
+            index.append(rows[key])
+        out["cond"] = self.collate_cond(firsts)
+        out["cond_index"] = torch.tensor(index)
         out["spec"] = torch.tensor([it["spec"] for it in items])
         out["formula"] = [it["formula"] for it in items]  # STL text, for losses that need it
         return out
 
     def _loader(self, split: str, shuffle: bool) -> DataLoader:
         self.setup()
-        return DataLoader(self.datasets[split], batch_size=self.batch_size, shuffle=shuffle,
+        data = self.datasets[split]
+        sampler = SpecGroupedSampler(data.spec) if shuffle and self.spec_batches else None
+        return DataLoader(data, batch_size=self.batch_size, shuffle=shuffle and sampler is None, sampler=sampler,
                           collate_fn=self.collate, num_workers=self.num_workers)
 
     def train_dataloader(self) -> DataLoader:
