@@ -2,7 +2,7 @@
 # line; a bare group name (encoder=treelstm) selects configs/<group>/<name>.yaml.
 seed: 0
 scale: cpu            # preset applied first: cpu (small, minutes on a laptop), study (the encoder study, hours) or paper
-encoder: gcn          # group: gcn | gat | gin | graph_transformer | gru | transformer | treelstm | lm | goal
+encoder: gcn          # group: gcn | gat | gin | graph_transformer | gru | transformer | treelstm | treelstm_hop | lm | goal
 backbone: flow        # group: flow | ddpm | ctg | ltldog
 protocol: strict      # preset applied after the groups: strict (this project's: canonical operand order, exact executed score) | paper (the reference code's: configs/protocol/paper.yaml)
 env: linear           # group: linear | dubins | pointmaze | antmaze | panda (mazes: pip install -e ".[maze]"; panda: ".[panda]")
@@ -23,6 +23,8 @@ model:
   x0_dim: 32          # width of the initial-state embedding beside the encoder's
   knots: 0            # K > 0: the backbone generates K knots, interpolated to the horizon (a deviation from the paper; unguided backbones); 0: all T rows
   knot_interpolation: linear  # how knots become the T rows: linear | cubic (natural spline)
+  attention: false    # true: a residual, pre-norm LinearAttention after every U-Net level's blocks (the reference's; needs net=unet)
+  channel_weights: null  # per-channel loss weights in row order (controls, then next states), divided by their mean; null: uniform
 optim:
   lr: 5.0e-4
   final_lr: 5.0e-5    # reached by cosine decay at decay_fraction of training, then constant
@@ -39,6 +41,7 @@ trainer:
   val_every_n_epochs: 1  # val loss (and the best checkpoint) every N epochs; last.ckpt is written every epoch either way
   snapshot_every_n_epochs: 0  # also keep checkpoints/epoch-NNNN.ckpt every N epochs (0: none), for learning curves
   log_every_n_steps: 10
+  spec_batches: false # true: a training batch holds each of its specifications' demonstrations side by side (half the formulas to encode); false: items drawn one by one at random (the reference's)
 eval:
   n_specs: 64         # per split
   samples: 256        # trajectories sampled per specification; the best is kept
