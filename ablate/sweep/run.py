@@ -171,10 +171,6 @@ def dry_run(path: str | Path, root: str | Path | None = None, extra: list[str] =
     compose (:func:`check_settings`); only those matching ``patterns`` (:func:`only`) if given."""
     sweep = only(load(path, extra), list(patterns))
     root = Path(root) if root else generate.ablate_home() / "runs"
-    if name not in ("local", "submitit"):
-        raise ValueError(f"{path}: unknown executor {name!r}; choose local or submitit")
-    if name == "submitit":
-        check_submitit(options, str(path))
     folders = {c.id: cell_folder(root, sweep, c) for c in sweep.cells}
     check_settings(sweep, folders)
     for c in sweep.cells:
