@@ -7,7 +7,7 @@ import logging
 import os
 import sys
 
-from ablate import threads
+from ablate import interrupt, threads
 from ablate.cli import config, data, fit, report, runs, stl, sweep
 
 
@@ -38,16 +38,28 @@ def main(argv: list[str] | None = None) -> int:
     """Run one subcommand. User errors print one line (set ABLATE_DEBUG=1 for a traceback)."""
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     logging.getLogger("lightning").propagate = False  # it has its own handler: print its lines once
+    argv = sys.argv[1:] if argv is None else list(argv)
     args = build_parser().parse_args(argv)
-    try:
-        threads.apply(threads.configured() if args.threads is None else threads.parse_threads(args.threads, "--threads"))
-        return int(args.func(args) or 0)
-    except (CLIError, ValueError, OSError) as exc:  # OSError: FileNotFoundError, IsADirectoryError, ...
-        if os.environ.get("ABLATE_DEBUG"):
-            raise
-        print(f"ablate {args.command}: error: {exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print(f"ablate {args.command}: interrupted; finished work is kept, rerun the same "
-              "command to resume", file=sys.stderr)
-        return 130
+    with interrupt.handling():
+        try:
+            threads.apply(threads.configured() if args.threads is None else threads.parse_threads(args.threads, "--threads"))
+            return int(args.func(args) or 0)
+        except (CLIError, ValueError, OSError) as exc:  # OSError: FileNotFoundError, IsADirectoryError, ...
+            if interrupt.received is not None:  # e.g. a worker's broken pipe on the way down: the signal says why
+                return _interrupted(argv, args.command)
+            if os.environ.get("ABLATE_DEBUG"):
+                raise
+            print(f"ablate {args.command}: error: {exc}", file=sys.stderr)
+            return 2
+        except KeyboardInterrupt:
+            return _interrupted(argv, args.command)
+        except SystemExit:  # Lightning's sys.exit(1) after it caught our KeyboardInterrupt
+            if interrupt.received is None:
+                raise
+            return _interrupted(argv, args.command)
+
+
+def _interrupted(argv: list[str], command: str) -> int:
+    """One line naming the command that continues the work; 130 (SIGINT) or 143 (SIGTERM)."""
+    print(interrupt.message(argv, command, interrupt.received), file=sys.stderr, flush=True)
+    return interrupt.exit_status(interrupt.received)

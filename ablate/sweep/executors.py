@@ -7,8 +7,10 @@ from __future__ import annotations
 
 import os
 import queue
+import signal
 import subprocess
 import sys
+import threading
 import time
 from concurrent.futures import ThreadPoolExecutor, as_completed
 from dataclasses import dataclass
@@ -21,6 +23,9 @@ from ablate.threads import ENV as THREADS_ENV
 from ablate.threads import share
 
 LOG_FILE = "log.txt"
+_live: set[subprocess.Popen] = set()  # the cell processes running now (run_local stops them when interrupted)
+_stopping = threading.Event()
+_lock = threading.Lock()
 
 
 @dataclass
@@ -53,8 +58,16 @@ def _run_one(folder: Path, gpus: queue.Queue | None, threads: int | None = None)
         with open(log, "a") as f:
             f.write(f"\n=== {time.strftime('%Y-%m-%d %H:%M:%S')} ablate.sweep.cell {folder.name}\n")
             f.flush()
-            code = subprocess.run([sys.executable, "-m", "ablate.sweep.cell", str(folder / CELL_FILE)],
-                                  stdout=f, stderr=subprocess.STDOUT, env=env, check=False).returncode
+            with _lock:
+                if _stopping.is_set():  # interrupted before this cell started
+                    return Outcome(folder, False, log, 0.0)
+                process = subprocess.Popen([sys.executable, "-m", "ablate.sweep.cell", str(folder / CELL_FILE)],
+                                           stdout=f, stderr=subprocess.STDOUT, env=env)
+                _live.add(process)
+            try:
+                code = process.wait()
+            finally:
+                _live.discard(process)
     finally:
         if gpu is not None:
             gpus.put(gpu)
@@ -73,11 +86,35 @@ def run_local(folders: list[Path], workers: int = 1, progress: bool = True) -> l
     workers = max(1, min(workers, len(folders)))
     each = share(workers)
     out = []
-    with ThreadPoolExecutor(max_workers=workers) as pool:
+    _stopping.clear()
+    pool = ThreadPoolExecutor(max_workers=workers)
+    try:
         futures = [pool.submit(_run_one, folder, gpus, each) for folder in folders]
         for future in tqdm(as_completed(futures), total=len(futures), desc="cells", unit="cell", disable=not progress):
             out.append(future.result())
+    except BaseException:  # Ctrl-C or SIGTERM: stop the running cells (they resume when the sweep reruns)
+        stop_cells()
+        raise
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
     return out
+
+
+def stop_cells(grace: float = 20.0) -> None:
+    """Interrupt every running cell process (SIGINT, as Ctrl-C in a terminal would), start no
+    new one, and kill those still running after ``grace`` seconds."""
+    with _lock:
+        _stopping.set()
+        running = list(_live)
+    for process in running:
+        process.send_signal(signal.SIGINT)
+    deadline = time.monotonic() + grace
+    for process in running:
+        try:
+            process.wait(max(0.0, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            process.kill()
+            process.wait()
 
 
 def _submitit_cell(cell_json: str) -> str:
