@@ -7,10 +7,13 @@ folder (relative to the root), encoder, model (the backbone, ``-<net>`` where it
 U-Net; or the classical method), env, scale, seed, epochs trained (the highest epoch in
 ``logs/metrics.csv``, counting from 1; else ``checkpoints/last.ckpt``'s, read weights-only),
 the best val loss (the lowest ``val/loss`` in metrics.csv) and the satisfaction rates of its
-``results*.json`` (``val 0.52 (64)``: rate and specifications), then each evaluation under
-way or interrupted (``ode_steps100: evaluating, 161 of 512 specs``, from its
-``eval<tag>.partial.json``, which a rerun resumes). A file that cannot be read
-shows ``?`` (and nothing stops); one that is not there shows ``-``.
+``results*.json`` (``val 0.52 [0.40, 0.64] (64)``: rate, 95% Wilson interval and
+specifications), then each evaluation under way (``ode_steps100: evaluating, 161 of 512
+specs``, from its ``eval<tag>.partial.json``) or interrupted (``interrupted at 161 of 512
+specs``; a rerun resumes it). A run with no results is ``training`` while a live process
+holds its lock (:func:`ablate.run_folder.holder`), else ``interrupted`` (``ablate fit --from
+RUN run.resume=true`` continues it). A file that cannot be read shows ``?`` (and nothing
+stops); one that is not there shows ``-``.
 """
 
 from __future__ import annotations
@@ -72,7 +75,14 @@ def describe(folder: Path, root: Path) -> RunLine:
     folder = Path(folder)
     classical, settings = _settings(folder / "config.yaml")
     epochs, loss = (ABSENT, ABSENT) if classical else _training(folder)
-    return RunLine(folder.relative_to(root).as_posix(), *settings, epochs, loss, _satisfaction(folder))
+    return RunLine(folder.relative_to(root).as_posix(), *settings, epochs, loss, _satisfaction(folder, classical))
+
+
+def is_live(folder: Path) -> bool:
+    """A live process (``ablate fit``, or an ``ablate eval`` of the run) writes the folder now."""
+    from ablate.run_folder import holder
+
+    return holder(folder) is not None
 
 
 def _settings(path: Path) -> tuple[bool, list[str]]:
@@ -133,29 +143,48 @@ def _checkpoint_epochs(folder: Path) -> str:
         return UNREADABLE
 
 
-def _satisfaction(folder: Path) -> str:
-    """``val 0.52 (64)`` per split, per results file (the fit's ``results.json`` first,
-    unlabelled; the others labelled by their tag)."""
+def _rate(m: dict) -> str:
+    """``0.52 [0.40, 0.64] (64)``: a split's rate, its Wilson interval, its specifications."""
+    from ablate.rates import with_interval
+
+    return f"{with_interval(m['satisfaction'], int(m['n_specs']), digits=2)} ({m['n_specs']})"
+
+
+def _satisfaction(folder: Path, classical: bool = False) -> str:
+    """``val 0.52 [0.40, 0.64] (64)`` per split, per results file (the fit's ``results.json``
+    first, unlabelled; the others labelled by their tag), then the evaluations under way or
+    interrupted, and ``training`` / ``interrupted`` for a trained run without results."""
     files = sorted(folder.glob("results*.json"), key=lambda p: (p.name != "results.json", p.name))
+    live = is_live(folder)
     parts = []
     for path in files:
         tag = path.name[len("results"):-len(".json")].lstrip("-")
         label = f"{tag}: " if tag else ""
         try:
             metrics = json.loads(path.read_text())["metrics"]
-            text = " ".join(f"{split} {m['satisfaction']:.2f} ({m['n_specs']})" for split, m in metrics.items())
+            text = " ".join(f"{split} {_rate(m)}" for split, m in metrics.items())
         except (OSError, ValueError, KeyError, TypeError, AttributeError):
             text = UNREADABLE
         parts.append(label + (text or ABSENT))
-    for path in sorted(folder.glob("eval*.partial.json")):  # an evaluation under way, or interrupted
+    partial = sorted(folder.glob("eval*.partial.json"))
+    for path in partial:  # an evaluation under way, or interrupted
         tag = path.name[len("eval"):-len(".partial.json")].lstrip("-")
         try:
             saved = json.loads(path.read_text())
-            text = f"evaluating, {len(saved['rows'])} of {len(saved['key']['specs'])} specs"
+            done = f"{len(saved['rows'])} of {len(saved['key']['specs'])} specs"
         except (OSError, ValueError, KeyError, TypeError):
-            text = f"evaluating, {UNREADABLE}"
-        parts.append((f"{tag}: " if tag else "") + text)
+            done = UNREADABLE
+        parts.append((f"{tag}: " if tag else "") + (f"evaluating, {done}" if live else f"interrupted at {done}"))
+    if not classical and not (folder / "results.json").exists() and not any(p.name == "eval.partial.json"
+                                                                           for p in partial):
+        parts.insert(0, "training" if live else "interrupted")
+    elif classical and not files and not partial:
+        parts.append("evaluating" if live else "interrupted")
     return "; ".join(parts) or ABSENT
+
+
+def interrupted(line: RunLine) -> bool:
+    return "interrupted" in line.satisfaction
 
 
 def format_runs(root: Path, runs: list[RunLine]) -> str:
@@ -165,8 +194,13 @@ def format_runs(root: Path, runs: list[RunLine]) -> str:
     widths = [max(len(str(r[i])) for r in [HEADER, *rows]) for i in range(len(HEADER))]
     line = lambda r: "  ".join(str(v).ljust(w) for v, w in zip(r, widths)).rstrip()  # noqa: E731
     count = f"{len(runs)} run folder{'' if len(runs) == 1 else 's'}"
-    return "\n".join([f"{count} under {root}", line(HEADER),
-                      line(tuple("-" * w for w in widths)), *map(line, rows)])
+    out = [f"{count} under {root}", line(HEADER), line(tuple("-" * w for w in widths)), *map(line, rows)]
+    stopped = [r for r in runs if interrupted(r)]
+    if stopped:
+        example = Path(root) / stopped[0].run
+        out.append(f"{len(stopped)} interrupted: continue a training with ablate fit --from {example} "
+                   "run.resume=true, an evaluation by rerunning its ablate eval")
+    return "\n".join(out)
 
 
 # what `ablate report` and `ablate runs` read of a run folder: everything but its weights and logs' extras

@@ -65,7 +65,7 @@ def test_each_run_folder_gets_one_line(root, capsys) -> None:
     assert by_run["gcn-flow-linear-cpu-s0"].split()[:8] == ["gcn-flow-linear-cpu-s0", "gcn", "flow", "linear",
                                                             "cpu", "0", "3", "1.25"]
     assert by_run["gcn-flow-linear-cpu-s0"].endswith(
-        "train 0.61 (64) val 0.52 (64); splitval-ode_steps100: val 0.55 (64)")
+        "train 0.61 (64) val 0.52 [0.40, 0.63] (64); splitval-ode_steps100: val 0.55 (64)")  # 0.61 x 64: no count
     assert by_run["sweeps/enc/gru-s1-0123abcd"].split()[1:8] == ["gru", "flow-mlp", "dubins", "cpu", "1", "2", "2"]
     assert by_run["broken"].split() == ["broken", *["?"] * 5, "?", "?", "?"]
     assert "Traceback" not in out
@@ -83,19 +83,19 @@ def test_classical_runs_checkpoint_epochs_and_unreadable_parts(tmp_path) -> None
     line = describe(grad, tmp_path)
     assert (line.encoder, line.model, line.env, line.scale, line.seed, line.epochs, line.best_val_loss) == (
         "-", "grad", "linear", "-", "2", "-", "-")
-    assert line.satisfaction == "eval: ?; splitval: val 0.75 (8)"
+    assert line.satisfaction == "eval: ?; splitval: val 0.75 [0.41, 0.93] (8)"
     (grad / "eval-splitval-ood8.partial.json").write_text(json.dumps({"key": {"specs": [["val", 0]] * 5},
                                                                       "rows": [{}, {}]}))
     (grad / "eval.partial.json").write_text("{")
     assert describe(grad, tmp_path).satisfaction == (
-        "eval: ?; splitval: val 0.75 (8); splitval-ood8: evaluating, 2 of 5 specs; evaluating, ?")
+        "eval: ?; splitval: val 0.75 [0.41, 0.93] (8); splitval-ood8: interrupted at 2 of 5 specs; interrupted at ?")
 
     run = trained(tmp_path / "ckpt", "gcn", "ddpm", "unet", "linear", 0, [])
     (run / "logs" / "metrics.csv").unlink()
     (run / "checkpoints").mkdir()
     torch.save({"epoch": 4, "state_dict": {"w": torch.zeros(1)}}, run / "checkpoints" / "last.ckpt")
     line = describe(run, tmp_path)
-    assert (line.model, line.epochs, line.best_val_loss, line.satisfaction) == ("ddpm", "5", "-", "-")
+    assert (line.model, line.epochs, line.best_val_loss, line.satisfaction) == ("ddpm", "5", "-", "interrupted")
     (run / "checkpoints" / "last.ckpt").write_bytes(b"not a checkpoint")
     assert describe(run, tmp_path).epochs == "?"
 
@@ -153,3 +153,46 @@ def test_export_into_the_runs_root_is_refused(root, capsys) -> None:
     assert main(["runs", str(root), "--export", str(root / "copy")]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "outside the runs root" in err, err
+
+
+def test_interrupted_runs_and_evaluations_are_told_from_live_ones(tmp_path, capsys) -> None:
+    """No results and no live writer: interrupted. A live writer (one holding the run's lock,
+    as ablate fit and ablate eval do): training, evaluating."""
+    from ablate import folder_lock, run_folder
+
+    root = tmp_path / "runs"
+    live = trained(root / "live", "gcn", "flow", "unet", "linear", 0, [2.0])
+    stopped = trained(root / "stopped", "gcn", "flow", "unet", "linear", 1, [2.0])
+    done = trained(root / "done", "gcn", "flow", "unet", "linear", 2, [2.0])
+    results(done / "results.json", val=(0.5, 4))
+    for folder in (live, done):
+        (folder / "eval-ood3.partial.json").write_text(json.dumps({"key": {"specs": [["val", 0]] * 4},
+                                                                   "rows": [{}]}))
+    with folder_lock.hold(live / run_folder.LOCK, "busy"):
+        assert describe(live, root).satisfaction == "training; ood3: evaluating, 1 of 4 specs"
+        assert main(["runs", str(root)]) == 0
+        out = capsys.readouterr().out
+    assert describe(live, root).satisfaction == "interrupted; ood3: interrupted at 1 of 4 specs"  # lock released
+    assert describe(stopped, root).satisfaction == "interrupted"
+    assert describe(done, root).satisfaction == "val 0.50 [0.15, 0.85] (4); ood3: interrupted at 1 of 4 specs"
+    lines = {line.split()[0]: line for line in out.splitlines()[3:]}
+    assert lines["live"].endswith("training; ood3: evaluating, 1 of 4 specs")
+    assert lines["stopped"].endswith("interrupted")
+    assert out.splitlines()[-1].startswith("2 interrupted: continue a training with ablate fit --from ")
+    classical = root / "grad-s0"
+    classical.mkdir()
+    (classical / "config.yaml").write_text(yaml.safe_dump({"method": {"name": "grad"}, "env": {"name": "linear"}}))
+    assert describe(classical, root).satisfaction == "interrupted"
+    with folder_lock.hold(classical / run_folder.LOCK, "busy"):
+        assert describe(classical, root).satisfaction == "evaluating"
+
+
+def test_rates_carry_their_wilson_interval() -> None:
+    from test_stats import wilson_by_hand
+
+    from ablate.rates import with_interval
+
+    for k, n in ((33, 64), (0, 10), (10, 10), (1, 3)):
+        low, high = wilson_by_hand(k, n)
+        assert with_interval(k / n, n) == f"{k / n:.3f} [{low:.2f}, {high:.2f}]"
+    assert with_interval(0.61, 64) == "0.610"  # not a count of 64: a mean, no interval
