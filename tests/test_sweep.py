@@ -375,3 +375,48 @@ def test_a_folder_holding_another_cells_record_is_refused(tmp_path, capsys) -> N
         assert f"{folder / CELL_FILE}: the folder holds cell" in err and "other settings" in err, err
     (folder / CELL_FILE).write_text(json.dumps(cell.to_json()))  # its own record: done, skipped
     assert main(["sweep", str(path), "--root", str(root), "--dry-run"]) == 0
+
+
+def test_sweep_files_are_found_from_any_folder_and_a_local_one_wins(tmp_path, monkeypatch, capsys) -> None:
+    monkeypatch.chdir(tmp_path)  # not the repository: the shipped files come from the package
+    root = tmp_path / "runs"
+    for name in ("smoke", "smoke.yaml", "sweeps/smoke.yaml"):
+        assert main(["sweep", name, "--dry-run", "--root", str(root)]) == 0, capsys.readouterr().err
+        assert capsys.readouterr().out.startswith(f"smoke: {len(load(SWEEPS / 'smoke.yaml').cells)} cells under ")
+    (tmp_path / "sweeps").mkdir()
+    (tmp_path / "sweeps" / "smoke.yaml").write_text("name: mine\nfixed: [env=linear]\ngrid:\n  encoder: [gcn, gru]\n")
+    assert main(["sweep", "sweeps/smoke.yaml", "--dry-run", "--root", str(root)]) == 0
+    assert capsys.readouterr().out.startswith("mine: 2 cells under ")  # the local file, not the shipped one
+    (tmp_path / "smoke.yaml").write_text("name: here\ngrid:\n  encoder: [gcn]\n")
+    assert main(["sweep", "smoke", "--dry-run", "--root", str(root)]) == 0
+    assert capsys.readouterr().out.startswith("here: 1 cell under ")
+    assert main(["sweep", "smok", "--dry-run"]) == 2
+    err = capsys.readouterr().err
+    assert "smok: no such sweep file here, nor shipped with ablate (shipped: " in err and "smoke" in err
+    assert err.count("\n") == 1
+
+
+def test_dry_run_costs_cells_by_the_minutes_finished_ones_took(tmp_path, capsys) -> None:
+    from ablate.sweep.executors import DONE_LINE, LOG_FILE
+    from ablate.sweep.run import cell_folder
+
+    path = write(tmp_path, {"name": "x", "fixed": ["env=linear"], "grid": {"encoder": ["gcn", "gru"]},
+                            "seeds": [0, 1]})
+    root = tmp_path / "runs"
+    assert main(["sweep", str(path), "--root", str(root), "--dry-run"]) == 0
+    out = capsys.readouterr().out
+    assert out.splitlines()[-1].startswith("cost: 4 cells to run, minutes unknown: no finished cell")
+    sweep = load(path)
+    cells = {c.label: c for c in sweep.cells}
+    for label, tries in (("gcn-s0", [(300.0, 1), (240.0, 0)]), ("gru-s0", [(60.0, 0)])):  # gcn: resumed once
+        folder = cell_folder(root, sweep, cells[label])
+        folder.mkdir(parents=True)
+        (folder / "results.json").write_text("{}")
+        (folder / LOG_FILE).write_text("".join(f"=== start\n{DONE_LINE} {s} s, exit {c}\n" for s, c in tries))
+    assert main(["sweep", str(path), "--root", str(root), "--dry-run"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    minutes = {line.split()[0].rsplit("-", 1)[0]: line.split()[4:6] for line in lines[3:7]}
+    assert minutes == {"gcn-s0": ["9.0", "ran"], "gru-s0": ["1.0", "ran"],  # every try counts: 300 + 240 s
+                       "gcn-s1": ["~9.0", "(its"], "gru-s1": ["~1.0", "(its"]}
+    assert lines[-1] == ("cost: 2 cells to run x ~5.0 min = ~10 min on one worker (--workers N: about 1/N of it; "
+                         "measured on 2 finished cells)")

@@ -35,6 +35,7 @@ def register(subs) -> None:
 
 def run_fit(args: argparse.Namespace) -> int:
     from ablate.data.shards import read_json
+    from ablate.rates import with_interval
     from ablate.fit import fit
 
     folder = fit(args.overrides)
@@ -42,8 +43,9 @@ def run_fit(args: argparse.Namespace) -> int:
         return 0
     metrics = read_json(folder / "results.json")["metrics"]
     for split, m in metrics.items():
-        print(f"{split}: satisfaction {m['satisfaction']:.3f} over {m['n_specs']} specs "
-              f"(predicted states {m['satisfaction_predicted_states']:.3f})")
+        print(f"{split}: satisfaction {with_interval(m['satisfaction'], m['n_specs'])} over {m['n_specs']} specs "
+              f"(predicted states {with_interval(m['satisfaction_predicted_states'], m['n_specs'])}; "
+              "95% Wilson intervals)")
     print(f"run: {folder}")
     return 0
 
@@ -52,6 +54,7 @@ def run_eval(args: argparse.Namespace) -> int:
     from ablate.evaluate import result_tag
     from ablate.fit import evaluate_run
     from ablate.method_eval import evaluate_method
+    from ablate.rates import with_interval
 
     picks = [o for o in args.overrides if o.startswith(("run=", "method="))]
     if len(picks) != 1:
@@ -66,9 +69,11 @@ def run_eval(args: argparse.Namespace) -> int:
         folder, summary = value, evaluate_run(value, overrides=rest, tag=tag)
     else:
         folder, summary = evaluate_method(value, rest, tag=tag)
+    settings = " ".join(rest) or "the run's eval settings" if key == "run" else " ".join(rest) or "defaults"
     for split, m in summary.items():
-        print(f"{split}: satisfaction {m['satisfaction']:.3f} over {m['n_specs']} specs, "
-              f"{m['seconds_median']:.3f} s/spec median")
+        print(f"{split}: satisfaction {with_interval(m['satisfaction'], m['n_specs'])} (95% Wilson) over "
+              f"{m['n_specs']} specs with {settings}; planning {m['seconds_median']:.3f} s/spec median "
+              "(the progress line's rate also counts scoring the plans)")
     print(f"results: {folder}")
     return 0
 

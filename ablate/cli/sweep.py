@@ -12,9 +12,12 @@ def register(subs) -> None:
                         "evaluation's are composed first, as its run will compose them (ablate config shows "
                         "the keys): a cell with an unknown choice, a misspelt key or an out-of-range value "
                         "refuses the whole sweep, before anything runs or any folder is made.")
-    p.add_argument("file", help="sweep file (YAML): fixed overrides, grid, zip, exclude, seeds, eval grid")
+    p.add_argument("file", help="sweep file (YAML): fixed overrides, grid, zip, exclude, seeds, eval grid; "
+                   "a shipped one by its name from any folder (smoke, sweeps/smoke.yaml), a file here of "
+                   "that name first")
     p.add_argument("--dry-run", action="store_true",
-                   help="check every cell's settings, list the cells and their status, run nothing")
+                   help="check every cell's settings, list the cells, their status and minutes (measured on "
+                   "finished cells, estimated for the others from them), run nothing")
     p.add_argument("--executor", choices=["local", "submitit"], help="default: the file's executor.name, else local")
     p.add_argument("--workers", type=int, help="local: cells at a time (one GPU each when there are GPUs)")
     p.add_argument("--cluster", help="submitit: slurm (default when available), local or debug")

@@ -23,6 +23,7 @@ from ablate.threads import ENV as THREADS_ENV
 from ablate.threads import share
 
 LOG_FILE = "log.txt"
+DONE_LINE = "=== cell process ended after"
 _live: set[subprocess.Popen] = set()  # the cell processes running now (run_local stops them when interrupted)
 _stopping = threading.Event()
 _lock = threading.Lock()
@@ -68,6 +69,7 @@ def _run_one(folder: Path, gpus: queue.Queue | None, threads: int | None = None)
                 code = process.wait()
             finally:
                 _live.discard(process)
+            f.write(f"{DONE_LINE} {time.perf_counter() - start:.1f} s, exit {code}\n")  # what dry-run costs read
     finally:
         if gpu is not None:
             gpus.put(gpu)

@@ -173,9 +173,84 @@ def dry_run(path: str | Path, root: str | Path | None = None, extra: list[str] =
     check_settings(sweep, folders)
     for c in sweep.cells:
         check_owner(c, folders[c.id])
-    rows = [(c.id, c.method, _status(c, folders[c.id]), len(c.evals), " ".join(c.overrides)) for c in sweep.cells]
-    return f"{sweep.name}: {len(sweep.cells)} cells under {root / sweep.name}\n" + table(
-        rows, ("cell", "method", "status", "evals", "overrides"))
+    costs = cell_costs(sweep.cells, folders)
+    rows = [(c.id, c.method, _status(c, folders[c.id]), len(c.evals), costs[c.id][1], " ".join(c.overrides))
+            for c in sweep.cells]
+    count = f"{len(sweep.cells)} cell{'' if len(sweep.cells) == 1 else 's'}"
+    return (f"{sweep.name}: {count} under {root / sweep.name}\n"
+            + table(rows, ("cell", "method", "status", "evals", "minutes", "overrides"))
+            + "\n" + cost_line(sweep.cells, folders, costs))
+
+
+def measured_minutes(folder: Path) -> float | None:
+    """The minutes the cell processes of ``folder`` ran in all (every try, from the lines the
+    local executor ends each one with in ``log.txt``), if one of them finished (exit 0)."""
+    from ablate.sweep.executors import DONE_LINE, LOG_FILE
+
+    try:
+        lines = (folder / LOG_FILE).read_text(errors="replace").splitlines()
+    except OSError:
+        return None
+    tries = []
+    for line in lines:
+        if line.startswith(DONE_LINE):
+            try:
+                seconds, code = line[len(DONE_LINE):].split(" s, exit ")
+                tries.append((float(seconds), int(code)))
+            except ValueError:
+                continue
+    if not any(code == 0 for _, code in tries):
+        return None
+    return sum(seconds for seconds, _ in tries) / 60
+
+
+def cell_costs(cells: list[Cell], folders: dict[str, Path]) -> dict[str, tuple[float | None, str]]:
+    """Per cell: (minutes, how it is known). A finished cell's are measured; a cell to run is
+    estimated from its finished seeds (the same settings but the seed), else the median of
+    the finished cells of the sweep; ``?`` with nothing finished to go by."""
+    import statistics
+
+    measured = {c.id: measured_minutes(folders[c.id]) for c in cells if is_done(c, folders[c.id])}
+    known = [m for m in measured.values() if m is not None]
+    out = {}
+    for c in cells:
+        if c.id in measured:
+            m = measured[c.id]
+            out[c.id] = (0.0, f"{m:.1f} ran" if m is not None else "done")
+            continue
+        seeds = [measured.get(o.id) for o in cells if o.id != c.id and _sans_seed(o) == _sans_seed(c)]
+        seeds = [m for m in seeds if m is not None]
+        if seeds:
+            m = statistics.mean(seeds)
+            out[c.id] = (m, f"~{m:.1f} (its seeds)")
+        elif known:
+            m = statistics.median(known)
+            out[c.id] = (m, f"~{m:.1f} (median)")
+        else:
+            out[c.id] = (None, "?")
+    return out
+
+
+def _sans_seed(cell: Cell) -> list[str]:
+    return sorted(o for o in cell.overrides if not o.startswith("seed="))
+
+
+def cost_line(cells: list[Cell], folders: dict[str, Path], costs: dict) -> str:
+    """``cost: 4 cells to run x ~3.0 min = ~12 min on one worker (...)``."""
+    todo = [c for c in cells if not is_done(c, folders[c.id])]
+    if not todo:
+        return "cost: nothing to run, every cell is done"
+    minutes = [costs[c.id][0] for c in todo]
+    known = [m for m in minutes if m is not None]
+    finished = sum(1 for c in cells if is_done(c, folders[c.id]) and measured_minutes(folders[c.id]) is not None)
+    head = f"cost: {len(todo)} cell{'' if len(todo) == 1 else 's'} to run"
+    if not known:
+        return (f"{head}, minutes unknown: no finished cell of this sweep to measure; run one first "
+                "(--only PATTERN) and the others are estimated from it")
+    total = sum(known)
+    unknown = f", {len(minutes) - len(known)} unknown" if len(known) < len(minutes) else ""
+    return (f"{head} x ~{total / len(known):.1f} min = ~{total:.0f} min on one worker{unknown} "
+            f"(--workers N: about 1/N of it; measured on {finished} finished cell{'' if finished == 1 else 's'})")
 
 
 def prepare_data(cells: list[Cell]) -> None:

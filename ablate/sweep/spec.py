@@ -213,12 +213,44 @@ def classical_evals(evals: list[list[str]]) -> list[list[str]]:
     return out
 
 
+def shipped_dir() -> Path:
+    """The folder of the sweep files shipped with the package (the ``sweeps`` package)."""
+    import sweeps
+
+    return Path(sweeps.__file__).parent
+
+
+def shipped() -> list[str]:
+    """The names of the shipped sweep files (``smoke``, ``main``, ...)."""
+    return sorted(p.stem for p in shipped_dir().glob("*.yaml"))
+
+
+def find_file(name: str | Path) -> Path:
+    """The sweep file ``name`` names, from any folder: ``name`` itself (or ``name.yaml``) where
+    that exists here, which wins; else the shipped file of that name (``smoke``,
+    ``smoke.yaml`` or ``sweeps/smoke.yaml``: ``sweeps/smoke.yaml`` of the installed package).
+    FileNotFoundError naming the shipped ones otherwise."""
+    path = Path(name)
+    local = [path] if path.suffix in (".yaml", ".yml") else [path, path.with_name(path.name + ".yaml")]
+    for candidate in local:
+        if candidate.is_file():
+            return candidate
+    parts = path.parts[1:] if path.parts[:1] == ("sweeps",) else path.parts
+    if parts and not path.is_absolute() and ".." not in parts:
+        inside = shipped_dir().joinpath(*parts)
+        for candidate in (inside, inside.with_name(inside.name + ".yaml")):
+            if candidate.is_file():
+                return candidate
+    raise FileNotFoundError(f"{name}: no such sweep file here, nor shipped with ablate "
+                            f"(shipped: {', '.join(shipped())}; ablate sweep smoke runs sweeps/smoke.yaml)")
+
+
 def load(path: str | Path, extra: list[str] = ()) -> Sweep:
-    """Read and check a sweep file; ``extra`` overrides go after its ``fixed`` ones (e.g.
-    ``scale=paper``). Errors name the file and the key."""
-    path = Path(path)
-    if not path.exists():
-        raise FileNotFoundError(f"{path}: no such sweep file")
+    """Read and check a sweep file (found by :func:`find_file`); ``extra`` overrides go after
+    its ``fixed`` ones (e.g. ``scale=paper``). Errors name the file and the key."""
+    if Path(path).is_dir():
+        raise IsADirectoryError(f"{path}: is a folder, not a sweep file")
+    path = find_file(path)
     try:
         spec = yaml.safe_load(path.read_text())
     except yaml.YAMLError as exc:
