@@ -8,15 +8,54 @@ import pytest
 sys.path.insert(0, str(Path(__file__).parent))
 
 
+HOME_KEY = "ablate_home"  # the suite's own ABLATE_HOME, handed from the controller to each xdist worker
+_HOME = pytest.StashKey[tuple]()  # (that folder, the ABLATE_HOME before it)
+
+
 def pytest_configure(config) -> None:
-    """Each pytest-xdist worker (``-n auto``, the default: one per core) takes its share of
+    """The suite runs under an ABLATE_HOME of its own (:func:`_own_home`), never the user's.
+    Each pytest-xdist worker (``-n auto``, the default: one per core) takes its share of
     the cores as torch threads, as ``ablate sweep --workers`` does: N workers of N threads on
-    N cores ran 2.3-4x slower (docs/benchmarks.md). Subprocesses inherit it (ABLATE_THREADS)."""
+    N cores ran 2.3-4x slower (docs/benchmarks.md). Subprocesses inherit both (ABLATE_THREADS)."""
+    _own_home(config)
     workers = os.environ.get("PYTEST_XDIST_WORKER_COUNT")
     if workers and os.environ.get("PYTEST_XDIST_WORKER"):
         from ablate import threads
 
         threads.apply(threads.share(int(workers)))
+
+
+def _own_home(config) -> None:
+    """Point ABLATE_HOME at a temporary folder for the whole run: made once by the controlling
+    process (or the only one, without xdist), handed to every xdist worker (one folder for
+    all, so a dataset a test builds under it is built once: ``ablate data`` locks it), and
+    removed when the run ends. Tests that need another home still set it themselves."""
+    import tempfile
+
+    workerinput = getattr(config, "workerinput", None)
+    if workerinput is not None and HOME_KEY in workerinput:
+        os.environ["ABLATE_HOME"] = workerinput[HOME_KEY]
+        return
+    home = tempfile.mkdtemp(prefix="ablate-tests-")
+    config.stash[_HOME] = (home, os.environ.get("ABLATE_HOME"))
+    os.environ["ABLATE_HOME"] = home
+
+
+@pytest.hookimpl(optionalhook=True)  # a pytest-xdist hook: a worker starts
+def pytest_configure_node(node) -> None:
+    node.workerinput[HOME_KEY] = os.environ["ABLATE_HOME"]
+
+
+def pytest_unconfigure(config) -> None:
+    import shutil
+
+    if _HOME in config.stash:
+        home, before = config.stash[_HOME]
+        shutil.rmtree(home, ignore_errors=True)
+        if before is None:
+            os.environ.pop("ABLATE_HOME", None)
+        else:
+            os.environ["ABLATE_HOME"] = before
 
 
 def pytest_collection_modifyitems(config, items) -> None:
