@@ -50,8 +50,10 @@ def _loggers(cfg: DictConfig, folder: Path) -> list:
 
     loggers = [run_folder.csv_logger(folder)]
     if cfg.logger.wandb != "disabled":
-        loggers.append(WandbLogger(save_dir=str(folder), mode=cfg.logger.wandb, project="ablate",
-                                   name=folder.name, config=OmegaConf.to_container(cfg)))
+        wandb = WandbLogger(save_dir=str(folder), mode=cfg.logger.wandb, project="ablate",
+                            name=folder.name, config=OmegaConf.to_container(cfg))
+        wandb._wandb_init.pop("anonymous", None)  # Lightning passes anonymous=None: wandb warns it has no effect
+        loggers.append(wandb)
     return loggers
 
 

@@ -1,5 +1,6 @@
 """The ``ablate`` command: one subcommand per job; each module registers its own parser."""
 
+
 from __future__ import annotations
 
 import argparse
@@ -7,8 +8,13 @@ import logging
 import os
 import sys
 
-from ablate import interrupt, threads
+from ablate import interrupt, quiet, threads
 from ablate.cli import config, data, fit, report, runs, stl, sweep
+
+DESCRIPTION = """Experiments on learning-based planning from Signal Temporal Logic specifications:
+generate demonstrations (data), train and evaluate an encoder x backbone pairing (fit, eval),
+run grids of them (sweep) and draw the report (report). Every setting: ablate config.
+Ctrl-C (or SIGTERM) stops a command with one line naming the command that continues it."""
 
 
 class CLIError(Exception):
@@ -16,7 +22,11 @@ class CLIError(Exception):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="ablate", description=__doc__)
+    parser = argparse.ArgumentParser(prog="ablate", description=DESCRIPTION,
+                                     epilog="ablate COMMAND --help describes each command.")
+    parser.add_argument("-v", "--verbose", action="store_true",
+                        help="keep the libraries' banners, tips and deprecation warnings (wandb, Lightning, "
+                        "torch), which are quieted by default")
     parser.add_argument("--threads", default=None, metavar="N",
                         help="torch threads of this command: auto (default: the cores this process may use, "
                         "from its CPU affinity and cgroup quota; $ABLATE_THREADS where set) or N; "
@@ -40,6 +50,7 @@ def main(argv: list[str] | None = None) -> int:
     logging.getLogger("lightning").propagate = False  # it has its own handler: print its lines once
     argv = sys.argv[1:] if argv is None else list(argv)
     args = build_parser().parse_args(argv)
+    quiet.apply(args.verbose)
     with interrupt.handling():
         try:
             threads.apply(threads.configured() if args.threads is None else threads.parse_threads(args.threads, "--threads"))

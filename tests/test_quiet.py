@@ -1,0 +1,53 @@
+"""A fit prints its own lines only: no wandb warning or summary block, no Lightning tip, no
+library deprecation warning; ``ablate -v`` keeps them. ``ablate --help`` reads as help."""
+
+from __future__ import annotations
+
+import warnings
+
+import pytest
+
+from ablate.cli import main
+
+QUICK = ["logger.wandb=offline", "trainer.max_epochs=1", "eval.n_specs=1", "eval.samples=2", "eval.ode_steps=1",
+         "eval.splits=[val]", "trainer.batch_size=8", "encoder.hidden=16", "encoder.out_dim=16", "model.dim=8",
+         "model.x0_dim=8"]
+DEPRECATIONS = (DeprecationWarning, PendingDeprecationWarning, FutureWarning)
+
+
+@pytest.mark.heavy(30)
+def test_a_fit_is_quiet_by_default_and_verbose_with_v(tiny_data, tmp_path, capfd, recwarn, monkeypatch):
+    monkeypatch.delenv("WANDB_SILENT", raising=False)  # set by the command: undone after the test
+    assert main(["fit", f"data.path={tiny_data}", f"run.dir={tmp_path / 'quiet'}", *QUICK]) == 0
+    out, err = capfd.readouterr()
+    text = out + err
+    assert "val: satisfaction" in out and (tmp_path / "quiet" / "wandb").is_dir()  # wandb still logs, offline
+    for noise in ("wandb:", "anonymous", "Tip", "litlogger", "LeafSpec", "Run summary"):
+        assert noise not in text, (noise, text)
+    assert not [w for w in recwarn if issubclass(w.category, DEPRECATIONS)], [str(w.message) for w in recwarn]
+    recwarn.clear()
+    warnings.resetwarnings()
+    warnings.simplefilter("default")
+    monkeypatch.delenv("WANDB_SILENT", raising=False)
+    assert main(["-v", "fit", f"data.path={tiny_data}", f"run.dir={tmp_path / 'loud'}", *QUICK]) == 0
+    out, err = capfd.readouterr()
+    assert "Tip" in out + err
+    assert any(issubclass(w.category, FutureWarning) and "LeafSpec" in str(w.message) for w in recwarn), \
+        [str(w.message) for w in recwarn]
+
+
+def test_a_warning_of_the_project_still_shows(recwarn):
+    from ablate import quiet
+
+    quiet.apply(verbose=False)
+    warnings.warn_explicit("ours", FutureWarning, "x.py", 1, module="ablate.fit")
+    warnings.warn_explicit("theirs", FutureWarning, "y.py", 1, module="lightning.pytorch")
+    assert [str(w.message) for w in recwarn] == ["ours"]
+
+
+def test_help_reads_as_help(capsys):
+    with pytest.raises(SystemExit):
+        main(["--help"])
+    out = capsys.readouterr().out
+    assert "``" not in out and "The ``ablate`` command" not in out
+    assert "Experiments on learning-based planning" in out and "-v, --verbose" in out
