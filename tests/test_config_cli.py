@@ -22,7 +22,7 @@ def rows(out: str) -> dict[str, list[str]]:
 
 
 def test_every_key_is_printed_with_its_value_type_and_comment(capsys) -> None:
-    assert main(["config"]) == 0
+    assert main(["config", "--wide"]) == 0
     table = rows(capsys.readouterr().out)
     cfg = compose([])
     assert list(table) == [key for key, _ in leaves(cfg)]
@@ -40,7 +40,7 @@ def test_every_key_is_printed_with_its_value_type_and_comment(capsys) -> None:
 
 def test_the_overrides_compose_the_config_shown(capsys) -> None:
     assert main(["config", "encoder=transformer", "backbone=ctg", "model.net=mlp", "trainer.max_epochs=3",
-                 "scale=paper"]) == 0
+                 "scale=paper", "--wide"]) == 0
     out = capsys.readouterr().out
     assert out.startswith("ablate fit encoder=transformer backbone=ctg")
     table = rows(out)
@@ -93,7 +93,37 @@ def test_comments_follow_the_nesting() -> None:
     notes = comments(CONFIG_DIR / "base.yaml")
     assert notes["eval.n_specs"] == "per split" and "n_specs" not in notes
     assert notes["run.dir"].startswith("default: $ABLATE_HOME/runs/")
-    assert "data.n_specs" not in notes and "seed" not in notes
+    assert notes["data.n_specs"].startswith("specifications generated") and "demos_per_spec" not in notes
+
+
+def test_the_table_fits_100_columns_and_keeps_every_key_and_comment(capsys) -> None:
+    assert main(["config"]) == 0
+    out = capsys.readouterr().out
+    assert max(map(len, out.splitlines())) <= 100
+    assert main(["config", "--wide"]) == 0
+    wide = capsys.readouterr().out.splitlines()
+    start = wide[1].index("comment")
+    notes = {line.split()[0]: line[start:].strip() for line in wide[3:]}
+    keys = [line.split()[0] for line in out.splitlines()[4:] if not line.startswith(" ")]
+    assert keys == list(notes) and len(keys) > 50
+    text = "".join(out.split())
+    for key, note in notes.items():  # each comment is there, wrapped (at spaces or after hyphens)
+        assert note and "".join(note.split()) in text, key
+
+
+def test_every_key_of_every_choice_has_a_comment() -> None:
+    """Each key that ablate config shows, under every choice of every group, has a comment in
+    base.yaml or its group file."""
+    from ablate.cli.config import choices, config_table
+    from ablate.config import GROUPS
+
+    missing = []
+    for group in GROUPS:
+        for choice in choices(group):
+            lines = config_table([f"{group}={choice}"], wide=True).splitlines()
+            start = lines[1].index("comment")
+            missing += [f"{group}={choice}: {line.split()[0]}" for line in lines[3:] if not line[start:].strip()]
+    assert not missing, missing
 
 
 @pytest.mark.parametrize("command", ["fit", "eval"])

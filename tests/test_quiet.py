@@ -51,3 +51,12 @@ def test_help_reads_as_help(capsys):
     out = capsys.readouterr().out
     assert "``" not in out and "The ``ablate`` command" not in out
     assert "Experiments on learning-based planning" in out and "-v, --verbose" in out
+
+
+def test_the_suite_turns_the_projects_own_warnings_into_errors():
+    """pyproject's filterwarnings: a UserWarning that a module of the project issues fails the
+    test that triggers it; one of a library stays a warning."""
+    with pytest.raises(UserWarning, match="ours"):
+        warnings.warn_explicit("ours", UserWarning, "x.py", 1, module="backbones.mish")
+    with pytest.warns(UserWarning, match="theirs"):
+        warnings.warn_explicit("theirs", UserWarning, "y.py", 1, module="torch.nn.modules")

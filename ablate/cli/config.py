@@ -15,6 +15,7 @@ from omegaconf import DictConfig, ListConfig, OmegaConf
 from ablate.config import CONFIG_DIR, GROUPS, ConfigError
 
 CHOOSABLE = (*GROUPS, "scale", "protocol", "model.net")  # what ablate config GROUP lists
+WIDTH = 100  # the default table's width
 KEY_LINE = re.compile(r"^(?P<indent> *)(?P<key>[A-Za-z_][\w.-]*):(?P<rest>.*)$")
 
 
@@ -26,6 +27,8 @@ def register(subs) -> None:
                    help="overrides as for ablate fit; or group names (" + ", ".join(CHOOSABLE) + ") to list "
                    "their choices with their settings")
     p.add_argument("--groups", action="store_true", help="list the choices of every group and their defaults")
+    p.add_argument("--wide", action="store_true", help="one line per key with separate type and allowed columns "
+                   "(wider than a terminal); by default the table fits %d columns" % WIDTH)
     p.set_defaults(func=run)
 
 
@@ -40,16 +43,17 @@ def run(args: argparse.Namespace) -> int:
     elif groups:
         print("\n\n".join(describe_group(g) for g in groups))
     else:
-        print(config_table(overrides))
+        print(config_table(overrides, wide=args.wide))
     return 0
 
 
 # ----------------------------------------------------------------------------- the composed config
 
 
-def config_table(overrides: list[str]) -> str:
+def config_table(overrides: list[str], wide: bool = False) -> str:
     """Every key of the config ``overrides`` compose: key, value (as an override writes it),
-    type, what its rule allows, and the comment beside it in base.yaml or its group file."""
+    type, what its rule allows, and the comment beside it in base.yaml or its group file;
+    ``wide``: one line each, else within :data:`WIDTH` columns (:func:`narrow_table`)."""
     from ablate.config import compose
 
     cfg = compose(overrides)
@@ -61,8 +65,37 @@ def config_table(overrides: list[str]) -> str:
     rows = [(key, show(value), type_name(value), allowed(key), notes.get(key, ""))
             for key, value in leaves(cfg)]
     title = "ablate fit " + " ".join(overrides) if overrides else "the defaults (ablate fit)"
-    return (f"{title}: the composed config; set any key as key=value, choose a group's file with "
-            f"GROUP=NAME (ablate config --groups)\n" + table(rows, ("key", "value", "type", "allowed", "comment")))
+    head = (f"{title}: the composed config; set any key as key=value, choose a group's file with "
+            f"GROUP=NAME (ablate config --groups)")
+    if wide:
+        return head + "\n" + table(rows, ("key", "value", "type", "allowed", "comment"))
+    import textwrap
+
+    return "\n".join([*textwrap.wrap(head, WIDTH), narrow_table(rows)])
+
+
+def narrow_table(rows: list[tuple[str, str, str, str, str]], width: int = WIDTH, value_width: int = 16) -> str:
+    """key, value and the comment with what is allowed, the comment wrapped to fit ``width``
+    columns (a value longer than ``value_width`` starts its comment on the next line)."""
+    import textwrap
+
+    key_width = max(len(r[0]) for r in [("key",), *rows])
+    values = min(value_width, max(len(r[1]) for r in [("", "value"), *rows]))
+    room = width - key_width - values - 4
+    lines = ["key".ljust(key_width) + "  " + "value".ljust(values) + "  comment (allowed values)",
+             "-" * key_width + "  " + "-" * values + "  " + "-" * room]
+    for key, value, _, allow, note in rows:
+        allow = "" if note.startswith("group:") else allow  # a group's comment lists its choices
+        text = "; ".join(t for t in (note, allow and f"allowed: {allow}") if t)
+        wrapped = textwrap.wrap(text, room) or [""]
+        indent = " " * (key_width + values + 4)
+        if len(value) > values:
+            lines.append(f"{key.ljust(key_width)}  {value}".rstrip())
+            lines += [indent + w for w in wrapped if w]
+        else:
+            lines.append(f"{key.ljust(key_width)}  {value.ljust(values)}  {wrapped[0]}".rstrip())
+            lines += [indent + w for w in wrapped[1:]]
+    return "\n".join(lines)
 
 
 def leaves(cfg: DictConfig, prefix: str = "") -> list[tuple[str, object]]:

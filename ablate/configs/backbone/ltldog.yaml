@@ -4,10 +4,10 @@
 # relu(score_margin - score).
 # Pair it with encoder=goal (the generative model sees goals and obstacles, not the formula).
 name: ltldog
-train_steps: 100
+train_steps: 100  # as flow's: training time steps t = k / train_steps
 guide_steps: 10     # guide during the last guide_steps Euler steps
 guide_iters: 3      # gradient steps per guided Euler step
-guide_lr: 0.1
+guide_lr: 0.1  # step size of each guidance gradient step
 guide_scale: 1.0    # 0 reproduces the unguided samples exactly
 score_encoder: gcn  # its formula encoder: any encoder (gcn, gat, gin, graph_transformer, goal, gru, transformer, treelstm, lm)
 score_hidden: 64    # width of the score predictor (score encoder's hidden and output, conv, MLP)
