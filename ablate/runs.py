@@ -241,3 +241,45 @@ def export(root: Path, dest: Path) -> list[Path]:
                 os.replace(partial, target)
                 written.append(target)
     return written
+
+
+def flat_settings(folder: Path) -> dict[str, str]:
+    """A run folder's ``config.yaml`` as dotted key -> value text; ValueError naming the file
+    where it is missing or unreadable."""
+    path = Path(folder) / "config.yaml"
+    try:
+        cfg = yaml.safe_load(path.read_text())
+    except OSError:
+        raise FileNotFoundError(f"{path}: no such file; is {folder} a run folder?") from None
+    except yaml.YAMLError as exc:
+        raise ValueError(f"{path}: not valid YAML ({str(exc).splitlines()[0]})") from None
+    if not isinstance(cfg, dict):
+        raise ValueError(f"{path}: not a run's settings (expected a mapping)")
+    out: dict[str, str] = {}
+
+    def walk(value, prefix: str) -> None:
+        if isinstance(value, dict) and value:
+            for key, sub in value.items():
+                walk(sub, f"{prefix}{key}.")
+        else:
+            out[prefix[:-1]] = json.dumps(value) if not isinstance(value, str) else value
+
+    walk(cfg, "")
+    return out
+
+
+def diff_settings(a: Path, b: Path) -> list[tuple[str, str, str]]:
+    """(key, value in ``a``, value in ``b``) for every setting that differs (``-``: absent)."""
+    left, right = flat_settings(a), flat_settings(b)
+    keys = list(dict.fromkeys([*left, *right]))
+    return [(k, left.get(k, ABSENT), right.get(k, ABSENT)) for k in keys if left.get(k) != right.get(k)]
+
+
+def format_diff(a: Path, b: Path, rows: list[tuple[str, str, str]]) -> str:
+    if not rows:
+        return f"{a} and {b}: the same settings"
+    head = ("setting", str(a), str(b))
+    widths = [max(len(r[i]) for r in [head, *rows]) for i in range(3)]
+    line = lambda r: "  ".join(v.ljust(w) for v, w in zip(r, widths)).rstrip()  # noqa: E731
+    count = f"{len(rows)} setting{'' if len(rows) == 1 else 's'} differ"
+    return "\n".join([count, line(head), line(tuple("-" * w for w in widths)), *map(line, rows)])

@@ -280,3 +280,24 @@ def test_two_process_ddp_fit_trains_together_and_evaluates_once(tiny_data, tmp_p
     assert any(r.get("val/loss") for r in rows)
     state = torch.load(run_dir / "checkpoints" / "last.ckpt", map_location="cpu", weights_only=True)
     assert state["epoch"] == 1
+
+
+def test_fit_from_a_run_composes_its_settings_again(tmp_path, capsys):
+    """--from RUN: the saved run's choices and changed keys, then the overrides after it win;
+    a group chosen anew drops the old group's keys."""
+    from omegaconf import OmegaConf
+
+    from ablate.cli.fit import from_run
+    from ablate.config import compose
+
+    saved = compose(["encoder=gat", "encoder.heads=2", "trainer.max_epochs=7", "scale=cpu", f"run.dir={tmp_path}",
+                     "run.resume=true", "data.path=/somewhere"])
+    (tmp_path / "config.yaml").write_text(OmegaConf.to_yaml(saved))
+    again = compose(from_run(str(tmp_path), []))
+    assert OmegaConf.to_container(again) == {**OmegaConf.to_container(saved), "run": {**saved.run, "resume": False}}
+    other = compose(from_run(str(tmp_path), ["encoder=gru", "trainer.max_epochs=2", "data.n_specs=50"]))
+    assert other.encoder.name == "gru" and other.encoder.hidden == compose(["encoder=gru"]).encoder.hidden
+    assert other.trainer.max_epochs == 2 and other.data.path == "" and other.run.dir == str(tmp_path)
+    assert "heads" not in other.encoder
+    with pytest.raises(FileNotFoundError, match="no config.yaml there"):
+        from_run(str(tmp_path / "none"), [])

@@ -196,3 +196,17 @@ def test_rates_carry_their_wilson_interval() -> None:
         low, high = wilson_by_hand(k, n)
         assert with_interval(k / n, n) == f"{k / n:.3f} [{low:.2f}, {high:.2f}]"
     assert with_interval(0.61, 64) == "0.610"  # not a count of 64: a mean, no interval
+
+
+def test_diff_lists_the_settings_that_differ(tmp_path, capsys) -> None:
+    a = trained(tmp_path / "a", "gcn", "flow", "unet", "linear", 0, [1.0])
+    b = trained(tmp_path / "b", "gru", "flow", "mlp", "linear", 0, [1.0])
+    assert main(["runs", "--diff", str(a), str(b)]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0] == "2 settings differ" and lines[1].split() == ["setting", str(a), str(b)]
+    assert [line.split() for line in lines[3:]] == [["encoder.name", "gcn", "gru"], ["model.net", "unet", "mlp"]]
+    assert main(["runs", "--diff", str(a), str(a)]) == 0
+    assert capsys.readouterr().out.strip().endswith("the same settings")
+    assert main(["runs", "--diff", str(a), str(tmp_path / "none")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "none/config.yaml: no such file" in err

@@ -16,6 +16,10 @@ def register(subs) -> None:
                    help="settings as key=value (trainer.max_epochs=50; see ablate config); GROUP=NAME "
                    "selects a group's file (encoder=treelstm: configs/encoder/treelstm.yaml; see "
                    "ablate config --groups)")
+    p.add_argument("--from", dest="from_run", default=None, metavar="RUN",
+                   help="start from the settings of the run folder RUN (its config.yaml, run.dir included: "
+                   "give run.dir=NEW to train them again elsewhere, run.resume=true to continue RUN); "
+                   "the overrides after it win")
     p.set_defaults(func=run_fit)
     e = subs.add_parser("eval", help="evaluate a trained run "
                         "(ablate eval run=DIR split=val n_specs=256 samples=1024 ode_steps=10 ood=0) "
@@ -38,7 +42,8 @@ def run_fit(args: argparse.Namespace) -> int:
     from ablate.rates import with_interval
     from ablate.fit import fit
 
-    folder = fit(args.overrides)
+    overrides = from_run(args.from_run, args.overrides) if args.from_run else args.overrides
+    folder = fit(overrides)
     if folder is None:  # a DDP worker process: rank 0 reports
         return 0
     metrics = read_json(folder / "results.json")["metrics"]
@@ -48,6 +53,44 @@ def run_fit(args: argparse.Namespace) -> int:
               "95% Wilson intervals)")
     print(f"run: {folder}")
     return 0
+
+
+def from_run(folder: str, overrides: list[str]) -> list[str]:
+    """The overrides that compose the settings of the run ``folder`` again, then ``overrides``:
+    its group and preset choices, then each key whose saved value differs from what those
+    choices give now. A group or preset that ``overrides`` choose anew drops the saved keys it
+    decides (another encoder: none of the old encoder's keys); new data or env settings drop
+    the saved dataset (data.path); a saved key no longer known is left out, with a note."""
+    from pathlib import Path
+
+    from omegaconf import OmegaConf
+
+    from ablate.cli.config import leaves, show
+    from ablate.config import GROUPS, PRESETS, compose
+
+    path = Path(folder) / "config.yaml"
+    if not path.is_file():
+        raise FileNotFoundError(f"--from {folder}: no config.yaml there; is it a run folder of ablate fit?")
+    try:
+        saved = OmegaConf.load(path)
+        choices = {g: str(saved[g].name) for g in GROUPS} | {p: str(saved[p]) for p in PRESETS}
+    except Exception as exc:  # noqa: BLE001 (unreadable YAML, or not a run's config)
+        raise ValueError(f"{path}: not the config of an ablate fit run ({str(exc).splitlines()[0]})") from None
+    keys = {o.split("=", 1)[0] for o in overrides}
+    chosen_anew = {k for k in keys if k in choices}
+    now = dict(leaves(compose([f"{k}={v}" for k, v in choices.items()])))
+    drop = {f"{g}.name" for g in GROUPS} | set(PRESETS) | {"run.resume", "run.overwrite"}
+    if any(k.startswith(("data.", "env")) for k in keys):
+        drop.add("data.path")
+    out = [f"{k}={v}" for k, v in choices.items() if k not in chosen_anew]
+    for key, value in leaves(saved):
+        if key in drop or key.split(".", 1)[0] in chosen_anew:
+            continue
+        if key not in now:
+            print(f"note: {path}: {key} is no longer a setting; left out")
+        elif show(value) != show(now[key]):
+            out.append(f"{key}={show(value)}")
+    return [*out, *overrides]
 
 
 def run_eval(args: argparse.Namespace) -> int:

@@ -15,12 +15,20 @@ def register(subs) -> None:
                    help="copy every run's result files (config, results, eval csv, scenes, metrics.csv; "
                    "no checkpoints) to the same places under DEST, e.g. to commit them; ablate report DEST "
                    "then rebuilds the report from them")
+    p.add_argument("--diff", nargs=2, default=None, metavar=("A", "B"),
+                   help="the settings that differ between the run folders A and B (their config.yaml)")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     from ablate.runs import export, find_runs, format_runs, is_finished, list_runs, runs_root
 
+    if args.diff:
+        from ablate.runs import diff_settings, format_diff
+
+        a, b = args.diff
+        print(format_diff(a, b, diff_settings(a, b)))
+        return 0
     root = runs_root(args.root)
     if args.export:
         written = export(root, args.export)
