@@ -33,6 +33,7 @@ def test_rho_scores_npy_trajectories(tmp_path, capsys) -> None:
     np.save(path, traj)
     assert main(["stl", "rho", "F[0,4] circle(1, 2, 0.5)", str(path)]) == 0
     lines = capsys.readouterr().out.splitlines()
+    assert lines.pop(0) == "trajectory\trho\tverdict"
     assert lines[0] == "0\t0.5\tsatisfied"
     # trajectory 1 stays at the origin: 0.5 - sqrt(5)
     assert lines[1] == f"1\t{0.5 - 5 ** 0.5:.6g}\tviolated"
@@ -74,3 +75,23 @@ def test_every_job_of_the_study_is_a_subcommand(capsys) -> None:
         with pytest.raises(SystemExit) as exit_info:
             main([command, "--help"])
         assert exit_info.value.code == 0 and f"ablate {command}" in capsys.readouterr().out
+
+
+def test_rho_nodes_scores_every_subformula_at_t0(tmp_path, capsys) -> None:
+    """F[0,4] circle(1,2,0.5) & !box(0,0,1), by hand: trajectory 0 starts at the origin (inside
+    the box: margin 1/2 - 0) and visits (1, 2) at t = 3; trajectory 1 stays at (3, 0)."""
+    traj = np.zeros((2, 5, 2))
+    traj[0, 3] = (1.0, 2.0)
+    traj[1, :] = (3.0, 0.0)
+    path = tmp_path / "traj.npy"
+    np.save(path, traj)
+    assert main(["stl", "rho", "F[0,4] circle(1, 2, 0.5) & !box(0, 0, 1)", str(path), "--nodes"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    start = lines[0].index("traj 0")
+    assert lines[0][:start].strip() == "node (robustness at t = 0)" and lines[0][start:].split() == ["traj", "0", "traj", "1"]
+    rows = {line[:start].strip(): line[start:].split() for line in lines[2:7]}
+    far = 0.5 - 8 ** 0.5  # trajectory 1 to the circle, at every step
+    assert rows == {"&": ["-0.5", f"{far:.4g}"], "F[0,4]": ["0.5", f"{far:.4g}"],
+                    "circle(1, 2, 0.5)": [f"{0.5 - 5 ** 0.5:.4g}", f"{far:.4g}"],  # at t = 0, not where F looks
+                    "!": ["-0.5", "2.5"], "box(0, 0, 1)": ["0.5", "-2.5"]}
+    assert lines[8] == "trajectory\trho\tverdict" and lines[9] == "0\t-0.5\tviolated"

@@ -12,6 +12,9 @@ from ablate.stl import Always, Atom, Eventually, Formula, Until, parse
 from ablate.stl.templates import TEMPLATES, SceneConfig, sample_template
 
 
+NODE_COLUMNS = 8  # trajectories shown as columns by ablate stl rho --nodes
+
+
 def register(subs) -> None:
     p = subs.add_parser("stl", help="inspect, score and sample STL specifications")
     stl_subs = p.add_subparsers(dest="stl_command", required=True, metavar="STL_COMMAND")
@@ -24,6 +27,9 @@ def register(subs) -> None:
     rho.add_argument("formula")
     rho.add_argument("trajectories", type=Path, help=".npy of shape (L, d) or (B, L, d)")
     rho.add_argument("--tau", type=float, default=None, help="smooth mode temperature")
+    rho.add_argument("--nodes", action="store_true",
+                     help="the robustness at t = 0 of every subformula too, one row per node of the tree "
+                     f"(the first {NODE_COLUMNS} trajectories as columns)")
     rho.set_defaults(func=run_rho)
 
     sample = stl_subs.add_parser("sample", help="draw specifications from the templates")
@@ -133,10 +139,37 @@ def run_rho(args: argparse.Namespace) -> int:
         print(f"note: trace has {pos.shape[1]} steps, the formula looks {formula.horizon} ahead; "
               "windows are clipped at the trace end")
     rho = formula.robustness(pos, tau=args.tau).numpy()
+    if args.nodes:
+        print(node_table(formula, pos, args.tau))
+        print()
+    print("trajectory\trho\tverdict")
     for i, value in enumerate(rho):
         print(f"{i}\t{value:.6g}\t{'satisfied' if value > 0 else 'violated'}")
     print(f"satisfied: {int((rho > 0).sum())}/{len(rho)}")
     return 0
+
+
+def node_table(formula: Formula, pos, tau: float | None = None) -> str:
+    """One row per node of ``formula`` (pre-order, indented as ``ablate stl show`` draws the
+    tree): its robustness at t = 0 on each of the first :data:`NODE_COLUMNS` trajectories of
+    ``pos`` (B, L, d). A child of a temporal operator is scored at t = 0 too, not at the
+    times its parent looks at."""
+    shown = pos[:NODE_COLUMNS]
+    labels, values = [], []
+
+    def visit(node: Formula, depth: int) -> None:
+        labels.append("  " * depth + _label(node))
+        values.append(node.robustness(shown, tau=tau).numpy())
+        for child in node.children:
+            visit(child, depth + 1)
+
+    visit(formula, 0)
+    head = ["node (robustness at t = 0)", *(f"traj {i}" for i in range(len(shown)))]
+    rows = [[label, *(f"{v:.4g}" for v in vals)] for label, vals in zip(labels, values)]
+    widths = [max(len(r[i]) for r in [head, *rows]) for i in range(len(head))]
+    line = lambda r: "  ".join(v.ljust(w) for v, w in zip(r, widths)).rstrip()  # noqa: E731
+    more = f"\n(the first {NODE_COLUMNS} of {pos.shape[0]} trajectories)" if pos.shape[0] > NODE_COLUMNS else ""
+    return "\n".join([line(head), line(["-" * w for w in widths]), *map(line, rows)]) + more
 
 
 def run_sample(args: argparse.Namespace) -> int:
