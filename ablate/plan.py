@@ -78,9 +78,10 @@ def check_config(config: PlanConfig) -> list[float]:
     return _start_state(config.x0)
 
 
-def plan(text: str, config: PlanConfig) -> tuple[Path, float, str]:
+def plan(text: str, config: PlanConfig) -> tuple[Path, float, str, dict]:
     """Sample plans, roll them out, draw the best ``show``; returns the PNG, the best
-    robustness and what it is of.
+    robustness, what it is of and the seconds spent loading the run (``load``: config,
+    weights, env) and planning (``plan``: featurising, sampling, rollouts, scoring).
 
     Simulated envs (mazes): plans are ranked by their predicted states, the best is executed
     in the simulator and drawn as executed; the robustness returned is the executed one's."""
@@ -93,7 +94,9 @@ def plan(text: str, config: PlanConfig) -> tuple[Path, float, str]:
 
     from ablate.fit import load_run
 
+    loading = time.perf_counter()
     cfg, planner, env = load_run(Path(config.run))
+    load_seconds = time.perf_counter() - loading
     samples = config.samples or cfg.eval.samples
     steps = config.ode_steps or cfg.eval.ode_steps
     if config.device != "auto":
@@ -129,9 +132,9 @@ def plan(text: str, config: PlanConfig) -> tuple[Path, float, str]:
         for line in ax.get_lines():
             line.set_alpha(0.3)
         marks = highlight(ax, formula, shown[0].numpy())
-    fig.text(0.5, -0.01, caption(formula, marks, seconds, samples, steps), ha="center", va="top", fontsize=6.5,
-             family="monospace")
+    fig.text(0.5, -0.01, caption(formula, marks, seconds, samples, steps, best=best, load_seconds=load_seconds),
+             ha="center", va="top", fontsize=6.5, family="monospace")
     out = Path(config.out) if config.out else Path(config.run) / "plan.png"
     fig.savefig(out, dpi=120, bbox_inches="tight")
     plt.close(fig)
-    return out, best, what
+    return out, best, what, {"load": load_seconds, "plan": seconds}

@@ -8,6 +8,7 @@ import matplotlib
 matplotlib.use("Agg")
 import numpy as np
 import pytest
+import torch
 from matplotlib.figure import Figure
 
 from ablate.plan_figure import caption, highlight, window_marks, windows
@@ -23,10 +24,34 @@ def path_through(points: list[tuple[float, float]], steps_each: int = 10) -> np.
     return np.stack(out)
 
 
-def test_windows_are_the_top_level_temporal_atoms_only():
+def test_windows_are_every_temporal_node_at_any_depth():
     f = parse("F[0,20] circle(1, 1, 0.5) & (G[5,10] circle(0, 0, 3) | F[2,8] (circle(2, 2, 1) & circle(2, 2, 2)))"
-              " & F[0,30] F[0,5] circle(3, 3, 0.5)")
-    assert [str(node) for node, _ in windows(f)] == ["F[0,20] circle(1, 1, 0.5)", "G[5,10] circle(0, 0, 3)"]
+              " & F[0,30] F[0,5] circle(3, 3, 0.5) & G[0,9] !box(0, 0, 1)")
+    assert [str(node) for node in windows(f)] == [
+        "F[0,20] circle(1, 1, 0.5)", "G[5,10] circle(0, 0, 3)", "F[2,8] (circle(2, 2, 1) & circle(2, 2, 2))",
+        "F[0,30] F[0,5] circle(3, 3, 0.5)", "F[0,5] circle(3, 3, 0.5)", "G[0,9] !box(0, 0, 1)"]
+
+
+def test_nested_windows_count_from_where_their_parent_is_met():
+    # from (0, 0) to (2, 0) in steps 0..10 (0.2 a step), then to (2, 2) in steps 10..20
+    path = path_through([(0, 0), (2, 0), (2, 2)])
+    f = parse("F[0,30] (circle(2, 0, 0.3) & F[0,5] circle(2, 1, 0.3)) & G[0,4] !box(2, 2, 1)"
+              " & (!circle(2, 2, 0.5)) U[0,20] circle(2, 1.4, 0.1)")
+    marks = window_marks(f, path)
+    assert [(m["kind"], m["a"], m["b"], m["met"], m["step"], m["nested"]) for m in marks] == [
+        ("F", 0, 30, True, 9, False),   # (2, 0) +- 0.3: first at x = 1.8, step 9 ...
+        ("F", 9, 14, True, 14, True),   # ... where the inner F looks from: (2, 1) within 0.3 first at step 14
+        ("G", 0, 4, True, 0, False),    # the box around (2, 2) is far from steps 0..4: the negation holds
+        ("U", 0, 20, True, 17, False)]  # (2, 1.4) at step 17, outside circle(2, 2, 0.5) until then (y < 1.5)
+    pos = torch.as_tensor(path[None], dtype=torch.float32)
+    for node, mark in zip(windows(f), marks):  # the top-level outcomes are the robustness's verdicts
+        if not mark["nested"]:
+            assert mark["met"] == bool(node.robustness(pos)[0] > 0), mark
+    text = caption(f, marks, 0.5, 8, 2, best=-0.25, load_seconds=1.5)
+    assert "F[0,5] circle(2, 1, 0.3) (steps 9..14): met at t=14" in text
+    assert "the best plan FAILS the formula (robustness -0.250)" in text
+    assert text.endswith("run loaded in 1.50 s; planned in 0.50 s (8 samples, 2 ODE steps, rollouts scored)")
+    assert "FAILS" not in caption(f, marks, 0.5, 8, 2, best=0.1)
 
 
 def test_where_a_path_meets_each_window():

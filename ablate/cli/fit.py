@@ -160,6 +160,7 @@ def run_plan(args: argparse.Namespace) -> int:
     from ablate.config import apply_overrides
     from ablate.plan import PlanConfig, plan
 
-    out, best, what = plan(args.formula, apply_overrides(PlanConfig(), args.overrides))
-    print(f"{what} {best:.4f} ({'satisfied' if best > 0 else 'violated'}); wrote {out}")
+    out, best, what, seconds = plan(args.formula, apply_overrides(PlanConfig(), args.overrides))
+    print(f"{what} {best:.4f} ({'satisfied' if best > 0 else 'violated'}); run loaded in {seconds['load']:.2f} s, "
+          f"planned in {seconds['plan']:.2f} s; wrote {out}")
     return 0
