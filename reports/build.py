@@ -8,6 +8,10 @@ Output folder (default ``<runs root>/../report``)::
     paired_methods.csv   every method of an env against gcn + flow, paired (reports.paired_methods.COLUMNS)
     paired_ode_steps.csv each ODE step count against its series' most, paired (reports.paired.ODE_COLUMNS)
     paired_ood.csv       each OOD k against its series' k = 0, paired (reports.paired.OOD_COLUMNS)
+    paired_ood_interaction.csv  each encoder's OOD change against the reference encoder's, and on
+                         the specifications both solved at k = 0 (reports.paired_ood.COLUMNS)
+                         (every paired csv ends with reports.paired.INFERENCE: the test, its
+                         family's Holm-adjusted p, the TOST and the verdict, reports.analysis)
     figures/<name>.pdf   and .png, one per figure (reports.figures), learning_curves from the
                          runs' logs/metrics.csv
     report.md            figures, their data as tables, the paired encoder comparison, the
@@ -26,7 +30,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ablate.naming import ablate_home
-from reports import figures, paired, paired_methods, tables, views
+from reports import analysis, figures, paired, paired_methods, paired_ood, tables, views
 from reports.figures import Drawn
 from reports.gather import gather, write_table
 from reports.io import write_csv, write_text
@@ -88,6 +92,8 @@ class Built:
     ode_pairs: list[dict] = field(default_factory=list)  # reports.paired.ode_steps records
     ood_pairs: list[dict] = field(default_factory=list)  # reports.paired.ood records
     method_pairs: list[dict] = field(default_factory=list)  # reports.paired_methods records
+    ood_interactions: list[dict] = field(default_factory=list)  # reports.paired_ood records
+    declared: analysis.Analysis = field(default_factory=analysis.Analysis)  # the declared comparisons
 
 
 def default_root() -> Path:
@@ -95,13 +101,15 @@ def default_root() -> Path:
 
 
 def build(root: Path | None = None, out: Path | None = None, scenes_file: Path | None = None,
-          scenes: bool = True, scale: str | None = None) -> Built:
+          scenes: bool = True, scale: str | None = None, analysis_file: Path | None = None) -> Built:
     """Everything under ``root`` (default ``$ABLATE_HOME/runs``) into ``out``. The example
     scenes are drawn from ``scenes_file`` (a scenes file or a run folder), else from the newest
     ``scenes*.json`` under ``root`` (:func:`reports.figures.scenes`); ``scenes=False`` skips them.
     ``scale`` keeps the runs of that scale only (and the classical methods) in the figures and
     the paired comparison; by default each figure shows its largest scale with data, the paired
-    comparison every scale, each pair within one."""
+    comparison every scale, each pair within one. The declared comparisons (families, primary
+    endpoint, margins: :mod:`reports.analysis`) are read from ``analysis_file``, else from
+    ``<root>/analysis.yaml`` where present."""
     root = Path(root) if root else default_root()
     gathered = gather(root)
     out = Path(out) if out else root.resolve().parent / "report"
@@ -113,14 +121,18 @@ def build(root: Path | None = None, out: Path | None = None, scenes_file: Path |
                          f"(scales there: {', '.join(present) or 'none, classical methods only'})")
     table = write_table(gathered.rows, out)
     rows = views.solved_only(gathered.rows)  # the figures' protocol; eval.specs=all has its own section
-    pairs = paired.paired(views.at_scale(rows, scale))
-    table.append(write_csv(out / "paired.csv", paired.COLUMNS, pairs))
-    ode_pairs = paired.ode_steps(views.at_scale(rows, scale))
-    table.append(write_csv(out / "paired_ode_steps.csv", paired.ODE_COLUMNS, ode_pairs))
-    ood_pairs = paired.ood(views.at_scale(rows, scale))
-    table.append(write_csv(out / "paired_ood.csv", paired.OOD_COLUMNS, ood_pairs))
-    method_pairs = paired_methods.methods(views.at_scale(rows, scale))
-    table.append(write_csv(out / "paired_methods.csv", paired_methods.COLUMNS, method_pairs))
+    at = views.at_scale(rows, scale)
+    pairs, ode_pairs, ood_pairs = paired.paired(at), paired.ode_steps(at), paired.ood(at)
+    method_pairs, interactions = paired_methods.methods(at), paired_ood.interactions(at)
+    declared = analysis.load(analysis.find(root, analysis_file))
+    analysis.apply({"encoders": pairs, "methods": method_pairs, "ode_steps": ode_pairs, "ood": ood_pairs,
+                    "ood_interaction": interactions}, declared)
+    for name, columns, records in (("paired.csv", paired.COLUMNS, pairs),
+                                   ("paired_ode_steps.csv", paired.ODE_COLUMNS, ode_pairs),
+                                   ("paired_ood.csv", paired.OOD_COLUMNS, ood_pairs),
+                                   ("paired_ood_interaction.csv", paired_ood.COLUMNS, interactions),
+                                   ("paired_methods.csv", paired_methods.COLUMNS, method_pairs)):
+        table.append(write_csv(out / name, columns, records))
     folder = out / "figures"
     candidates = [scale] if scale else (present or [None])
     drawn = [at_largest_scale(draw, rows, folder, candidates) for draw in figures.FIGURES.values()]
@@ -130,7 +142,7 @@ def build(root: Path | None = None, out: Path | None = None, scenes_file: Path |
     else:
         drawn.append(Drawn("scenes", None, "not drawn (--no-scenes)"))
     built = Built(root, out, table, out / "report.md", drawn, len(gathered.files), gathered.problems,
-                  pairs, scale, present, ode_pairs, ood_pairs, method_pairs)
+                  pairs, scale, present, ode_pairs, ood_pairs, method_pairs, interactions, declared)
     write_text(built.report, render(built, rows))
     return built
 
@@ -146,38 +158,77 @@ def at_largest_scale(draw, rows: list[dict], folder: Path, scales: list[str | No
     raise ValueError("no scale to draw at")  # unreachable: scales is never empty
 
 
+INFERENCE = (
+    "n: specifications x seeds. A seed repeats the specifications, it does not add new ones, so the "
+    "unit of resampling and testing is the specification: diff's 95% interval is a percentile bootstrap "
+    "over specifications, each resampled with all its seeds (and the seeds resampled too where there are "
+    "three or more; 9999 resamples, seed 0); a rate's interval is Wilson's for a single run and this "
+    "bootstrap where seeds are pooled. p: McNemar's exact test for a single seed, else a t test over the "
+    "specifications' mean differences (`cluster t`); the csv also keeps `p_mcnemar`, McNemar on the pooled "
+    "pairs as if they were independent, for the record only. Holm: within the test's family (declared in "
+    "the analysis file, else one family per table, `<table> (undeclared)`). TOST: the two one-sided t tests "
+    "of equivalence within the margin (+-0.05 unless declared), Holm-adjusted in the same family. Verdict: "
+    "`higher` or `lower` where the Holm-adjusted p < 0.05, else `equivalent within +-m` where the adjusted "
+    "TOST p < 0.05, else `inconclusive`; the primary endpoint is in bold.")
+
 PAIRED = ("Encoders, paired", (
     "Every encoder against the reference encoder (GCN where present) on the same specifications, per "
     "scale, env, method, split and evaluation setting, from the runs' eval csv files (also in "
-    "[`paired.csv`](paired.csv)). Seeds are pooled: each (seed, specification) evaluated by both the "
-    "encoder's and the reference's run of that seed is one paired observation (`seeds`: the seeds both "
-    "have; `n pairs`: the observations). Rate: the encoder's, with its 95% Wilson interval; reference "
-    "rate: the reference's on the same pairs; diff: encoder - reference with a 95% percentile bootstrap "
-    "interval, pairs resampled together (9999 resamples, seed 0); McNemar p: exact, two-sided, on the "
-    "discordant pairs."))
+    "[`paired.csv`](paired.csv)). Each (seed, specification) evaluated by both the encoder's and the "
+    "reference's run of that seed is one paired observation. Rate: the encoder's; reference rate: the "
+    "reference's on the same pairs; diff: encoder - reference. " + INFERENCE))
 
 
 ODE_PAIRED = (
     "### Paired against the most steps\n\nEach step count against the same series' most steps on the same "
     "(seed, specification) pairs (also in [`paired_ode_steps.csv`](paired_ode_steps.csv)): diff = these steps - "
-    "the most, with a 95% paired bootstrap interval (9999 resamples, seed 0); McNemar p: exact, two-sided, on the "
-    "discordant pairs.")
+    "the most. " + INFERENCE)
 
 
 METHODS_PAIRED = (
     "### Paired against gcn + flow\n\nEvery method of an env against GCN + flow matching at 10 ODE steps (the "
-    "paper's TeLoGraF; of several such runs, the label with the most seeds) on the same (seed, specification) "
+    "paper's TeLoGraF Fast; of several such runs, the label with the most seeds) on the same (seed, specification) "
     "pairs of the same dataset (also in [`paired_methods.csv`](paired_methods.csv)); a classical method, "
-    "which has no scale, is paired with the reference of each scale. Diff = the method - gcn + flow, with a "
-    "95% paired bootstrap interval (9999 resamples, seed 0); McNemar p: exact, two-sided, on the discordant "
-    "pairs.")
+    "which has no scale, is paired with the reference of each scale. Diff = the method - gcn + flow. " + INFERENCE)
 
 
 OOD_PAIRED = (
     "### Paired against k = 0\n\nEach OOD k against the same series' k = 0 on the same (seed, specification) "
     "pairs, the formula grown by the duplication and its meaning unchanged (also in [`paired_ood.csv`](paired_ood.csv)): "
-    "diff = at k - at 0, with a 95% paired bootstrap interval (9999 resamples, seed 0); McNemar p: exact, two-sided, "
-    "on the discordant pairs.")
+    "diff = at k - at 0. " + INFERENCE)
+
+
+OOD_INTERACTION = (
+    "### Against the reference encoder's change\n\nAn encoder's drop at k says little alone: a specification the "
+    "reference encoder already fails at k = 0 cannot be lost by it. Per k, on the (seed, specification) cells "
+    "that the encoder and the reference evaluated at k = 0 and at k (the same grown formula at k): "
+    "`interaction` = (encoder at k - encoder at 0) - (reference at k - reference at 0); `both solved at k = 0` = "
+    "the encoder's rate at k - the reference's, on the cells both satisfied at k = 0 (also in "
+    "[`paired_ood_interaction.csv`](paired_ood_interaction.csv)). Seeds' formulas alike: `no` where the seeds "
+    "were evaluated on different OOD formulas (variants drawn with the training seed), so pooling them mixes "
+    "formulas. " + INFERENCE)
+
+
+def analysis_section(built: Built) -> str:
+    """What the analysis file declares (or that it declares nothing)."""
+    declared = built.declared
+    if declared.path is None:
+        return ("## Declared comparisons\n\nNo analysis file (`analysis.yaml` in the runs root, or "
+                "`--analysis FILE`): every paired table is one exploratory family, Holm within it, margin "
+                f"+-{declared.margin:g}.\n")
+    lines = [f"## Declared comparisons\n\nFrom `{declared.path.name}` (default margin +-{declared.margin:g}); a "
+             "paired row takes the first declaration it matches, the others form one exploratory family per "
+             "table.\n"]
+    rows = [[c.family, c.table, c.reference or "any", ", ".join(c.compared) if c.compared else "any",
+             ", ".join(f"{k}={v}" for k, v in c.where.items()) or "–", f"+-{c.margin:g}", "yes" if c.primary else "",
+             sum(r.get("family") == c.family for r in _all_pairs(built))] for c in declared.comparisons]
+    lines.append(tables.markdown(["family", "table", "reference", "compared", "where", "margin", "primary",
+                                  "tests in the family"], rows))
+    return "\n".join(lines)
+
+
+def _all_pairs(built: Built) -> list[dict]:
+    return built.paired + built.method_pairs + built.ode_pairs + built.ood_pairs + built.ood_interactions
 
 
 def render(built: Built, rows: list[dict]) -> str:
@@ -203,6 +254,7 @@ def render(built: Built, rows: list[dict]) -> str:
             "each figure shows the runs of one scale, the largest with data for it (`--scale NAME` picks one)")
          + ", with the classical methods (they train nothing, so have no scale).\n"),
     ]
+    parts.append(analysis_section(built))
     for d in built.figures:
         title, about, table = SECTIONS[d.name]
         parts.append(f"## {title}\n\n{about}\n")
@@ -233,6 +285,8 @@ def render(built: Built, rows: list[dict]) -> str:
             parts.append(f"{ODE_PAIRED}\n\n{tables.ode_paired_table(built.ode_pairs)}")
         if d.name == "ood" and built.ood_pairs:
             parts.append(f"{OOD_PAIRED}\n\n{tables.ood_paired_table(built.ood_pairs)}")
+        if d.name == "ood" and built.ood_interactions:
+            parts.append(f"{OOD_INTERACTION}\n\n{tables.ood_interaction_table(built.ood_interactions)}")
     parts.append("## Not yet run\n")
     missing = tables.missing_cells(headline)
     parts.append("Paper cells (env: method) without a val result here:\n\n"

@@ -29,14 +29,19 @@ import csv
 from pathlib import Path
 
 from reports.gather import _read_yaml, _signature, eval_csv
-from reports.stats import mcnemar_exact, paired_bootstrap, wilson
+import numpy as np
+
+from reports.stats import MARGIN, cluster_bootstrap, cluster_t, mcnemar_exact, tost, wilson
 from reports.views import (ENCODER_ORDER, ENV_ORDER, METHOD_ORDER, SCALE_ORDER, _index, learned, most_samples,
                            strip_steps)
 
 REFERENCE = "gcn"
+# every paired table's last columns: the pooled McNemar, the test at the specification level,
+# the TOST, the family and its Holm-adjusted p, the verdict (reports.analysis)
+INFERENCE = ["p_mcnemar", "test", "p", "family", "primary", "p_holm", "margin", "p_tost", "p_tost_holm", "verdict"]
 COLUMNS = ["scale", "env", "method", "split", "ode_steps", "samples", "ood", "refine_steps", "encoder", "label",
-           "reference", "reference_label", "seeds", "n_pairs", "rate", "rate_low", "rate_high", "reference_rate",
-           "diff", "diff_low", "diff_high", "only_reference", "only_encoder", "p_mcnemar"]
+           "reference", "reference_label", "seeds", "specs", "n_pairs", "rate", "rate_low", "rate_high", "reference_rate",
+           "diff", "diff_low", "diff_high", "only_reference", "only_encoder", *INFERENCE]
 TRUE = {"true", "1", "1.0", "yes"}
 
 
@@ -91,50 +96,82 @@ def paired(rows: list[dict]) -> list[dict]:
                                       _index(ENCODER_ORDER, r["encoder"]), r["label"]))
 
 
-def _pairs(ref_runs: dict, runs: dict, split: str, same_nodes: bool = True) -> tuple[list[bool], list[bool], int]:
-    """(reference outcomes, outcomes, seeds paired) over the (seed, specification) pairs both
+def _pairs(ref_runs: dict, runs: dict, split: str, same_nodes: bool = True) -> tuple[list[tuple], int]:
+    """((seed, spec, reference outcome, outcome), ...) over the (seed, specification) pairs both
     ``{seed: row}`` have evaluated, a specification's template and (``same_nodes``) node count
-    agreeing."""
+    agreeing; and the number of seeds paired."""
     agree = slice(1, 3 if same_nodes else 2)  # outcomes(): (satisfied, template, nodes)
-    x, y, seeds = [], [], 0
+    cells, seeds = [], 0
     for seed in sorted(set(ref_runs) & set(runs), key=str):
         a = outcomes(eval_csv(Path(ref_runs[seed]["run_dir"]) / ref_runs[seed]["results_file"]), split)
         b = outcomes(eval_csv(Path(runs[seed]["run_dir"]) / runs[seed]["results_file"]), split)
         common = [s for s in sorted(a.keys() & b.keys()) if a[s][agree] == b[s][agree]]
         seeds += bool(common)
-        x += [a[s][0] for s in common]
-        y += [b[s][0] for s in common]
-    return x, y, seeds
+        cells += [(seed, s, a[s][0], b[s][0]) for s in common]
+    return cells, seeds
 
 
-def _stats(x: list[bool], y: list[bool], only: str) -> dict:
-    """y's rate (Wilson interval) against x's on the same pairs: the difference y - x with its
-    paired bootstrap interval, the discordant counts (``only_reference``, ``only``) and McNemar's p."""
-    diff, low, high = paired_bootstrap(x, y)
-    k, n = sum(y), len(y)
-    ci = wilson(k, n)
-    only_ref, only_y = sum(a and not b for a, b in zip(x, y)), sum(b and not a for a, b in zip(x, y))
-    return {"n_pairs": n, "rate": k / n, "rate_low": ci[0], "rate_high": ci[1], "reference_rate": sum(x) / n,
-            "diff": diff, "diff_low": low, "diff_high": high, "only_reference": only_ref, only: only_y,
-            "p_mcnemar": mcnemar_exact(only_ref, only_y)}
+def matrix(cells: list[tuple], column: int) -> np.ndarray:
+    """The values ``cell[column]`` of (seed, spec, ...) cells as a specifications x seeds matrix
+    (rows: specifications in order, columns: seeds in order; ``NaN`` where a seed lacks one)."""
+    specs = sorted({c[1] for c in cells})
+    seeds = sorted({c[0] for c in cells}, key=str)
+    row, col = {s: i for i, s in enumerate(specs)}, {s: j for j, s in enumerate(seeds)}
+    m = np.full((len(specs), len(seeds)), np.nan)
+    for c in cells:
+        m[row[c[1]], col[c[0]]] = float(c[column])
+    return m
+
+
+def rate_interval(m: np.ndarray) -> tuple[float, float]:
+    """A rate's 95% interval from its specifications x seeds outcomes: Wilson for one seed (a
+    single run: independent specifications), the cluster bootstrap over specifications (and
+    seeds, from three) for several (:func:`reports.stats.cluster_bootstrap`)."""
+    if m.shape[1] == 1:
+        return wilson(int(np.nansum(m)), int(np.sum(~np.isnan(m))))
+    _, low, high = cluster_bootstrap(m)
+    return low, high
+
+
+def _stats(cells: list[tuple], only: str) -> dict:
+    """y's rate against x's on the same (seed, spec, x, y) cells: y's rate with its interval
+    (:func:`rate_interval`), the difference y - x with its cluster bootstrap interval
+    (specifications resampled with all their seeds), the discordant counts (``only_reference``,
+    ``only``), the test of no difference (``p``: McNemar's exact for one seed, else a t test
+    over the specifications' mean differences, ``test`` naming it; ``p_mcnemar``: McNemar on the
+    pooled pairs, as if independent, for the record) and the TOST at the default margin
+    (``p_tost``; :func:`reports.analysis.apply` sets the declared margin, Holm and the verdict)."""
+    x, y = matrix(cells, 2), matrix(cells, 3)
+    d = y - x
+    diff, low, high = cluster_bootstrap(d)
+    n, seeds = int(np.sum(~np.isnan(y))), y.shape[1]
+    ci = rate_interval(y)
+    pairs = [(a, b) for *_, a, b in cells]
+    only_ref, only_y = sum(a and not b for a, b in pairs), sum(b and not a for a, b in pairs)
+    mcnemar = mcnemar_exact(only_ref, only_y)
+    return {"specs": y.shape[0], "n_pairs": n, "rate": float(np.nansum(y)) / n, "rate_low": ci[0], "rate_high": ci[1],
+            "reference_rate": float(np.nansum(x)) / n, "diff": diff, "diff_low": low, "diff_high": high,
+            "only_reference": only_ref, only: only_y, "p_mcnemar": mcnemar,
+            "test": "mcnemar" if seeds == 1 else "cluster-t", "p": mcnemar if seeds == 1 else cluster_t(d),
+            "margin": MARGIN, "p_tost": tost(d, MARGIN), "_diffs": d}
 
 
 def compare(key: tuple, ref: str, ref_runs: dict, encoder: str, runs: dict) -> dict | None:
     """The paired record of one encoder against the reference (None without common pairs)."""
     scale, env, method, split, steps, samples, ood, refine = key[:8]
-    x, y, seeds = _pairs(ref_runs, runs, split)
-    if not x:
+    cells, seeds = _pairs(ref_runs, runs, split)
+    if not cells:
         return None
     first, first_ref = (min(r.values(), key=lambda r: str(r["seed"])) for r in (runs, ref_runs))
     return {"scale": scale, "env": env, "method": method, "split": split, "ode_steps": steps, "samples": samples,
             "ood": ood, "refine_steps": refine, "encoder": encoder, "label": strip_steps(first["label"]),
             "reference": ref, "reference_label": strip_steps(first_ref["label"]), "seeds": seeds,
-            **_stats(x, y, "only_encoder")}
+            **_stats(cells, "only_encoder")}
 
 
-ODE_COLUMNS = ["scale", "env", "label", "split", "samples", "ode_steps", "reference_steps", "seeds", "n_pairs",
+ODE_COLUMNS = ["scale", "env", "label", "split", "samples", "ode_steps", "reference_steps", "seeds", "specs", "n_pairs",
                "rate", "rate_low", "rate_high", "reference_rate", "diff", "diff_low", "diff_high",
-               "only_reference", "only_steps", "p_mcnemar"]
+               "only_reference", "only_steps", *INFERENCE]
 
 
 def ode_steps(rows: list[dict]) -> list[dict]:
@@ -153,18 +190,18 @@ def ode_steps(rows: list[dict]) -> list[dict]:
     for (scale, env, label, split, samples, _), by_steps in groups.items():
         most = max(by_steps)
         for steps in sorted(by_steps):
-            x, y, seeds = _pairs(by_steps[most], by_steps[steps], split)
-            if steps != most and x:
+            cells, seeds = _pairs(by_steps[most], by_steps[steps], split)
+            if steps != most and cells:
                 out.append({"scale": scale, "env": env, "label": label, "split": split, "samples": samples,
                             "ode_steps": steps, "reference_steps": most, "seeds": seeds,
-                            **_stats(x, y, "only_steps")})
+                            **_stats(cells, "only_steps")})
     return sorted(out, key=lambda r: (_index(SCALE_ORDER, r["scale"]), r["scale"], _index(ENV_ORDER, r["env"]),
                                       r["env"], r["label"], r["split"] != "val", r["ode_steps"]))
 
 
-OOD_COLUMNS = ["scale", "env", "label", "split", "samples", "ode_steps", "ood", "reference_ood", "seeds", "n_pairs",
+OOD_COLUMNS = ["scale", "env", "label", "split", "samples", "ode_steps", "ood", "reference_ood", "seeds", "specs", "n_pairs",
                "rate", "rate_low", "rate_high", "reference_rate", "diff", "diff_low", "diff_high",
-               "only_reference", "only_ood", "p_mcnemar"]
+               "only_reference", "only_ood", *INFERENCE]
 
 
 def ood(rows: list[dict]) -> list[dict]:
@@ -180,10 +217,10 @@ def ood(rows: list[dict]) -> list[dict]:
     out = []
     for (scale, env, label, split, samples, steps), by_k in groups.items():
         for k in sorted(set(by_k) - {0}) if 0 in by_k else []:
-            x, y, seeds = _pairs(by_k[0], by_k[k], split, same_nodes=False)
-            if x:
+            cells, seeds = _pairs(by_k[0], by_k[k], split, same_nodes=False)
+            if cells:
                 out.append({"scale": scale, "env": env, "label": label, "split": split, "samples": samples,
                             "ode_steps": steps, "ood": k, "reference_ood": 0, "seeds": seeds,
-                            **_stats(x, y, "only_ood")})
+                            **_stats(cells, "only_ood")})
     return sorted(out, key=lambda r: (_index(SCALE_ORDER, r["scale"]), r["scale"], _index(ENV_ORDER, r["env"]),
                                       r["env"], r["label"], r["split"] != "val", r["ode_steps"] or 0, r["ood"]))

@@ -21,12 +21,12 @@ from __future__ import annotations
 from pathlib import Path
 
 from reports.gather import _read_yaml
-from reports.paired import _pairs, _stats
+from reports.paired import INFERENCE, _pairs, _stats
 from reports.views import ENV_ORDER, _index, headline, learned, row_key, strip_steps
 
 COLUMNS = ["scale", "env", "split", "dataset", "label", "method", "encoder", "ode_steps", "reference_label",
-           "seeds", "n_pairs", "rate", "rate_low", "rate_high", "reference_rate", "diff", "diff_low", "diff_high",
-           "only_reference", "only_method", "p_mcnemar"]
+           "seeds", "specs", "n_pairs", "rate", "rate_low", "rate_high", "reference_rate", "diff", "diff_low",
+           "diff_high", "only_reference", "only_method", *INFERENCE]
 
 
 def is_reference(row: dict) -> bool:
@@ -73,14 +73,14 @@ def methods(rows: list[dict]) -> list[dict]:
         for label, runs in others.items():
             if label == ref:
                 continue
-            x, y, seeds = _pairs(labels[ref], runs, split)
-            if not x:
+            cells, seeds = _pairs(labels[ref], runs, split)
+            if not cells:
                 continue
             first = min(runs.values(), key=lambda r: str(r["seed"]))
             out.append({"scale": scale, "env": env, "split": split, "dataset": data, "label": strip_steps(label),
                         "method": first["method"], "encoder": first.get("encoder") or "",
                         "ode_steps": first.get("ode_steps") if learned(first) else None,
                         "reference_label": strip_steps(ref), "seeds": seeds, "_key": row_key(first),
-                        **_stats(x, y, "only_method")})
+                        **_stats(cells, "only_method")})
     return sorted(out, key=lambda r: (_index(ENV_ORDER, r["env"]), r["env"], r["scale"], r["dataset"],
                                       r["split"] != "val", r.pop("_key")))

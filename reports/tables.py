@@ -118,48 +118,81 @@ def _diff(r: dict) -> str:
 
 
 def _paired_rate(r: dict) -> str:
+    if r.get("rate_low") is None:
+        return f"{r['rate']:.3f}"
     return f"{r['rate']:.3f} [{r['rate_low']:.2f}, {r['rate_high']:.2f}]"
+
+
+INFERENCE_HEADERS = ["p (test)", "family", "p Holm", "TOST p Holm", "verdict"]
+
+
+def _n(r: dict) -> str:
+    """``n pairs`` as specifications x seeds: ``256 x 2``."""
+    seeds = r.get("seeds") or 1
+    specs = r.get("specs")
+    return f"{specs} x {seeds}" if specs and specs * seeds == r["n_pairs"] else str(r["n_pairs"])
+
+
+def _inference(r: dict) -> list[str]:
+    """The test's p (and which: McNemar for one seed, a t test over specifications for several),
+    the family, the Holm-adjusted p, the TOST's, the verdict (**bold**: the primary endpoint)."""
+    test = {"mcnemar": "McNemar", "cluster-t": "cluster t"}.get(r.get("test"), r.get("test") or "")
+    verdict = r.get("verdict") or "–"
+    return [f"{_p(r.get('p'))} ({test})" if test else _p(r.get("p")), r.get("family") or "–", _p(r.get("p_holm")),
+            _p(r.get("p_tost_holm")), f"**{verdict} (primary)**" if r.get("primary") else verdict]
 
 
 def paired_table(records: list[dict]) -> str:
     """The paired encoder comparison (:mod:`reports.paired`), one row per encoder and setting."""
-    return markdown(["scale", "env", "method", "split", "ODE steps", "OOD k", "encoder", "vs", "seeds", "n pairs",
-                     "rate [95% CI]", "reference rate", "diff vs reference [95% CI]",
-                     "discordant (reference only / encoder only)", "McNemar p"],
+    return markdown(["scale", "env", "method", "split", "ODE steps", "OOD k", "encoder", "vs",
+                     "n (specs x seeds)", "rate [95% CI]", "reference rate", "diff vs reference [95% CI]",
+                     "discordant (reference only / encoder only)", *INFERENCE_HEADERS],
                     [[r["scale"] or "–", r["env"], r["method"], r["split"], fmt(r["ode_steps"], "d"), r["ood"],
-                      r["label"], r["reference_label"], r["seeds"], r["n_pairs"], _paired_rate(r),
+                      r["label"], r["reference_label"], _n(r), _paired_rate(r),
                       fmt(r["reference_rate"]), _diff(r), f"{r['only_reference']} / {r['only_encoder']}",
-                      _p(r["p_mcnemar"])] for r in records])
+                      *_inference(r)] for r in records])
 
 
 def methods_paired_table(records: list[dict]) -> str:
     """Every method of an env against gcn + flow (:mod:`reports.paired_methods`)."""
-    return markdown(["scale", "env", "split", "method", "ODE steps", "vs", "seeds", "n pairs", "rate [95% CI]",
-                     "gcn + flow rate", "diff [95% CI]", "discordant (gcn + flow only / method only)", "McNemar p"],
+    return markdown(["scale", "env", "split", "method", "ODE steps", "vs", "n (specs x seeds)", "rate [95% CI]",
+                     "gcn + flow rate", "diff [95% CI]", "discordant (gcn + flow only / method only)",
+                     *INFERENCE_HEADERS],
                     [[r["scale"] or "–", r["env"], r["split"], r["label"], fmt(r["ode_steps"], "d"),
-                      r["reference_label"], r["seeds"], r["n_pairs"], _paired_rate(r), fmt(r["reference_rate"]),
-                      _diff(r), f"{r['only_reference']} / {r['only_method']}", _p(r["p_mcnemar"])]
+                      r["reference_label"], _n(r), _paired_rate(r), fmt(r["reference_rate"]),
+                      _diff(r), f"{r['only_reference']} / {r['only_method']}", *_inference(r)]
                      for r in records])
 
 
 def ode_paired_table(records: list[dict]) -> str:
     """Each ODE step count against its series' most (:func:`reports.paired.ode_steps`)."""
-    return markdown(["scale", "env", "method", "split", "ODE steps", "vs", "seeds", "n pairs", "rate [95% CI]",
+    return markdown(["scale", "env", "method", "split", "ODE steps", "vs", "n (specs x seeds)", "rate [95% CI]",
                      "rate at the most steps", "diff [95% CI]", "discordant (most steps only / these only)",
-                     "McNemar p"],
+                     *INFERENCE_HEADERS],
                     [[r["scale"] or "–", r["env"], r["label"], r["split"], r["ode_steps"], r["reference_steps"],
-                      r["seeds"], r["n_pairs"], _paired_rate(r), fmt(r["reference_rate"]), _diff(r),
-                      f"{r['only_reference']} / {r['only_steps']}", _p(r["p_mcnemar"])] for r in records])
+                      _n(r), _paired_rate(r), fmt(r["reference_rate"]), _diff(r),
+                      f"{r['only_reference']} / {r['only_steps']}", *_inference(r)] for r in records])
 
 
 def ood_paired_table(records: list[dict]) -> str:
     """Each OOD k against its series' k = 0 (:func:`reports.paired.ood`)."""
-    return markdown(["scale", "env", "method", "split", "ODE steps", "OOD k", "vs k", "seeds", "n pairs",
+    return markdown(["scale", "env", "method", "split", "ODE steps", "OOD k", "vs k", "n (specs x seeds)",
                      "rate [95% CI]", "rate at k = 0", "diff [95% CI]", "discordant (k = 0 only / k only)",
-                     "McNemar p"],
+                     *INFERENCE_HEADERS],
                     [[r["scale"] or "–", r["env"], r["label"], r["split"], fmt(r["ode_steps"], "d"), r["ood"],
-                      r["reference_ood"], r["seeds"], r["n_pairs"], _paired_rate(r), fmt(r["reference_rate"]),
-                      _diff(r), f"{r['only_reference']} / {r['only_ood']}", _p(r["p_mcnemar"])] for r in records])
+                      r["reference_ood"], _n(r), _paired_rate(r), fmt(r["reference_rate"]),
+                      _diff(r), f"{r['only_reference']} / {r['only_ood']}", *_inference(r)] for r in records])
+
+
+def ood_interaction_table(records: list[dict]) -> str:
+    """Each encoder's OOD change against the reference encoder's (:mod:`reports.paired_ood`)."""
+    return markdown(["scale", "env", "split", "ODE steps", "OOD k", "encoder", "vs", "contrast", "n (specs x seeds)",
+                     "seeds' formulas alike", "encoder's change", "reference's change", "diff [95% CI]",
+                     *INFERENCE_HEADERS],
+                    [[r["scale"] or "–", r["env"], r["split"], fmt(r["ode_steps"], "d"), r["ood"], r["label"],
+                      r["reference_label"], r["contrast"], _n(r), r.get("seeds_same_formulas") or "–",
+                      f"{r['change']:+.3f}", f"{r['reference_change']:+.3f}", _diff(r), *_inference(r)]
+                     for r in records])
 
 
 def templates_table(records: list[dict]) -> str:

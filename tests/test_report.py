@@ -431,9 +431,15 @@ def test_paired_encoder_comparison_in_report_and_paired_csv(reported) -> None:
     assert {(r["split"], r["ood"]) for r in rows} == {("val", "0"), ("val", "1"), ("val", "3"), ("train", "0")}
     text = (out / "report.md").read_text()
     section = text.split("## Encoders, paired")[1].split("\n## ")[0]
-    assert "| encoder | vs | seeds | n pairs | rate [95% CI] | reference rate | diff vs reference [95% CI] |" in section
-    line = (f"| cpu | linear | flow | val | 10 | 0 | gru+flow | gcn+flow | 1 | 20 | 0.300 [0.15, 0.52] | 0.600 | "
-            f"-0.300 [{float(val['diff_low']):+.2f}, {float(val['diff_high']):+.2f}] | 6 / 0 | 0.031 |")
+    # one seed: McNemar is the test; the undeclared family is the table's 4 rows, 3 of them at
+    # p = 2 / 2**6 (val k = 0, 1, 3) and train at 0.5: Holm gives 4 * 2 / 2**6 to the smallest
+    assert (val["test"], val["p"], val["family"]) == ("mcnemar", val["p_mcnemar"], "encoders (undeclared)")
+    assert float(val["p_holm"]) == pytest.approx(4 * binomial_two_sided(6, 0))
+    assert val["verdict"] == "inconclusive"  # not below 0.05 after Holm; 20 specs show no equivalence
+    assert "| encoder | vs | n (specs x seeds) | rate [95% CI] | reference rate | diff vs reference [95% CI] |" in section
+    line = (f"| cpu | linear | flow | val | 10 | 0 | gru+flow | gcn+flow | 20 x 1 | 0.300 [0.15, 0.52] | 0.600 | "
+            f"-0.300 [{float(val['diff_low']):+.2f}, {float(val['diff_high']):+.2f}] | 6 / 0 | 0.031 (McNemar) | "
+            "encoders (undeclared) | 0.125 | 1.000 | inconclusive |")
     assert line in section
 
 
@@ -454,8 +460,9 @@ def test_ode_steps_are_paired_against_the_most_steps_of_the_same_run(reported) -
     assert {k[2] for k in rows if k[:2] == ("linear", "val")} == {"1", "2", "5", "10", "25", "50"}
     section = (out / "report.md").read_text().split("## ODE steps")[1].split("\n## ")[0]
     assert "### Paired against the most steps" in section
-    assert (f"| cpu | linear | gcn+flow | val | 1 | 100 | 1 | 20 | 0.300 [0.15, 0.52] | 0.500 | -0.200 "
-            f"[{float(one['diff_low']):+.2f}, {float(one['diff_high']):+.2f}] | 4 / 0 | 0.125 |") in section
+    assert (f"| cpu | linear | gcn+flow | val | 1 | 100 | 20 x 1 | 0.300 [0.15, 0.52] | 0.500 | -0.200 "
+            f"[{float(one['diff_low']):+.2f}, {float(one['diff_high']):+.2f}] | 4 / 0 | 0.125 (McNemar) | "
+            f"ode_steps (undeclared) | {float(one['p_holm']):.3f} |") in section
 
 
 def test_ood_evaluations_are_paired_against_k_0_of_the_same_runs(reported) -> None:
@@ -477,8 +484,12 @@ def test_ood_evaluations_are_paired_against_k_0_of_the_same_runs(reported) -> No
     assert (float(gru["rate"]), float(gru["reference_rate"]), gru["only_reference"]) == (0.0, pytest.approx(0.3), "6")
     section = (out / "report.md").read_text().split("## Out-of-distribution specifications")[1].split("\n## ")[0]
     assert "### Paired against k = 0" in section
-    assert (f"| cpu | linear | gcn+flow (10 steps) | val | 10 | 1 | 0 | 1 | 20 | 0.500 [0.30, 0.70] | 0.600 | "
-            f"-0.100 [{float(one['diff_low']):+.2f}, {float(one['diff_high']):+.2f}] | 2 / 0 | 0.500 |") in section
+    assert (f"| cpu | linear | gcn+flow (10 steps) | val | 10 | 1 | 0 | 20 x 1 | 0.500 [0.30, 0.70] | 0.600 | "
+            f"-0.100 [{float(one['diff_low']):+.2f}, {float(one['diff_high']):+.2f}] | 2 / 0 | 0.500 (McNemar) | "
+            "ood (undeclared) | 1.000 | 1.000 | inconclusive |") in section
+    # the four OOD rows are one family: p = 0.5, 2 / 2**6, 0.5, 2 / 2**6 -> Holm 1, 4 / 2**5, 1, 4 / 2**5
+    assert [float(rows[(f"{e}+flow (10 steps)", k)]["p_holm"]) for e in ("gcn", "gru") for k in ("1", "3")] == \
+        pytest.approx([1.0, 0.125, 1.0, 0.125])
 
 
 def test_rate_bars_draw_the_interval_and_n() -> None:

@@ -1,7 +1,9 @@
 """reports.stats against closed forms: the Wilson score interval by its formula, McNemar's
 exact test as the two-sided binomial tail summed by hand, and the paired bootstrap interval on
 constructed pairs (it holds the true difference, is reproducible and about as wide as the
-normal approximation)."""
+normal approximation); the cluster bootstrap on seeds that are copies of one run (the single
+run's interval, not a narrower one) and on seeds that differ; Holm on textbook p-values; the
+TOST on constructed differences inside and outside the margin; the verdict on four cases."""
 
 from __future__ import annotations
 
@@ -11,7 +13,10 @@ from statistics import NormalDist
 import numpy as np
 import pytest
 
-from reports.stats import mcnemar_exact, paired_bootstrap, successes, wilson
+from scipy.stats import ttest_1samp
+
+from reports.stats import (cluster_bootstrap, cluster_t, holm, mcnemar_exact, paired_bootstrap, successes, tost,
+                           verdict, wilson)
 
 Z = NormalDist().inv_cdf(0.975)
 
@@ -111,3 +116,70 @@ def test_paired_bootstrap_pairs_and_edge_cases() -> None:
         paired_bootstrap([1, 0], [1])
     with pytest.raises(ValueError, match="no paired"):
         paired_bootstrap([], [])
+
+
+def test_cluster_bootstrap_of_identical_seed_copies_is_the_single_seed_interval() -> None:
+    x, y = pairs(both=100, only_x=15, only_y=35, neither=106)  # 256 specifications, one seed
+    single = cluster_bootstrap(y - x)
+    for seeds in (2, 3, 5):  # the same run repeated: two-way resampling from three seeds on
+        copies = np.repeat((y - x)[:, None], seeds, axis=1)
+        assert cluster_bootstrap(copies) == single  # exactly: repeats add no information
+    naive = paired_bootstrap(np.tile(x, 2), np.tile(y, 2))  # the copies as 512 independent pairs
+    assert naive[0] == single[0] == pytest.approx(20 / 256)
+    # treating the copies as independent trials makes the interval narrower, by about sqrt(2)
+    assert (single[2] - single[1]) / (naive[2] - naive[1]) == pytest.approx(np.sqrt(2), rel=0.12)
+    rate = cluster_bootstrap(np.repeat(y[:, None], 2, axis=1))
+    assert rate == cluster_bootstrap(y) and rate[1] < y.mean() < rate[2]
+
+
+def test_cluster_bootstrap_resamples_seeds_from_three_on_and_skips_missing_values() -> None:
+    # every specification alike, the seeds differing: resampling specifications shows no spread,
+    # resampling three seeds does: a mean of 3 draws from {0.2, 0.5, 0.8} is 0.2 with chance 1/27
+    # (above 2.5%), so the interval is [0.2, 0.8]
+    m = np.tile([0.2, 0.5, 0.8], (50, 1))
+    assert cluster_bootstrap(m) == pytest.approx((0.5, 0.2, 0.8))
+    assert cluster_bootstrap(m[:, :2]) == pytest.approx((0.35, 0.35, 0.35))  # two seeds: specs only
+    gaps = np.array([[1.0, np.nan], [0.0, 0.0], [1.0, 1.0], [np.nan, 0.0]])
+    assert cluster_bootstrap(gaps)[0] == pytest.approx(3 / 6)  # the mean over the values present
+    assert cluster_bootstrap([1.0]) == (1.0, None, None)
+    with pytest.raises(ValueError, match="at least one"):
+        cluster_bootstrap([[np.nan, np.nan], [1.0, 0.0]])
+
+
+def test_holm_on_known_p_values() -> None:
+    # sorted 0.005, 0.01, 0.03, 0.04 times 4, 3, 2, 1: 0.02, 0.03, 0.06, 0.04 -> monotone 0.06
+    assert holm([0.01, 0.04, 0.03, 0.005]) == pytest.approx([0.03, 0.06, 0.06, 0.02])
+    assert holm([0.5, 0.6]) == pytest.approx([1.0, 1.0])  # capped at 1
+    assert holm([0.02]) == [0.02] and holm([]) == []
+    assert holm([0.01, None, 0.02]) == pytest.approx([0.02, None, 0.02])  # None is not in the family
+
+
+def diffs(minus: int, plus: int, zero: int) -> np.ndarray:
+    return np.array([-1.0] * minus + [1.0] * plus + [0.0] * zero)
+
+
+def test_tost_is_the_larger_one_sided_t_test_and_tells_inside_from_outside_the_margin() -> None:
+    inside = diffs(20, 20, 360)  # mean 0, 400 specifications: inside +-0.05
+    outside = diffs(10, 50, 340)  # mean +0.1: outside
+    for d in (inside, outside, diffs(5, 5, 90)):
+        expected = max(ttest_1samp(d, -0.05, alternative="greater").pvalue,
+                       ttest_1samp(d, 0.05, alternative="less").pvalue)
+        assert tost(d) == pytest.approx(expected, rel=1e-9)
+    assert tost(inside) < 0.01 and tost(outside) > 0.5
+    assert tost(diffs(5, 5, 90)) > 0.05  # mean 0 on 100 specifications: too few to show it
+    assert tost(inside, margin=0.01) > 0.05  # a tighter margin is not shown
+    seeds = np.stack([inside, inside], axis=1)  # seeds as copies: specifications are the unit
+    assert tost(seeds) == pytest.approx(tost(inside)) and cluster_t(seeds) == pytest.approx(cluster_t(inside))
+    assert cluster_t(outside) == pytest.approx(ttest_1samp(outside, 0.0).pvalue, rel=1e-9)
+    assert cluster_t(diffs(0, 0, 10)) == 1.0
+    with pytest.raises(ValueError, match="margin"):
+        tost(inside, margin=0)
+
+
+def test_verdict_on_four_constructed_cases() -> None:
+    cases = {"higher": diffs(10, 50, 340), "lower": diffs(50, 10, 340),
+             "equivalent within +-0.05": diffs(20, 20, 360), "inconclusive": diffs(3, 6, 21)}
+    for expected, d in cases.items():
+        assert verdict(float(d.mean()), cluster_t(d), tost(d)) == expected
+    assert verdict(0.02, 0.2, 0.01, margin=0.03) == "equivalent within +-0.03"
+    assert verdict(0.0, None, None) == "inconclusive"

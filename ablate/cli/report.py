@@ -19,13 +19,17 @@ def register(subs) -> None:
     p.add_argument("--scale", default=None, metavar="NAME",
                    help="keep only runs of this scale (and the classical methods) in the figures and the "
                    "paired table (default: each figure's largest scale; scales are never mixed)")
+    p.add_argument("--analysis", default=None, metavar="FILE",
+                   help="the declared comparisons: families, primary endpoint, equivalence margins "
+                   "(default: <runs root>/analysis.yaml where present; reports/analysis.py says the format)")
     p.set_defaults(func=run_report)
 
 
 def run_report(args: argparse.Namespace) -> int:
     from reports.build import build
 
-    built = build(args.root, args.out, scenes_file=args.scenes, scenes=not args.no_scenes, scale=args.scale)
+    built = build(args.root, args.out, scenes_file=args.scenes, scenes=not args.no_scenes, scale=args.scale,
+                  analysis_file=args.analysis)
     for path in built.table:
         print(f"table: {path}")
     for d in built.figures:

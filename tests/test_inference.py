@@ -1,0 +1,156 @@
+"""The report's inference on constructed runs: seeds that are copies of one run get that run's
+intervals (not narrower ones), declared families get Holm within them and their primary endpoint
+marked, the OOD interaction against the reference encoder and the change on specifications both
+solved at k = 0, and bad analysis files as one-line errors."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import numpy as np
+import pytest
+import yaml
+
+from reports import analysis, paired, paired_ood
+from reports.build import build
+from reports.gather import gather
+from reports.stats import cluster_bootstrap, holm, mcnemar_exact, wilson
+
+TEMPLATES = ["single", "multi", "sequential", "partial"]
+
+
+def run(root, name: str, encoder: str, seed: int, evals: dict) -> None:
+    """A trained Linear run of ``encoder`` at ``seed``: one results file per ``tag -> (ood,
+    satisfied)``, its eval csv with spec i of template i % 4 and 10 + 5 k nodes."""
+    folder = root / name
+    folder.mkdir(parents=True)
+    config = {"seed": seed, "scale": "study", "encoder": {"name": encoder}, "backbone": {"name": "flow"},
+              "env": {"name": "linear"}, "data": {"path": "/nowhere/linear", "seed": 0}, "model": {"net": "mlp"}}
+    (folder / "config.yaml").write_text(yaml.safe_dump(config))
+    for tag, (ood, satisfied) in evals.items():
+        rows = [{"spec": i, "split": "val", "template": TEMPLATES[i % 4], "nodes": 10 + 5 * ood, "ood": ood,
+                 "best_rho": 0.1 if s else -0.1, "satisfied": bool(s), "seconds": 0.5} for i, s in enumerate(satisfied)]
+        with open(folder / f"eval{tag}.csv", "w", newline="") as f:
+            writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+            writer.writeheader()
+            writer.writerows(rows)
+        metrics = {"val": {"n_specs": len(rows), "satisfaction": float(np.mean(satisfied)), "seconds_median": 0.5}}
+        body = {"eval": {"samples": 16, "ode_steps": 10, "ood": ood, "refine_steps": 0}, "metrics": metrics}
+        (folder / f"results{tag}.json").write_text(json.dumps(body))
+
+
+def outcomes(n: int, rate: float, seed: int) -> np.ndarray:
+    return (np.random.default_rng(seed).random(n) < rate).astype(int)
+
+
+def test_seeds_that_are_copies_of_one_run_get_its_intervals_not_narrower_ones(tmp_path) -> None:
+    gcn, gru = outcomes(200, 0.5, 1), outcomes(200, 0.6, 2)
+    one, two = tmp_path / "one", tmp_path / "two"
+    for seeds, root in (([0], one), ([0, 1], two)):
+        for s in seeds:  # every seed's evaluation the same outcomes: copies of one run
+            run(root, f"gcn-s{s}", "gcn", s, {"": (0, gcn)})
+            run(root, f"gru-s{s}", "gru", s, {"": (0, gru)})
+    (single,), (pooled,) = (paired.paired(gather(root).rows) for root in (one, two))
+    assert (single["specs"], single["seeds"], pooled["specs"], pooled["seeds"]) == (200, 1, 200, 2)
+    assert pooled["n_pairs"] == 400 and pooled["diff"] == single["diff"] == pytest.approx(gru.mean() - gcn.mean())
+    assert (pooled["diff_low"], pooled["diff_high"]) == (single["diff_low"], single["diff_high"])
+    assert (single["rate_low"], single["rate_high"]) == pytest.approx(wilson(int(gru.sum()), 200))  # one run: Wilson
+    assert (pooled["rate_low"], pooled["rate_high"]) == cluster_bootstrap(gru)[1:]  # pooled: by specification
+    # the test is at the specification level too: the pooled McNemar (as if 400 independent pairs) is smaller
+    assert single["test"] == "mcnemar" and pooled["test"] == "cluster-t"
+    b, c = int(((gcn == 1) & (gru == 0)).sum()), int(((gru == 1) & (gcn == 0)).sum())
+    assert pooled["p_mcnemar"] == pytest.approx(mcnemar_exact(2 * b, 2 * c)) and pooled["p_mcnemar"] < pooled["p"]
+
+
+def three_encoders(root) -> None:
+    """gcn, gru, transformer at one seed on 400 specifications: gru clearly above gcn,
+    transformer the same outcomes as gcn but for 4 specifications each way."""
+    gcn = outcomes(400, 0.5, 3)
+    gru = np.where(outcomes(400, 0.3, 4) == 1, 1, gcn)  # gains about 0.15
+    transformer = gcn.copy()
+    flip_down, flip_up = np.flatnonzero(gcn == 1)[:4], np.flatnonzero(gcn == 0)[:4]
+    transformer[flip_down], transformer[flip_up] = 0, 1
+    for name, values in (("gcn", gcn), ("gru", gru), ("transformer", transformer)):
+        run(root, f"{name}-s0", name, 0, {"": (0, values)})
+
+
+def test_declared_families_get_holm_within_them_and_a_primary_endpoint(tmp_path) -> None:
+    three_encoders(tmp_path / "runs")
+    (tmp_path / "runs" / "analysis.yaml").write_text(yaml.safe_dump({"margin": 0.05, "comparisons": [
+        {"family": "primary", "table": "encoders", "reference": "gcn", "compared": ["gru"], "primary": True},
+        {"family": "secondary", "table": "encoders", "reference": "gcn", "where": {"split": "val", "ood": 0},
+         "margin": 0.04}]}))
+    built = build(tmp_path / "runs", tmp_path / "out", scenes=False)
+    with open(tmp_path / "out" / "paired.csv", newline="") as f:
+        rows = {r["encoder"]: r for r in csv.DictReader(f)}
+    gru, transformer = rows["gru"], rows["transformer"]
+    assert (gru["family"], gru["primary"], transformer["family"], transformer["primary"]) == \
+        ("primary", "yes", "secondary", "")
+    assert float(gru["p_holm"]) == pytest.approx(float(gru["p"]))  # alone in its family: unadjusted
+    assert float(transformer["margin"]) == 0.04 and gru["verdict"] == "higher"
+    assert transformer["verdict"] == "equivalent within +-0.04"  # 4 / 4 discordant of 400
+    assert float(transformer["p"]) == pytest.approx(1.0)  # McNemar of 4 against 4
+    text = built.report.read_text()
+    assert "## Declared comparisons" in text and "| primary | encoders | gcn | gru |" in text
+    assert "**higher (primary)**" in text
+
+
+def test_undeclared_rows_are_one_family_per_table(tmp_path) -> None:
+    three_encoders(tmp_path / "runs")
+    build(tmp_path / "runs", tmp_path / "out", scenes=False)
+    with open(tmp_path / "out" / "paired.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert {r["family"] for r in rows} == {"encoders (undeclared)"}
+    assert [float(r["p_holm"]) for r in rows] == pytest.approx(holm([float(r["p"]) for r in rows]))
+
+
+def test_ood_interaction_and_the_change_on_specifications_both_solved_at_k_0(tmp_path) -> None:
+    # 8 specifications, two seeds alike: gcn solves 0-3 at k = 0 and keeps them at k = 2;
+    # gru solves 0-7 at k = 0 and loses 4-7 (the ones gcn never solved) at k = 2
+    root = tmp_path / "runs"
+    for s in (0, 1):
+        run(root, f"gcn-s{s}", "gcn", s, {"": (0, [1, 1, 1, 1, 0, 0, 0, 0]), "-ood2": (2, [1, 1, 1, 1, 0, 0, 0, 0])})
+        run(root, f"gru-s{s}", "gru", s, {"": (0, [1] * 8), "-ood2": (2, [1, 1, 1, 1, 0, 0, 0, 0])})
+    interaction, both = paired_ood.interactions(gather(root).rows)
+    assert (interaction["contrast"], interaction["ood"], interaction["seeds"], interaction["specs"]) == \
+        ("interaction", 2, 2, 8)
+    assert (interaction["change"], interaction["reference_change"], interaction["diff"]) == (-0.5, 0.0, -0.5)
+    assert interaction["seeds_same_formulas"] == "yes"
+    # on the specifications both solved at k = 0 (0-3), neither loses anything
+    assert (both["contrast"], both["specs"], both["n_pairs"]) == ("both solved at k = 0", 4, 8)
+    assert (both["rate"], both["reference_rate"], both["diff"], both["change"]) == (1.0, 1.0, 0.0, 0.0)
+    assert (both["diff_low"], both["diff_high"]) == (0.0, 0.0)
+
+
+def test_the_seeds_formulas_are_checked_for_being_the_same(tmp_path) -> None:
+    root = tmp_path / "runs"
+    for s in (0, 1):
+        run(root, f"gcn-s{s}", "gcn", s, {"": (0, [1, 0] * 4), "-ood2": (2 + s, [1, 0] * 4)})
+        run(root, f"gru-s{s}", "gru", s, {"": (0, [1, 1] * 4), "-ood2": (2 + s, [1, 0] * 4)})
+    rows = gather(root).rows
+    for r in rows:  # both seeds' evaluations called k = 2, seed 1's formulas another size
+        r["ood"] = 2 if r["ood"] else 0
+    (interaction, _) = paired_ood.interactions(rows)
+    assert interaction["seeds_same_formulas"] == "no"
+
+
+@pytest.mark.parametrize("body, message", [
+    ("- a", "expected a mapping"),
+    ("margin: 2", "margin must be a number in (0, 1)"),
+    ("comparisons: [{family: f, table: nope}]", "'nope' is not one of"),
+    ("comparisons: [{table: encoders}]", "comparisons[0].family: required"),
+    ("comparisons: [{family: f, table: encoders, compared: gru}]", "compared: expected a non-empty list"),
+    ("comparisons: [{family: f, table: encoders, primary: maybe}]", "primary: expected true or false"),
+    ("comparisons: [{family: f, table: encoders, typo: 1}]", "unknown key(s) ['typo']"),
+    ("extra: 1", "unknown key(s) ['extra']"),
+    ("a: [", "not YAML"),
+])
+def test_a_bad_analysis_file_is_one_line_naming_file_and_key(tmp_path, body, message) -> None:
+    path = tmp_path / "analysis.yaml"
+    path.write_text(body)
+    with pytest.raises(ValueError) as info:
+        analysis.load(path)
+    assert message in str(info.value) and str(path) in str(info.value) and "\n" not in str(info.value)
+    with pytest.raises(FileNotFoundError, match="no such analysis file"):
+        analysis.find(tmp_path, tmp_path / "missing.yaml")
