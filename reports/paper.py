@@ -24,25 +24,53 @@ HEADLINE = {(env, m): cell for env, cells in _ROWS.items() for m, cell in zip(ME
 ODE_STEPS = {"env": "dubins", "method": "TeLoGraF", "points": {100: (0.97, 0.45), 2: (0.94, 0.34)}}
 
 _CLASSICAL = {"grad_lite": "Grad-lite", "grad": "Grad", "cem": "CEM"}
+# the sampling the paper's learned baselines are evaluated with (REFERENCE.md, "Models" and
+# "Baselines"): DDPM at 100 steps; CTG and LTLDoG sample 100 steps, guiding the last 10
+PAPER_STEPS = {"ddpm": 100, "ctg": 100, "ltldog": 100}
+_GUIDED = {"ctg": "CTG", "ltldog": "LTLDoG"}
 
 
 def paper_method(row: dict) -> str | None:
     """The paper's column for a tidy-table row (method, encoder, ode_steps, refine_steps, ood),
-    or ``None`` when the paper has no such method (refined plans, OOD specs, other encoders)."""
+    or ``None`` when the paper has no such method (refined plans, OOD specs, other encoders) or
+    the run is not evaluated as the paper evaluates it (:func:`paper_mismatch`). Flow matching
+    with GCN at 100 ODE steps is TeLoGraF, at 10 TeLoGraF (Fast); DDPM with GCN at 100 steps
+    TeLoGraD; CTG and LTLDoG at 100 steps (guiding the last 10)."""
     if row.get("ood") or row.get("refine_steps"):
         return None
     method, encoder, steps = row.get("method"), row.get("encoder"), row.get("ode_steps")
     if method in _CLASSICAL:
         return _CLASSICAL[method]
-    if method == "ctg":
-        return "CTG"
-    if method == "ltldog":
-        return "LTLDoG"
+    if method in PAPER_STEPS and steps != PAPER_STEPS[method]:
+        return None
+    if method in _GUIDED:
+        return _GUIDED[method]
     if method == "ddpm" and encoder == "gcn":
         return "TeLoGraD"
     if method == "flow" and encoder == "gcn":
         return {100: "TeLoGraF", 10: "Fast"}.get(steps)
     return None
+
+
+def paper_mismatch(row: dict) -> str | None:
+    """Why a run of a paper method does not fill its column (``None`` where it does, or where
+    the paper has no such method): a DDPM, CTG or LTLDoG run sampled with other steps than the
+    paper's, e.g. ``"CTG sampled 10 steps; the paper's 100, guiding the last 10"``."""
+    if row.get("ood") or row.get("refine_steps"):
+        return None
+    method, steps = str(row.get("method") or "").split("-")[0], row.get("ode_steps")
+    if method not in PAPER_STEPS or steps == PAPER_STEPS[method] or (method == "ddpm" and row.get("encoder") != "gcn"):
+        return None
+    name = _GUIDED.get(method, "TeLoGraD")
+    return (f"{name} sampled {steps} steps; the paper's {PAPER_STEPS[method]}"
+            + (", guiding the last 10" if method in _GUIDED else ""))
+
+
+def paper_column(row: dict) -> str | None:
+    """The paper's column a run would fill if it were evaluated as the paper does (for
+    :func:`paper_mismatch` runs): ``CTG``, ``LTLDoG`` or ``TeLoGraD``."""
+    method = str(row.get("method") or "").split("-")[0]
+    return _GUIDED.get(method, "TeLoGraD") if method in PAPER_STEPS else None
 
 
 def paper_variant(row: dict) -> str | None:

@@ -1,12 +1,15 @@
 """Markdown tables of the figures' records (see :mod:`reports.views`), ours beside the paper's.
-Rates are printed with their 95% Wilson interval, ``0.600 [0.39, 0.78]``, where the counts
-are known."""
+Rates are printed with their 95% interval, ``0.600 [0.39, 0.78]`` (Wilson for a single run, the
+cluster bootstrap over specifications for pooled repeats), where the counts are known; n as
+specifications x repeats where repeats are pooled."""
 
 from __future__ import annotations
 
 from pathlib import PurePath
 
 from reports.paper import ENVS, HEADLINE, METHODS
+
+FAST = "Fast (TeLoGraF, 10 steps)"  # the paper's column name, and what it is
 from reports.views import TEMPLATES
 
 
@@ -20,7 +23,15 @@ def rate_text(r: dict, name: str, n: bool = False) -> str:
     if value is None:
         return "–"
     text = f"{value:.3f}" + (f" [{ci[0]:.2f}, {ci[1]:.2f}]" if ci else "")
-    return text + (f", n={trials}" if n and trials else "")
+    return text + (f", n={n_text(r, name)}" if n and trials else "")
+
+
+def n_text(r: dict, name: str) -> str:
+    """A rate's n: ``256`` for a single run, ``256 x 2`` (specifications x repeats) pooled."""
+    shape, trials = r.get(f"{name}_shape"), r.get(f"{name}_n")
+    if shape and shape[1] > 1:
+        return f"{shape[0]} x {shape[1]}"
+    return "–" if not trials else str(trials)
 
 
 def paper_text(cell: tuple[float, float] | None) -> str:
@@ -39,7 +50,7 @@ def main_table(records: list[dict]) -> str:
     return markdown(
         ["env", "method", "paper name", "val satisfaction [95% CI]", "val n", "train satisfaction [95% CI]",
          "val sat. (predicted states)", "median s/spec (val)", "val results", "paper: val sat. / s (GPU)"],
-        [[r["env"], r["label"], r["paper_method"] or "–", rate_text(r, "val"), r.get("val_n") or "–",
+        [[r["env"], r["label"], r["paper_method"] or "–", rate_text(r, "val"), n_text(r, "val"),
           rate_text(r, "train"), rate_text(r, "val_predicted"), fmt(r["seconds_median"]), r["n_val"],
           paper_text(r["paper"])] for r in records])
 
@@ -65,7 +76,7 @@ def _ours(r: dict, bold: bool = False) -> str:
     """``0.61 / 0.79 s [0.56, 0.65] n=512``, the rate and time in bold with ``bold``."""
     ci, n, value = r.get("val_ci"), r.get("val_n"), f"{r['val']:.2f} / {fmt(r['seconds_median'], '.2g')} s"
     return "".join([f"**{value}**" if bold else value, f" [{ci[0]:.2f}, {ci[1]:.2f}]" if ci else "",
-                    f" n={n}" if n else ""])
+                    f" n={n_text(r, 'val')}" if n else ""])
 
 
 def paper_matrix(records: list[dict]) -> str:
@@ -74,11 +85,13 @@ def paper_matrix(records: list[dict]) -> str:
     network (only where no run on the paper's fills the cell) also by their method and label;
     all carry their interval and n."""
     ours, variants = best_per_cell(records), best_per_cell(records, "paper_variant")
+    unlike = best_per_cell(records, "paper_column")  # runs not sampled as the paper samples
     rows = []
     for env in ENVS.values():
         row = [env]
         for m in METHODS:
             mine, variant, paper = ours.get((env, m)), variants.get((env, m)), HEADLINE.get((env, m))
+            other = unlike.get((env, m))
             if mine and comparable(mine):
                 row.append(f"{_ours(mine, bold=True)} (paper {paper_text(paper)})")
             elif mine:
@@ -86,18 +99,29 @@ def paper_matrix(records: list[dict]) -> str:
             elif variant:
                 row.append(f"{_ours(variant)}: {variant['label']}, `{variant['method']}` at scale={variant['scale']} "
                            f"(paper {paper_text(paper)})")
+            elif other and paper:
+                row.append(f"not evaluated as the paper does ({other['paper_mismatch']}; ours {_ours(other)}: "
+                           f"{other['label']}) (paper {paper_text(paper)})")
             else:
                 row.append(f"not run (paper {paper_text(paper)})" if paper else "–")
         rows.append(row)
-    return markdown(["env", *METHODS], rows)
+    return markdown(["env", *(FAST if m == "Fast" else m for m in METHODS)], rows)
 
 
 def missing_cells(records: list[dict]) -> list[str]:
     """The paper's (env, method) cells we have no val result for, as ``"Panda: CTG (paper ...)"``;
     ``; only on another network`` where runs on another network stand for it."""
     ours, variants = best_per_cell(records), best_per_cell(records, "paper_variant")
-    return [f"{env}: {m} (paper {paper_text(HEADLINE[env, m])}"
-            + (f"; only on another network: {variants[env, m]['method']})" if (env, m) in variants else ")")
+    unlike = best_per_cell(records, "paper_column")
+
+    def why(env: str, m: str) -> str:
+        if (env, m) in variants:
+            return f"; only on another network: {variants[env, m]['method']})"
+        if (env, m) in unlike:
+            return f"; not evaluated as the paper does: {unlike[env, m]['paper_mismatch']})"
+        return ")"
+
+    return [f"{env}: {m} (paper {paper_text(HEADLINE[env, m])}" + why(env, m)
             for env in ENVS.values() for m in METHODS if (env, m) in HEADLINE and (env, m) not in ours]
 
 
@@ -105,7 +129,7 @@ def encoders_table(records: list[dict]) -> str:
     return markdown(["env", "backbone", "ODE steps", "encoder", "train satisfaction [95% CI]",
                      "val satisfaction [95% CI]", "val n"],
                     [[r["env"], r["backbone"], r["ode_steps"], r["series"], rate_text(r, "train"), rate_text(r, "val"),
-                      r.get("val_n") or "–"] for r in records])
+                      n_text(r, "val")] for r in records])
 
 
 def _p(x) -> str:
@@ -210,13 +234,13 @@ def ode_table(records: list[dict]) -> str:
 def ood_table(records: list[dict]) -> str:
     return markdown(["env", "method", "OOD k", "mean nodes per spec", "val satisfaction [95% CI]", "val n"],
                     [[r["env"], r["label"], r["ood"], fmt(r["nodes_mean"], ".1f"), rate_text(r, "val"),
-                      r.get("val_n") or "–"] for r in records])
+                      n_text(r, "val")] for r in records])
 
 
 def all_specs_table(records: list[dict]) -> str:
     return markdown(["env", "method", "split", "all specifications [95% CI]", "n", "with a demonstration [95% CI]", "n"],
-                    [[r["env"], r["label"], r["split"], rate_text(r, "all"), r.get("all_n") or "–",
-                      rate_text(r, "solved"), r.get("solved_n") or "–"] for r in records])
+                    [[r["env"], r["label"], r["split"], rate_text(r, "all"), n_text(r, "all"),
+                      rate_text(r, "solved"), n_text(r, "solved")] for r in records])
 
 
 def scenes_table(records: list[dict]) -> str:

@@ -6,11 +6,14 @@ settings contributes only its evaluation with the most samples (``fit``'s closin
 a fuller ``ablate eval``, say). The headline views (main comparison, templates) use OOD-free
 results at 10 and 100 ODE steps (all steps of a run evaluated at neither).
 
-A rate ``x`` (``val``, ``train``, a template's name, ...) comes with ``x_ci``, its 95% Wilson
-interval, and ``x_n``, the trials it is over: repeats are pooled as independent trials
-(satisfied specifications over specifications evaluated, summed over the repeats: their mean
-when they evaluate equally many); where a repeat's counts are not known the rate is the mean of
-the repeats and ``x_ci`` / ``x_n`` are ``None``.
+A rate ``x`` (``val``, ``train``, a template's name, ...) comes with ``x_ci``, its 95%
+interval, ``x_n``, the evaluations it is over, and ``x_shape``, (specifications, repeats).
+Repeats are pooled (satisfied specifications over specifications evaluated, summed over the
+repeats: their mean when they evaluate equally many), but not as independent trials: a single
+run's interval is Wilson's, a pooled rate's the cluster bootstrap over specifications, each
+with all its repeats (:mod:`reports.clustered`; ``None`` where an eval csv is missing). Where a
+repeat's counts are not known the rate is the mean of the repeats and ``x_ci`` / ``x_n`` are
+``None``.
 
 Scales (``scale=cpu``, ``scale=paper``, ...) are never pooled: every view groups by scale too,
 and :func:`at_scale` keeps the rows of one scale plus those without one (classical methods
@@ -22,7 +25,8 @@ from __future__ import annotations
 import re
 import statistics
 
-from reports.paper import ODE_STEPS, paper_cell, paper_method, paper_variant
+from reports.paper import ODE_STEPS, paper_cell, paper_column, paper_method, paper_mismatch, paper_variant
+from reports.clustered import pooled_interval
 from reports.stats import wilson
 
 ENV_ORDER = ["linear", "dubins", "pointmaze", "antmaze", "panda"]
@@ -113,21 +117,33 @@ def _mean(rows: list[dict], metric: str, split: str | None = None) -> float | No
 
 
 def rate(rows: list[dict], metric: str, split: str | None = None) -> tuple[float | None, tuple | None, int | None]:
-    """(rate, 95% Wilson interval, trials) of a rate metric over repeats (see the module docstring)."""
+    """(rate, 95% interval, trials) of a rate metric over repeats (see the module docstring)."""
+    value, ci, n, _ = rate_and_shape(rows, metric, split)
+    return value, ci, n
+
+
+def rate_and_shape(rows: list[dict], metric: str, split: str | None = None) -> tuple:
+    """(rate, 95% interval, trials, (specifications, repeats) or None): one repeat's interval
+    is Wilson's, several repeats' the cluster bootstrap over specifications
+    (:func:`reports.clustered.pooled_interval`; None where an eval csv is missing)."""
     part = [r for r in rows if r["metric"] == metric and (split is None or r["split"] == split)]
     if not part:
-        return None, None, None
+        return None, None, None, None
     if all(r.get("successes") is not None and r.get("trials") for r in part):
         k, n = sum(r["successes"] for r in part), sum(r["trials"] for r in part)
-        return k / n, wilson(k, n), n
-    return statistics.fmean(r["value"] for r in part), None, None
+        if len(part) == 1:
+            return k / n, wilson(k, n), n, (n, 1)
+        ci, specs, repeats = pooled_interval(part)
+        return k / n, ci, n, ((specs, repeats) if specs else None)
+    return statistics.fmean(r["value"] for r in part), None, None, None
 
 
 def _rates(rows: list[dict], **names: tuple) -> dict:
-    """``name=(metric, split)`` -> ``{name: rate, name_ci: interval, name_n: trials}``."""
+    """``name=(metric, split)`` -> ``{name: rate, name_ci: interval, name_n: trials, name_shape:
+    (specifications, repeats)}``."""
     out = {}
     for name, (metric, split) in names.items():
-        out[name], out[f"{name}_ci"], out[f"{name}_n"] = rate(rows, metric, split)
+        out[name], out[f"{name}_ci"], out[f"{name}_n"], out[f"{name}_shape"] = rate_and_shape(rows, metric, split)
     return out
 
 
@@ -141,7 +157,8 @@ def main(rows: list[dict]) -> list[dict]:
         out.append({
             "env": env, "label": label, "method": first["method"], "encoder": first["encoder"],
             "ode_steps": first["ode_steps"], "refine_steps": first["refine_steps"], "paper_method": paper,
-            "paper_variant": paper_variant(first),
+            "paper_variant": paper_variant(first), "paper_mismatch": paper_mismatch(first),
+            "paper_column": paper_column(first) if paper_mismatch(first) else None,
             "paper": paper_cell(env, paper), "scale": first.get("scale") or "",
             **_rates(group, val=("satisfaction", "val"), train=("satisfaction", "train"),
                      val_predicted=("satisfaction_predicted_states", "val")),

@@ -154,3 +154,19 @@ def test_a_bad_analysis_file_is_one_line_naming_file_and_key(tmp_path, body, mes
     assert message in str(info.value) and str(path) in str(info.value) and "\n" not in str(info.value)
     with pytest.raises(FileNotFoundError, match="no such analysis file"):
         analysis.find(tmp_path, tmp_path / "missing.yaml")
+
+
+def test_the_papers_columns_take_runs_sampled_as_the_paper_samples() -> None:
+    from reports.paper import paper_method, paper_mismatch, paper_variant
+
+    def row(method, steps, encoder="gcn"):
+        return {"method": method, "encoder": encoder, "ode_steps": steps, "ood": 0, "refine_steps": 0}
+
+    assert paper_method(row("flow", 10)) == "Fast" and paper_method(row("flow", 100)) == "TeLoGraF"
+    assert paper_variant(row("flow-mlp", 10)) == "Fast" and paper_variant(row("flow-mlp", 100)) == "TeLoGraF"
+    assert paper_method(row("ddpm", 100)) == "TeLoGraD" and paper_method(row("ddpm", 10)) is None
+    assert paper_method(row("ctg", 100, "goal")) == "CTG" and paper_method(row("ctg", 10, "goal")) is None
+    assert paper_variant(row("ctg-mlp", 10, "goal")) is None and paper_variant(row("ddpm-mlp", 100)) == "TeLoGraD"
+    assert paper_mismatch(row("ctg-mlp", 10, "goal")) == "CTG sampled 10 steps; the paper's 100, guiding the last 10"
+    assert paper_mismatch(row("ddpm", 10)) == "TeLoGraD sampled 10 steps; the paper's 100"
+    assert paper_mismatch(row("ltldog", 100, "goal")) is None and paper_mismatch(row("flow", 10)) is None

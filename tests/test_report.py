@@ -163,6 +163,16 @@ def reported(synthetic, tmp_path_factory):
     return out, stdout.getvalue(), code
 
 
+def pooled_by_hand(satisfied: list[int]) -> tuple[float, float]:
+    """The cluster bootstrap interval of seeds satisfying the first k of the N_SPECS specifications."""
+    import numpy as np
+
+    from reports.stats import cluster_bootstrap
+
+    m = np.array([[float(i < k) for k in satisfied] for i in range(N_SPECS)])
+    return cluster_bootstrap(m)[1:]
+
+
 def find(rows, **where) -> list[dict]:
     return [r for r in rows if all(r[k] == v for k, v in where.items())]
 
@@ -280,7 +290,11 @@ def test_report_puts_paper_numbers_beside_ours_and_names_missing_cells(reported)
     assert "**0.90 / 0.2 s** [0.70, 0.97] n=20 (paper 0.95 / 4.9 s)" in matrix  # classical: no scale, bold
     # trained runs here are at scale=cpu: beside the paper's numbers, but not in bold and named so
     assert "0.50 / 5 s [0.30, 0.70] n=20 at scale=cpu (paper 0.49 / 1.4 s)" in matrix
-    assert "0.55 / 0.5 s [0.40, 0.69] n=40 at scale=cpu (paper 0.51 / 0.15 s)" in matrix  # two seeds pooled
+    # two seeds pooled (12 and 10 of the same 20 specifications, nested): n is 20 specifications x
+    # 2 seeds, the interval a bootstrap over the 20 specifications with both their seeds
+    low, high = pooled_by_hand([12, 10])
+    assert f"0.55 / 0.5 s [{low:.2f}, {high:.2f}] n=20 x 2 at scale=cpu (paper 0.51 / 0.15 s)" in matrix
+    assert "[0.40, 0.69]" not in matrix  # Wilson's, as if the 40 evaluations were independent: narrower
     assert "**0.50 / 5" not in matrix and "**0.55" not in matrix
     missing = text.split("## Not yet run")[1]
     assert "- Panda: CTG (paper 0.45 / 5 s)" in missing and "- Dubins: LTLDoG" in missing
@@ -531,7 +545,9 @@ def test_scales_are_never_mixed_the_largest_by_default_or_the_one_asked_for(tmp_
     text = built.report.read_text()
     assert "Runs at **scale=paper** (also under this root: cpu)." in text
     matrix = text.split("### Against the paper")[1].split("##")[0]
-    assert "**0.65 / 0.2 s** [0.50, 0.78] n=40 (paper 0.51 / 0.15 s)" in matrix and "scale=cpu" not in matrix
+    low, high = pooled_by_hand([14, 12])
+    assert f"**0.65 / 0.2 s** [{low:.2f}, {high:.2f}] n=20 x 2 (paper 0.51 / 0.15 s)" in matrix
+    assert "scale=cpu" not in matrix
     assert {r["scale"] for r in read_table(tmp_path / "default" / "table.csv")} == {"cpu", "paper", ""}
     (pair,) = [r for r in built.paired if r["split"] == "val"]
     assert (pair["scale"], pair["seeds"], pair["n_pairs"], pair["rate"], pair["reference_rate"]) == \
