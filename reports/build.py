@@ -270,6 +270,11 @@ def render(built: Built, rows: list[dict]) -> str:
         pdf, png = (p.relative_to(built.out).as_posix() for p in d.paths)
         parts.append(f"![{title}]({png})\n\n[PDF]({pdf})\n\n{table(d.records)}")
         if d.name == "main_comparison":
+            repeats = views.duplicate_labels([r for r in views.most_samples(rows) if not r.get("ood")])
+            if repeats:
+                parts.append("Left out as the same model shown twice (the same training settings, seed and "
+                             "evaluation under another label): " + "; ".join(
+                                 f"{env}: {label} (= {same})" for (env, _, label), same in sorted(repeats.items())) + ".\n")
             parts.append("### Against the paper\n\nOurs, then the paper's (val satisfaction / s). Ours is in bold "
                          "only for runs at scale=paper and classical methods, with its 95% interval and n; runs "
                          "at another scale say theirs and are not in bold: they are not the paper's setting. Runs on "

@@ -24,9 +24,11 @@ from __future__ import annotations
 
 import re
 import statistics
+from pathlib import Path
 
 from reports.paper import ODE_STEPS, paper_cell, paper_column, paper_method, paper_mismatch, paper_variant
 from reports.clustered import pooled_interval
+from reports.gather import _read_yaml, _signature
 from reports.stats import wilson
 
 ENV_ORDER = ["linear", "dubins", "pointmaze", "antmaze", "panda"]
@@ -96,9 +98,48 @@ def most_samples(rows: list[dict]) -> list[dict]:
     return [r for r in rows if (r.get("samples") or 0) == most[key(r)]]
 
 
+_IDENTITY: dict[str, tuple] = {}
+
+
+def _identity(run_dir: str) -> tuple:
+    """What a trained run is: its training settings (config.yaml less paths, loggers and the
+    evaluation: :func:`reports.gather._signature`), its seed and its data seed. Two folders of
+    one identity trained the same model (a sweep cell repeated in another sweep)."""
+    if run_dir not in _IDENTITY:
+        config = _read_yaml(Path(run_dir) / "config.yaml")
+        env = (config.get("env") or {}).get("name", "")
+        _IDENTITY[run_dir] = (_signature(config, None, env), config.get("seed"), (config.get("data") or {}).get("seed"))
+    return _IDENTITY[run_dir]
+
+
+def duplicate_labels(rows: list[dict]) -> dict[tuple, str]:
+    """(env, scale, label) -> the label shown instead, for the trained labels whose every
+    evaluation (run identity, ODE steps, samples) is one of another label's in the same env and
+    scale: the same model shown twice under two names. Labels with more evaluations are kept
+    first (ties: by name)."""
+    evals: dict[tuple, set] = {}
+    for r in rows:
+        if learned(r) and r.get("run_dir"):
+            key = (r["env"], _scale(r), r["label"])
+            evals.setdefault(key, set()).add((_identity(r["run_dir"]), r.get("ode_steps"), r.get("samples")))
+    kept: dict[tuple, list[tuple[str, set]]] = {}
+    out = {}
+    for key in sorted(evals, key=lambda k: (-len(evals[k]), k)):
+        group = kept.setdefault(key[:2], [])
+        shown = set().union(*(e for _, e in group)) if group else set()
+        if evals[key] <= shown:
+            out[key] = next(label for label, e in group if evals[key] & e)
+        else:
+            group.append((key[2], evals[key]))
+    return out
+
+
 def headline(rows: list[dict]) -> list[dict]:
-    """OOD-free rows; trained runs only at 10 or 100 ODE steps unless they have neither."""
+    """OOD-free rows; trained runs only at 10 or 100 ODE steps unless they have neither; a label
+    that repeats another's runs (:func:`duplicate_labels`) left out."""
     rows = [r for r in most_samples(rows) if not r.get("ood")]
+    repeats = duplicate_labels(rows)
+    rows = [r for r in rows if (r["env"], _scale(r), r["label"]) not in repeats]
     standard = {r["run_dir"] for r in rows if r.get("ode_steps") in HEADLINE_STEPS}
     return [r for r in rows if not learned(r) or r.get("ode_steps") in HEADLINE_STEPS
             or r["run_dir"] not in standard]

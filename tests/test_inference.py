@@ -20,7 +20,7 @@ from reports.stats import cluster_bootstrap, holm, mcnemar_exact, wilson
 TEMPLATES = ["single", "multi", "sequential", "partial"]
 
 
-def run(root, name: str, encoder: str, seed: int, evals: dict) -> None:
+def run(root, name: str, encoder: str, seed: int, evals: dict, cell: dict | None = None) -> None:
     """A trained Linear run of ``encoder`` at ``seed``: one results file per ``tag -> (ood,
     satisfied)``, its eval csv with spec i of template i % 4 and 10 + 5 k nodes."""
     folder = root / name
@@ -28,6 +28,8 @@ def run(root, name: str, encoder: str, seed: int, evals: dict) -> None:
     config = {"seed": seed, "scale": "study", "encoder": {"name": encoder}, "backbone": {"name": "flow"},
               "env": {"name": "linear"}, "data": {"path": "/nowhere/linear", "seed": 0}, "model": {"net": "mlp"}}
     (folder / "config.yaml").write_text(yaml.safe_dump(config))
+    if cell:
+        (folder / "cell.json").write_text(json.dumps(cell))
     for tag, (ood, satisfied) in evals.items():
         rows = [{"spec": i, "split": "val", "template": TEMPLATES[i % 4], "nodes": 10 + 5 * ood, "ood": ood,
                  "best_rho": 0.1 if s else -0.1, "satisfied": bool(s), "seconds": 0.5} for i, s in enumerate(satisfied)]
@@ -170,3 +172,23 @@ def test_the_papers_columns_take_runs_sampled_as_the_paper_samples() -> None:
     assert paper_mismatch(row("ctg-mlp", 10, "goal")) == "CTG sampled 10 steps; the paper's 100, guiding the last 10"
     assert paper_mismatch(row("ddpm", 10)) == "TeLoGraD sampled 10 steps; the paper's 100"
     assert paper_mismatch(row("ltldog", 100, "goal")) is None and paper_mismatch(row("flow", 10)) is None
+
+
+def test_the_same_model_under_two_labels_is_shown_once(tmp_path) -> None:
+    from reports import views
+
+    outcomes_ = [1, 0, 1, 1, 0, 1, 0, 0]
+    for s in (0, 1):  # the encoder sweep's gcn at two seeds
+        run(tmp_path, f"enc/gcn-s{s}", "gcn", s, {"": (0, outcomes_)},
+            cell={"sweep": "enc", "cell": f"gcn-s{s}", "label": f"gcn-s{s}", "values": {"encoder": "gcn"}})
+    # another sweep trained seed 0 again with the same settings: the same model, another name
+    run(tmp_path, "ode/s0", "gcn", 0, {"": (0, outcomes_)}, cell={"sweep": "ode", "cell": "s0", "label": "s0"})
+    run(tmp_path, "ode3/s3", "gcn", 3, {"": (0, outcomes_)}, cell={"sweep": "ode3", "cell": "s3", "label": "s3"})
+    rows = gather(tmp_path).rows
+    labels = {r["run_dir"].split("/")[-2]: r["label"] for r in rows}
+    assert labels["ode"] == labels["ode3"] == "gcn+flow-mlp (10 steps)" and labels["enc"] == "gcn (10 steps)"
+    assert views.duplicate_labels(rows) == {}  # seed 3 is a model of its own: the label stays
+    (tmp_path / "ode3" / "s3" / "results.json").unlink()
+    rows = gather(tmp_path).rows
+    assert views.duplicate_labels(rows) == {("linear", "study", "gcn+flow-mlp (10 steps)"): "gcn (10 steps)"}
+    assert [r["label"] for r in views.main(rows)] == ["gcn (10 steps)"]
