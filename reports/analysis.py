@@ -5,6 +5,7 @@ A study declares its comparisons in ``analysis.yaml`` in its runs root (``ablate
 reads it there, or ``--analysis FILE``; a report reads only result files and this one)::
 
     margin: 0.05                       # default equivalence margin (rates: +-0.05)
+    hardware: 2-core AMD EPYC, CPU     # optional: where the runs were timed (the runtime panel names it)
     comparisons:                       # in order: a paired row takes the first that matches it
       - family: encoders               # the Holm family of the rows it matches
         table: encoders                # encoders | methods | ode_steps | ood | ood_interaction
@@ -69,6 +70,7 @@ class Comparison:
 @dataclass
 class Analysis:
     margin: float = MARGIN
+    hardware: str | None = None  # where the runs were timed, as declared
     comparisons: list[Comparison] = field(default_factory=list)
     path: Path | None = None  # where it was read from (None: nothing declared)
 
@@ -102,14 +104,17 @@ def load(path: Path | None) -> Analysis:
         raise ValueError(f"{path}: not YAML ({type(exc).__name__})") from None
     if not isinstance(data, dict):
         raise ValueError(f"{path}: expected a mapping with 'comparisons', got {type(data).__name__}")
-    unknown = set(data) - {"margin", "comparisons"}
+    unknown = set(data) - {"margin", "comparisons", "hardware"}
     if unknown:
-        raise ValueError(f"{path}: unknown key(s) {sorted(unknown)}; known: margin, comparisons")
+        raise ValueError(f"{path}: unknown key(s) {sorted(unknown)}; known: comparisons, hardware, margin")
+    hardware = data.get("hardware")
+    if hardware is not None and not isinstance(hardware, str):
+        raise ValueError(f"{path}: hardware: expected a sentence, got {hardware!r}")
     margin = _margin(path, "margin", data.get("margin", MARGIN))
     items = data.get("comparisons") or []
     if not isinstance(items, list):
         raise ValueError(f"{path}: comparisons must be a list, got {items!r}")
-    return Analysis(margin, [_comparison(path, i, c, margin) for i, c in enumerate(items)], path)
+    return Analysis(margin, hardware, [_comparison(path, i, c, margin) for i, c in enumerate(items)], path)
 
 
 def _comparison(path: Path, i: int, item, margin: float) -> Comparison:

@@ -12,7 +12,7 @@ Output folder (default ``<runs root>/../report``)::
                          the specifications both solved at k = 0 (reports.paired_ood.COLUMNS)
                          (every paired csv ends with reports.paired.INFERENCE: the test, its
                          family's Holm-adjusted p, the TOST and the verdict, reports.analysis)
-    figures/<name>.pdf   and .png, one per figure (reports.figures), learning_curves from the
+    figures/<name>.pdf   and .png, one per figure (reports.figures, a module each), learning_curves from the
                          runs' logs/metrics.csv
     report.md            figures, their data as tables, the paired encoder comparison, the
                          paper's numbers beside ours, evaluations over every specification
@@ -27,6 +27,7 @@ largest scale present that gives the figure data (paper, then study, then cpu, t
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 
 from ablate.naming import ablate_home
@@ -36,23 +37,30 @@ from reports.gather import gather, write_table
 from reports.io import write_csv, write_text
 
 SECTIONS = {  # figure -> (title, what it shows, table of its records)
-    "main_comparison": ("Main comparison", ("Val satisfaction and median runtime per specification, per "
-                        "environment and method (paper Fig. 2), satisfaction with its 95% Wilson interval and n (the "
-                        "specifications evaluated, over repeats) on each bar; red ticks: the paper's numbers; "
-                        "hollow red circles: the paper's number for the method a run on another network stands in for."),
+    "main_comparison": ("Main comparison", ("Val satisfaction and runtime per specification, per environment "
+                        "and method (paper Fig. 2): satisfaction with its 95% interval (Wilson for a single run, a "
+                        "bootstrap over specifications where seeds are pooled) and n (specifications, x seeds where "
+                        "pooled) on each bar; runtime as the median with its interquartile range over the "
+                        "specifications, on the hardware the analysis file declares; red ticks: the paper's numbers "
+                        "(its GPU); hollow red circles: the paper's number for the method a run on another network "
+                        "stands in for. Method names and colours are the same in every figure."),
                         tables.main_table),
-    "encoders": ("Encoders", ("Train vs val satisfaction per encoder, grouped by backbone, with 95% Wilson "
-                 "intervals and n on each bar."), tables.encoders_table),
-    "templates": ("Templates", ("Val satisfaction per template: I single, II multi, III sequential, "
-                  "IV partial order; the table gives each rate's 95% Wilson interval and n."), tables.templates_table),
-    "templates_bars": ("Templates, as bars", ("The same per-template val satisfaction as grouped bars: templates "
-                       "on x, one bar per method with its 95% Wilson interval and n (a zero rate is a bar of no "
-                       "height under its interval); the numbers are in the table above."), tables.see_above),
+    "encoders": ("Encoders", ("Each encoder's paired difference in satisfaction from the reference encoder (GCN), "
+                 "a point with its 95% interval clustered by specification (each resampled with all its seeds), "
+                 "one panel per env and protocol (split, method, steps); grey: the +-0.05 equivalence margin. "
+                 "The per-encoder rates follow; the tests are in the paired table below."), tables.encoders_table),
+    "templates_bars": ("Templates", ("Val satisfaction per template (I single, II multi, III sequential, IV "
+                       "partial order) as grouped bars, one per method with its 95% interval and n (a zero rate is "
+                       "a bar of no height under its interval); a hatched bar is a variant of the method of its "
+                       "colour (sampled at other steps than the method's own, or another sweep's setting)."), tables.templates_table),
     "ode_steps": ("ODE steps", ("Satisfaction against sampling steps (val solid, train dashed); crosses: "
                   "the paper's Dubins TeLoGraF (train 0.97 / val 0.45 at 100 steps, 0.94 / 0.34 at 2)."),
                   tables.ode_table),
-    "ood": ("Out-of-distribution specifications", ("Val satisfaction against the mean number of nodes per "
-            "specification; points are OOD k values (k deep copies of random and/or children)."), tables.ood_table),
+    "ood": ("Out-of-distribution specifications", ("Left: each series' paired change in val satisfaction from "
+            "k = 0 against OOD k (k deep copies of random and/or children: the meaning unchanged), with its 95% "
+            "interval clustered by specification; right: each encoder's change minus the reference encoder's (the "
+            "interaction), same intervals. Every series sits at the same k, offset a little for legibility. The "
+            "rates and formula sizes per k follow."), tables.ood_table),
     "learning_curves": ("Learning curves", ("Train (dashed) and val (solid) loss per epoch of every trained run, "
                         "from its `logs/metrics.csv` (the Lightning CSV log `ablate fit` writes), one panel per sweep "
                         "and env, runs overlaid, one colour per method (seeds share it); rows without an epoch and "
@@ -135,7 +143,8 @@ def build(root: Path | None = None, out: Path | None = None, scenes_file: Path |
         table.append(write_csv(out / name, columns, records))
     folder = out / "figures"
     candidates = [scale] if scale else (present or [None])
-    drawn = [at_largest_scale(draw, rows, folder, candidates) for draw in figures.FIGURES.values()]
+    draws = {**figures.FIGURES, "main_comparison": partial(figures.main_comparison, hardware=declared.hardware)}
+    drawn = [at_largest_scale(draw, rows, folder, candidates) for draw in draws.values()]
     drawn.append(at_largest_scale(figures.all_specs, gathered.rows, folder, candidates))  # its own protocol
     if scenes:
         drawn.append(figures.scenes(root, folder, scenes_file))

@@ -60,3 +60,20 @@ def pooled_interval(part: list[dict]) -> tuple[tuple[float, float] | None, int |
             m[index[s], j] = float(ok)
     _, low, high = cluster_bootstrap(m)
     return (None if low is None else (low, high)), len(specs), len(part)
+
+
+def seconds_quartiles(part: list[dict]) -> tuple[float, float] | None:
+    """The first and third quartile of the seconds per specification over the eval csvs of
+    the tidy rows ``part`` (their split's rows; None where a csv or its ``seconds`` is missing)."""
+    values = []
+    for row in part:
+        path = eval_csv(Path(row["run_dir"]) / row["results_file"])
+        try:
+            values += [float(r["seconds"]) for r in _read(str(path), path.stat().st_mtime)
+                       if r.get("split") == row["split"] and r.get("seconds") not in (None, "")]
+        except (OSError, KeyError, ValueError, TypeError, csv.Error):
+            return None
+    if not values:
+        return None
+    q1, q3 = np.quantile(values, [0.25, 0.75])
+    return float(q1), float(q3)

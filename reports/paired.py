@@ -199,7 +199,7 @@ def ode_steps(rows: list[dict]) -> list[dict]:
                                       r["env"], r["label"], r["split"] != "val", r["ode_steps"]))
 
 
-OOD_COLUMNS = ["scale", "env", "label", "split", "samples", "ode_steps", "ood", "reference_ood", "seeds", "specs", "n_pairs",
+OOD_COLUMNS = ["scale", "env", "label", "method", "encoder", "split", "samples", "ode_steps", "ood", "reference_ood", "seeds", "specs", "n_pairs",
                "rate", "rate_low", "rate_high", "reference_rate", "diff", "diff_low", "diff_high",
                "only_reference", "only_ood", *INFERENCE]
 
@@ -219,7 +219,9 @@ def ood(rows: list[dict]) -> list[dict]:
         for k in sorted(set(by_k) - {0}) if 0 in by_k else []:
             cells, seeds = _pairs(by_k[0], by_k[k], split, same_nodes=False)
             if cells:
-                out.append({"scale": scale, "env": env, "label": label, "split": split, "samples": samples,
+                first = next(iter(by_k[k].values()))
+                out.append({"scale": scale, "env": env, "label": label, "method": first["method"],
+                            "encoder": first["encoder"], "split": split, "samples": samples,
                             "ode_steps": steps, "ood": k, "reference_ood": 0, "seeds": seeds,
                             **_stats(cells, "only_ood")})
     return sorted(out, key=lambda r: (_index(SCALE_ORDER, r["scale"]), r["scale"], _index(ENV_ORDER, r["env"]),

@@ -27,7 +27,7 @@ import statistics
 from pathlib import Path
 
 from reports.paper import ODE_STEPS, paper_cell, paper_column, paper_method, paper_mismatch, paper_variant
-from reports.clustered import pooled_interval
+from reports.clustered import pooled_interval, seconds_quartiles
 from reports.gather import _read_yaml, _signature
 from reports.stats import wilson
 
@@ -204,6 +204,7 @@ def main(rows: list[dict]) -> list[dict]:
             **_rates(group, val=("satisfaction", "val"), train=("satisfaction", "train"),
                      val_predicted=("satisfaction_predicted_states", "val")),
             "seconds_median": _mean(group, "seconds_median", "val"),
+            "seconds_iqr": seconds_quartiles([r for r in group if r["metric"] == "seconds_median" and r["split"] == "val"]),
             "n_val": len({(r["run_dir"], r["results_file"]) for r in group if r["split"] == "val"}),
             "_key": (env_key(env), row_key(first)),
         })
@@ -235,8 +236,11 @@ def templates(rows: list[dict]) -> list[dict]:
     rows = [r for r in headline(rows) if r["split"] == "val" and r["metric"].startswith("template_")]
     out = []
     for (env, _, label), group in _groups(rows, lambda r: (r["env"], _scale(r), r["label"])).items():
-        out.append({"env": env, "label": label, **_rates(group, **{t: (f"template_{t}", None) for t in TEMPLATES}),
-                    "_key": (env_key(env), row_key(min(group, key=row_key)))})
+        first = min(group, key=row_key)
+        out.append({"env": env, "label": label, "method": first["method"], "encoder": first.get("encoder") or "",
+                    "ode_steps": first.get("ode_steps"), "refine_steps": first.get("refine_steps"),
+                    **_rates(group, **{t: (f"template_{t}", None) for t in TEMPLATES}),
+                    "_key": (env_key(env), row_key(first))})
     return sorted(out, key=lambda r: r.pop("_key"))
 
 

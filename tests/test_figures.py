@@ -12,7 +12,8 @@ import pytest
 from matplotlib.collections import PathCollection, PolyCollection
 from matplotlib.container import ErrorbarContainer
 
-from reports import figures, views
+from reports import figures, names, views
+from reports.figures.common import n_label
 from reports.gather import gather
 from test_report import EPOCHS, classical_root, learned_run, synthetic  # noqa: F401 (synthetic: a fixture)
 
@@ -22,13 +23,15 @@ matplotlib.use("Agg")
 @pytest.fixture
 def drawn(monkeypatch) -> dict:
     """The figures saved while the test runs, by name."""
-    kept, save = {}, figures.save_figure
+    from reports import io
+
+    kept, save = {}, io.save_figure
 
     def keep(fig, folder, name, dpi=110):
         kept[name] = fig
         return save(fig, folder, name, dpi)
 
-    monkeypatch.setattr(figures, "save_figure", keep)
+    monkeypatch.setattr(io, "save_figure", keep)
     return kept
 
 
@@ -67,12 +70,17 @@ def test_template_bars_group_labels_with_error_bars_and_n(synthetic, drawn, tmp_
     linear = [ax for ax in fig.axes if ax.get_title() == "linear"][0]
     recs = [r for r in result.records if r["env"] == "linear"]
     assert [t.get_text() for t in linear.get_xticklabels()] == ["I single", "II multi", "III sequential", "IV partial"]
-    assert legend_texts(linear) == [r["label"] for r in recs]
+    # one display name per method, as in every figure (reports.names)
+    assert legend_texts(linear) == [names.display_name(r) for r in recs]
+    assert "TeLoGraF Fast" in legend_texts(linear) and "Grad" in legend_texts(linear)
     assert len([c for c in linear.containers if isinstance(c, ErrorbarContainer)]) == len(recs)
     # n on every bar, label by label, template by template
-    assert [t.get_text() for t in linear.texts] == [f"n={r[f'{t}_n']}" for r in recs for t in views.TEMPLATES]
+    # n on every bar, specifications x seeds where seeds are pooled
+    assert [t.get_text() for t in linear.texts] == [n_label({"n_n": r[f"{t}_n"], "n_shape": r[f"{t}_shape"]}, "n")
+                                                     for r in recs for t in views.TEMPLATES]
     (gcn,) = [r for r in recs if r["label"] == "gcn+flow (10 steps)"]
-    assert gcn["single_n"] == 10  # both seeds pooled
+    assert gcn["single_n"] == 10 and gcn["single_shape"] == (5, 2)  # both seeds pooled: 5 specs x 2
+    assert "n=5x2" in [t.get_text() for t in linear.texts]
     heights = [bar.get_height() for bar in linear.patches]
     assert heights == pytest.approx([r[t] for r in recs for t in views.TEMPLATES])
 

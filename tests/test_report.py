@@ -26,7 +26,7 @@ matplotlib.use("Agg")
 NODES = [10, 12, 14, 16]  # nodes of the specs of every synthetic split (cycled), before OOD copies
 TEMPLATE_NAMES = ["single", "multi", "sequential", "partial"]  # spec i has template i % 4
 N_SPECS = 20  # specs per synthetic split: rates are multiples of 1/20, templates' of 1/5
-FIGURES = ["main_comparison", "encoders", "templates", "ode_steps", "ood", "scenes"]
+FIGURES = ["main_comparison", "encoders", "templates_bars", "ode_steps", "ood", "scenes"]
 
 
 def spec_rows(split: str, sat: float, seconds: float, ood: int = 0) -> list[dict]:

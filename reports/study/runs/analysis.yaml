@@ -2,6 +2,7 @@
 # reports/study/runs` reads this file; a paired row takes the first declaration it matches,
 # Holm runs within each family, the TOST at the margin, and the verdict follows from both.
 margin: 0.05                     # equivalence margin of every comparison unless its own says
+hardware: "2-core AMD EPYC CPU, fp32 (docs/study.md)"   # where these runs were timed
 comparisons:
   # primary endpoint: the sequence and tree encoders against GCN, Linear val, both seeds
   - family: encoders vs GCN (val)
