@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from reports.gather import eval_csv
-from reports.stats import cluster_bootstrap
+from reports.stats import pooled_rate_interval
 
 TRUE = {"true", "1", "1.0", "yes"}
 COLUMN = {"satisfaction": "satisfied", "satisfaction_predicted_states": "satisfied_predicted"}
@@ -46,9 +46,9 @@ def spec_outcomes(row: dict) -> dict[int, bool] | None:
 
 
 def pooled_interval(part: list[dict]) -> tuple[tuple[float, float] | None, int | None, int]:
-    """(95% cluster bootstrap interval, specifications, repeats) of a rate pooled over the
-    tidy rows ``part`` (one per repeat); the interval is None where a repeat's eval csv is
-    missing (its specifications are unknown)."""
+    """(95% interval, specifications, repeats) of a rate pooled over the tidy rows ``part`` (one
+    per repeat): :func:`reports.stats.pooled_rate_interval`, the cluster bootstrap over
+    specifications; None where a repeat's eval csv is missing (its specifications are unknown)."""
     found = [spec_outcomes(r) for r in part]
     if any(f is None for f in found) or not any(found):
         return None, None, len(part)
@@ -58,8 +58,7 @@ def pooled_interval(part: list[dict]) -> tuple[tuple[float, float] | None, int |
     for j, outcomes in enumerate(found):
         for s, ok in outcomes.items():
             m[index[s], j] = float(ok)
-    _, low, high = cluster_bootstrap(m)
-    return (None if low is None else (low, high)), len(specs), len(part)
+    return pooled_rate_interval(m), len(specs), len(part)
 
 
 def seconds_quartiles(part: list[dict]) -> tuple[float, float] | None:

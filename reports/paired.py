@@ -31,7 +31,7 @@ from pathlib import Path
 from reports.gather import _read_yaml, _signature, eval_csv
 import numpy as np
 
-from reports.stats import MARGIN, cluster_bootstrap, cluster_t, mcnemar_exact, tost, wilson
+from reports.stats import MARGIN, cluster_bootstrap, cluster_t, mcnemar_exact, pooled_rate_interval, tost, wilson
 from reports.views import (ENCODER_ORDER, ENV_ORDER, METHOD_ORDER, SCALE_ORDER, _index, learned, most_samples,
                            strip_steps)
 
@@ -126,11 +126,10 @@ def matrix(cells: list[tuple], column: int) -> np.ndarray:
 def rate_interval(m: np.ndarray) -> tuple[float, float]:
     """A rate's 95% interval from its specifications x seeds outcomes: Wilson for one seed (a
     single run: independent specifications), the cluster bootstrap over specifications (and
-    seeds, from three) for several (:func:`reports.stats.cluster_bootstrap`)."""
+    seeds, from three) for several (:func:`reports.stats.pooled_rate_interval`)."""
     if m.shape[1] == 1:
         return wilson(int(np.nansum(m)), int(np.sum(~np.isnan(m))))
-    _, low, high = cluster_bootstrap(m)
-    return low, high
+    return pooled_rate_interval(m) or (None, None)
 
 
 def _stats(cells: list[tuple], only: str) -> dict:

@@ -181,3 +181,18 @@ def verdict(diff: float, p_holm: float | None, p_tost: float | None, margin: flo
     if p_tost is not None and p_tost < alpha:
         return f"equivalent within +-{margin:g}"
     return "inconclusive"
+
+
+def pooled_rate_interval(values) -> tuple[float, float] | None:
+    """The 95% interval of a rate pooled over seeds from its specifications x seeds outcomes
+    (0/1, ``NaN`` where missing): the cluster bootstrap (:func:`cluster_bootstrap`), except where
+    every outcome is the same (a rate of 0 or 1, where a percentile bootstrap has no spread):
+    there Wilson's interval with the specifications as the trials, as for a single run of that
+    outcome, since repeating a specification adds no trial. None with fewer than two specifications."""
+    m = np.asarray(values, dtype=float)
+    m = m[:, None] if m.ndim == 1 else m
+    seen = m[~np.isnan(m)]
+    if len(seen) and np.all(seen == seen[0]):
+        return wilson(int(seen[0]) * m.shape[0], m.shape[0])
+    _, low, high = cluster_bootstrap(m)
+    return None if low is None else (low, high)

@@ -213,10 +213,13 @@ def main(rows: list[dict]) -> list[dict]:
 
 def encoders(rows: list[dict]) -> list[dict]:
     """Train and val satisfaction per encoder (series: label less its steps), trained runs
-    without OOD or refinement, grouped by (env, backbone); each group at the ODE steps most
+    without OOD or refinement (a label repeating another's runs left out, :func:`duplicate_labels`),
+    grouped by (env, backbone); each group at the ODE steps most
     of its encoders were evaluated with."""
     rows = [r for r in most_samples(rows) if learned(r) and not r.get("ood") and not r.get("refine_steps")
             and r["metric"] == "satisfaction"]
+    repeats = duplicate_labels(rows)
+    rows = [r for r in rows if (r["env"], _scale(r), r["label"]) not in repeats]
     out = []
     for (env, backbone, _), group in _groups(rows, lambda r: (r["env"], r["backbone"], _scale(r))).items():
         by_steps = _groups(group, lambda r: (r["ode_steps"],))

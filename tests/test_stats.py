@@ -15,8 +15,8 @@ import pytest
 
 from scipy.stats import ttest_1samp
 
-from reports.stats import (cluster_bootstrap, cluster_t, holm, mcnemar_exact, paired_bootstrap, successes, tost,
-                           verdict, wilson)
+from reports.stats import (cluster_bootstrap, cluster_t, holm, mcnemar_exact, paired_bootstrap, pooled_rate_interval,
+                           successes, tost, verdict, wilson)
 
 Z = NormalDist().inv_cdf(0.975)
 
@@ -183,3 +183,12 @@ def test_verdict_on_four_constructed_cases() -> None:
         assert verdict(float(d.mean()), cluster_t(d), tost(d)) == expected
     assert verdict(0.02, 0.2, 0.01, margin=0.03) == "equivalent within +-0.03"
     assert verdict(0.0, None, None) == "inconclusive"
+
+
+def test_a_pooled_rate_of_one_gets_the_interval_of_its_specifications_not_a_point() -> None:
+    ones = np.ones((72, 2))  # every specification satisfied by both seeds
+    assert cluster_bootstrap(ones)[1:] == (1.0, 1.0)  # the percentile bootstrap has no spread here
+    assert pooled_rate_interval(ones) == pytest.approx(wilson_by_hand(72, 72))  # 72 trials, not 144
+    assert pooled_rate_interval(np.zeros((10, 3))) == pytest.approx(wilson_by_hand(0, 10))
+    x = pairs(both=100, only_x=15, only_y=35, neither=106)[1]
+    assert pooled_rate_interval(np.stack([x, x], axis=1)) == cluster_bootstrap(x)[1:]
