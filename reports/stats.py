@@ -183,16 +183,35 @@ def verdict(diff: float, p_holm: float | None, p_tost: float | None, margin: flo
     return "inconclusive"
 
 
+RARE = 5  # fewer specifications than this with a failure (or a success): the bootstrap is not used
+
+
+def wilson_real(k: float, n: int, confidence: float = CONFIDENCE) -> tuple[float, float]:
+    """The Wilson score interval by its formula, for a count ``k`` that need not be whole (a
+    pooled rate times the specifications)."""
+    from scipy.stats import norm
+
+    z = float(norm.ppf(1 - (1 - confidence) / 2))
+    p = k / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z / (1 + z * z / n) * np.sqrt(max(p * (1 - p), 0.0) / n + z * z / (4 * n * n))
+    return float(max(centre - half, 0.0)), float(min(centre + half, 1.0))
+
+
 def pooled_rate_interval(values) -> tuple[float, float] | None:
     """The 95% interval of a rate pooled over seeds from its specifications x seeds outcomes
-    (0/1, ``NaN`` where missing): the cluster bootstrap (:func:`cluster_bootstrap`), except where
-    every outcome is the same (a rate of 0 or 1, where a percentile bootstrap has no spread):
-    there Wilson's interval with the specifications as the trials, as for a single run of that
-    outcome, since repeating a specification adds no trial. None with fewer than two specifications."""
+    (0/1, ``NaN`` where missing): the cluster bootstrap (:func:`cluster_bootstrap`), except near
+    0 or 1, where fewer than :data:`RARE` specifications have a failure (or a success) and a
+    percentile bootstrap has too little to resample (at a rate of 1 it has no spread at all):
+    there Wilson's interval with the specifications as the trials at the pooled rate, as for a
+    single run, since repeating a specification adds no trial. None with fewer than two
+    specifications."""
     m = np.asarray(values, dtype=float)
     m = m[:, None] if m.ndim == 1 else m
-    seen = m[~np.isnan(m)]
-    if len(seen) and np.all(seen == seen[0]):
-        return wilson(int(seen[0]) * m.shape[0], m.shape[0])
+    n = m.shape[0]
+    failing = int(np.sum(np.nanmin(m, axis=1) < 1))
+    passing = int(np.sum(np.nanmax(m, axis=1) > 0))
+    if n >= 1 and min(failing, passing) < RARE:
+        return wilson_real(float(np.nansum(m) / np.sum(~np.isnan(m))) * n, n)
     _, low, high = cluster_bootstrap(m)
     return None if low is None else (low, high)

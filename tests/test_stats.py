@@ -190,5 +190,13 @@ def test_a_pooled_rate_of_one_gets_the_interval_of_its_specifications_not_a_poin
     assert cluster_bootstrap(ones)[1:] == (1.0, 1.0)  # the percentile bootstrap has no spread here
     assert pooled_rate_interval(ones) == pytest.approx(wilson_by_hand(72, 72))  # 72 trials, not 144
     assert pooled_rate_interval(np.zeros((10, 3))) == pytest.approx(wilson_by_hand(0, 10))
+    one_miss = np.ones((72, 2))
+    one_miss[5, 1] = 0  # one seed fails one specification: too rare for the percentile bootstrap
+    low, high = pooled_rate_interval(one_miss)  # Wilson at the pooled rate over the 72 specifications
+    p = 143 / 144
+    centre = (p + Z * Z / 144) / (1 + Z * Z / 72)
+    half = Z / (1 + Z * Z / 72) * math.sqrt(p * (1 - p) / 72 + Z * Z / (4 * 72 * 72))
+    assert (low, high) == pytest.approx((centre - half, centre + half))
+    assert low < cluster_bootstrap(one_miss)[1]  # wider than the bootstrap's 0.98
     x = pairs(both=100, only_x=15, only_y=35, neither=106)[1]
     assert pooled_rate_interval(np.stack([x, x], axis=1)) == cluster_bootstrap(x)[1:]
