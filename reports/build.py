@@ -62,8 +62,8 @@ SECTIONS = {  # figure -> (title, what it shows, table of its records)
             "interaction), same intervals. Every series sits at the same k, offset a little for legibility. The "
             "rates and formula sizes per k follow."), tables.ood_table),
     "learning_curves": ("Learning curves", ("Train (dashed) and val (solid) loss per epoch of every trained run, "
-                        "from its `logs/metrics.csv` (the Lightning CSV log `ablate fit` writes), one panel per sweep "
-                        "and env, runs overlaid, one colour per method (seeds share it); rows without an epoch and "
+                        "from its `logs/metrics.csv` (the Lightning CSV log `ablate fit` writes), one panel per sweep, "
+                        "env and loss (DDPM's noise-prediction loss and flow matching's are different numbers), runs overlaid, one colour per method (seeds share it); rows without an epoch and "
                         "non-finite losses are left out."), tables.curves_table),
     "satisfaction_curves": ("Satisfaction against epochs", (
         "Satisfaction of the runs whose learning-curve snapshots were evaluated (`trainer.snapshot_every_n_epochs`, "

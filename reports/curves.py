@@ -82,6 +82,7 @@ def runs(rows: list[dict]) -> list[dict]:
         losses = read_losses(path)
         out.append({"group": group_name(r), "env": r["env"], "label": train_label(r["label"]), "seed": r.get("seed"),
                     "scale": r.get("scale") or "", "run": Path(run_dir).name, "run_dir": run_dir,
+                    "backbone": r.get("backbone") or "",
                     "train": losses.get("train", {}), "val": losses.get("val", {})})
     return sorted(out, key=lambda c: (c["group"], env_key(c["env"]), c["label"],
                                       c["seed"] if c["seed"] is not None else -1, c["run"]))

@@ -98,10 +98,11 @@ def test_a_zero_template_rate_is_a_stub_under_its_interval(tmp_path, drawn) -> N
 
 def test_learning_curves_one_colour_per_label_val_solid_train_dashed(synthetic, drawn, tmp_path) -> None:  # noqa: F811
     result = figures.learning_curves(gather(synthetic).rows, tmp_path)
-    linear, dubins = drawn["learning_curves"].axes[:2]
-    assert (linear.get_title(), dubins.get_title()) == ("runs: linear", "runs: dubins")
+    titles = {ax.get_title(): ax for ax in drawn["learning_curves"].axes}
+    linear, dubins = titles["runs: linear, flow-matching loss"], titles["runs: dubins, flow-matching loss"]
+    assert "runs: linear, DDPM loss" in titles  # DDPM's loss is another number: a panel of its own
     assert linear.get_yscale() == "log"  # 2.2 down to 0.3: more than a factor of 5
-    runs = [c for c in result.records if c["env"] == "linear"]
+    runs = [c for c in result.records if c["env"] == "linear" and c["backbone"] != "ddpm"]
     assert len(linear.lines) == 2 * len(runs) and len(dubins.lines) == 2
     assert {line.get_linestyle() for line in linear.lines} == {"-", "--"}
     assert all(len(line.get_xdata()) == EPOCHS for line in linear.lines)

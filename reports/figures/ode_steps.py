@@ -56,7 +56,7 @@ def ode_steps(rows: list[dict], out: Path) -> Drawn:
                     Line2D([], [], color="0.3", ls="--", label="train (bars: 95% CI)")]
         _step_ticks(ax, shown)
         ax.set_ylim(0, 1.05)
-        ax.set_xlabel("ODE steps (log scale)")
+        ax.set_xlabel("sampling steps: flow's Euler steps, DDPM's strided steps (log scale)")
         ax.set_ylabel("satisfaction")
         ax.set_title(env, fontsize=9)
         ax.grid(alpha=0.25, lw=0.5)
