@@ -262,7 +262,8 @@ def ode_steps(rows: list[dict]) -> list[dict]:
             paper = None
             if env == ODE_STEPS["env"] and paper_method({**first, "ode_steps": 100}) == ODE_STEPS["method"]:
                 paper = ODE_STEPS["points"].get(steps)
-            out.append({"env": env, "series": series, "ode_steps": steps, "paper": paper,
+            out.append({"env": env, "series": series, "ode_steps": steps, "paper": paper, "method": first["method"],
+                        "encoder": first.get("encoder") or "",
                         **_rates(part, train=("satisfaction", "train"), val=("satisfaction", "val")),
                         "_key": (env_key(env), row_key(first)[:2], series, steps)})
     return sorted(out, key=lambda r: r.pop("_key"))

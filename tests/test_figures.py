@@ -58,7 +58,7 @@ def test_ode_steps_ticks_are_the_step_counts_with_markers_and_bands(synthetic, d
     assert ys.min() == pytest.approx(min(p["val_ci"][0] for p in points))
     assert ys.max() == pytest.approx(max(p["val_ci"][1] for p in points))
     assert len([c for c in linear.containers if isinstance(c, ErrorbarContainer)]) == 1  # the train interval
-    assert legend_texts(linear) == ["gcn+flow", "val (band: 95% CI)", "train (bars: 95% CI)"]
+    assert legend_texts(linear) == ["TeLoGraF", "val (band: 95% CI)", "train (bars: 95% CI)"]  # reports.names
     assert "paper TeLoGraF val" in legend_texts(dubins)
 
 

@@ -84,4 +84,10 @@ def test_report_writes_paired_methods_csv_and_its_table(tmp_path) -> None:
     grad = [r for r in rows if (r["split"], r["label"]) == ("val", "grad")][0]
     assert (grad["only_reference"], grad["only_method"], grad["dataset"]) == ("0", "6", "linear")
     section = built.report.read_text().split("### Paired against gcn + flow")[1].split("\n## ")[0]
-    assert "| cpu | linear | val | grad | – | gcn+flow | 1 | 20 | 0.900 [0.70, 0.97] | 0.600 |" in section
+    assert "| cpu | linear | val | grad | – | gcn+flow | 20 x 1 | 0.900 [0.70, 0.97] | 0.600 |" in section
+    # one family (nothing declared): Holm over its rows' p; grad's verdict follows from its adjusted p
+    from reports.stats import holm
+
+    assert {r["family"] for r in rows} == {"methods (undeclared)"} and grad["test"] == "mcnemar"
+    assert [float(r["p_holm"]) for r in rows] == pytest.approx(holm([float(r["p"]) for r in rows]))
+    assert grad["verdict"] == ("higher" if float(grad["p_holm"]) < 0.05 else "inconclusive")

@@ -181,7 +181,12 @@ def test_a_maze_scene_is_executed_and_its_executed_path_drawn(tmp_path, monkeypa
         saved["fig"] = fig
         return [Path(out) / f"{name}.pdf", Path(out) / f"{name}.png"]
 
-    monkeypatch.setattr(figures, "save_figure", keep)
+    from reports import io
+
+    def keep_with_dpi(fig, out, name, dpi=110):
+        return keep(fig, out, name)
+
+    monkeypatch.setattr(io, "save_figure", keep_with_dpi)  # every figure module saves through reports.io
     drawn = figures.scenes(tmp_path / "runs", tmp_path / "out")
     assert drawn.paths is not None, drawn.reason
     assert drawn.records[0]["executed"] and "executed rho" in saved["fig"].axes[0].get_title()

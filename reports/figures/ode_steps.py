@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from reports import views
+from reports import names, views
 from reports.figures.common import Drawn, _bounds, _env_panels, _scale_title, _skip, _step_ticks, _yerr, save
 from reports.paper import ODE_STEPS
 
@@ -27,8 +27,10 @@ def ode_steps(rows: list[dict], out: Path) -> Drawn:
         for r in recs:
             series.setdefault(r["series"], []).append(r)
         handles, shown = [], [r["ode_steps"] for r in recs]
-        for k, (name, points) in enumerate(series.items()):
-            color = f"C{k % 10}"
+        for name, points in series.items():
+            # the method's name and colour as everywhere, its steps being the x axis
+            row = {**points[0], "ode_steps": 100, "label": name}
+            color, name = names.color(row), names.display_name(row, steps=False)
             steps = np.array([p["ode_steps"] for p in points], dtype=float)
             for split, style, marker in (("val", "-", "o"), ("train", "--", "s")):
                 ys = np.array([p[split] if p[split] is not None else np.nan for p in points])
