@@ -119,6 +119,7 @@ def build(root: Path | None = None, out: Path | None = None, scenes_file: Path |
     endpoint, margins: :mod:`reports.analysis`) are read from ``analysis_file``, else from
     ``<root>/analysis.yaml`` where present."""
     root = Path(root) if root else default_root()
+    declared = analysis.load(analysis.find(root, analysis_file))  # a bad file fails before any work
     gathered = gather(root)
     out = Path(out) if out else root.resolve().parent / "report"
     if scenes_file and not Path(scenes_file).exists():
@@ -132,7 +133,6 @@ def build(root: Path | None = None, out: Path | None = None, scenes_file: Path |
     at = views.at_scale(rows, scale)
     pairs, ode_pairs, ood_pairs = paired.paired(at), paired.ode_steps(at), paired.ood(at)
     method_pairs, interactions = paired_methods.methods(at), paired_ood.interactions(at)
-    declared = analysis.load(analysis.find(root, analysis_file))
     analysis.apply({"encoders": pairs, "methods": method_pairs, "ode_steps": ode_pairs, "ood": ood_pairs,
                     "ood_interaction": interactions}, declared)
     for name, columns, records in (("paired.csv", paired.COLUMNS, pairs),
