@@ -299,7 +299,8 @@ def all_specs(rows: list[dict]) -> list[dict]:
         first = min(group, key=row_key)
         runs = {r["run_dir"] for r in group}
         beside = [r for r in solved.get(key, []) if r["run_dir"] in runs] or solved.get(key, [])
-        out.append({"env": key[0], "label": key[2], "split": key[3], "scale": key[1],
+        out.append({"env": key[0], "label": key[2], "split": key[3], "scale": key[1], "method": first["method"],
+                    "encoder": first.get("encoder") or "", "ode_steps": first.get("ode_steps"),
                     **_rates(group, all=("satisfaction", None)), **_rates(beside, solved=("satisfaction", None)),
                     "_key": (env_key(key[0]), row_key(first), key[3] != "val")})
     return sorted(out, key=lambda r: r.pop("_key"))

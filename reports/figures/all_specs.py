@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from reports import views
+from reports import names, views
 from reports.figures.common import Drawn, _bar_panel, _by_env, _finish_panels, _rate_bars, _skip
 
 
@@ -26,7 +26,7 @@ def all_specs(rows: list[dict], out: Path) -> Drawn:
         x = np.arange(len(recs))
         _rate_bars(ax, x - 0.2, recs, "solved", 0.38, "tab:blue", label="with a demonstration, its best start")
         _rate_bars(ax, x + 0.2, recs, "all", 0.38, "tab:orange", label="every specification, its own start")
-        names = [r["label"] + ("" if r["split"] == "val" else f" ({r['split']})") for r in recs]
-        ax.set_xticks(x, names, rotation=30, ha="right", fontsize=7)
+        shown = [names.display_name(r) + ("" if r["split"] == "val" else f" ({r['split']})") for r in recs]
+        ax.set_xticks(x, shown, rotation=30, ha="right", fontsize=7)
         _bar_panel(ax, env, "satisfaction (95% CI)")
     return _finish_panels(fig, axes, len(axes), rows, out, "all_specs", records)
