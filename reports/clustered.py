@@ -21,7 +21,8 @@ from reports.gather import eval_csv
 from reports.stats import pooled_rate_interval
 
 TRUE = {"true", "1", "1.0", "yes"}
-COLUMN = {"satisfaction": "satisfied", "satisfaction_predicted_states": "satisfied_predicted"}
+COLUMN = {"satisfaction": "satisfied", "satisfaction_predicted_states": "satisfied_predicted",
+          "satisfaction_paper": "satisfied_paper"}
 
 
 @lru_cache(maxsize=512)

@@ -6,7 +6,8 @@ its ``config.yaml`` and, for sweep cells, ``cell.json``. The table has one row p
 (results file, split, metric), columns :data:`COLUMNS`; metrics: ``satisfaction``,
 ``satisfaction_predicted_states``, ``seconds_median``, ``seconds_mean``,
 ``solver_iterations_median`` (Grad's and refinement's gradient steps, where taken), ``template_<name>``
-(per-template satisfaction) and ``nodes_mean`` (mean formula size of the split's specs, from
+(per-template satisfaction), ``satisfaction_paper`` (the reference code's scoring: best of K by
+its smooth robustness of the predicted states, where the results file has it) and ``nodes_mean`` (mean formula size of the split's specs, from
 the eval csv). Rate rows (``satisfaction``, ``satisfaction_predicted_states``, ``template_*``)
 also carry ``successes`` of ``trials`` and their 95% Wilson score interval ``ci_low`` ..
 ``ci_high`` (:func:`reports.stats.wilson`): trials are the split's ``n_specs`` (a template's:
@@ -46,12 +47,14 @@ from reports.stats import successes, wilson
 
 COLUMNS = ["sweep", "cell", "label", "run_dir", "results_file", "method", "encoder", "backbone", "env",
            "seed", "scale", "split", "n_specs", "samples", "ode_steps", "ood", "refine_steps", "metric", "value",
-           "successes", "trials", "ci_low", "ci_high", "checkpoint", "specs"]
-INTS = ("seed", "n_specs", "samples", "ode_steps", "ood", "refine_steps", "successes", "trials")
+           "successes", "trials", "ci_low", "ci_high", "checkpoint", "specs", "encoder_parameters",
+           "planner_parameters"]
+INTS = ("seed", "n_specs", "samples", "ode_steps", "ood", "refine_steps", "successes", "trials", "encoder_parameters",
+        "planner_parameters")
 FLOATS = ("value", "ci_low", "ci_high")
-RATES = ("satisfaction", "satisfaction_predicted_states")  # and template_<name>: satisfaction-type metrics
-BASE_METRICS = ("satisfaction", "satisfaction_predicted_states", "seconds_median", "seconds_mean",
-                "solver_iterations_median")  # the last: Grad's and refinement's gradient steps
+RATES = ("satisfaction", "satisfaction_predicted_states", "satisfaction_paper")  # and template_<name>: satisfaction-type metrics
+BASE_METRICS = ("satisfaction", "satisfaction_predicted_states", "satisfaction_paper", "seconds_median",
+                "seconds_mean", "solver_iterations_median")  # the last: Grad's and refinement's gradient steps
 SKIP_DIRS = {"wandb", "checkpoints", "logs"}
 RESULTS = re.compile(r"results(-.+)?\.json")
 # config keys that do not change what a run is (left out of its setup signature)
@@ -151,9 +154,18 @@ def read_record(results: Path) -> dict:
         "signature": _signature(config, method if classical else None, env),
         "cell_label": cell.get("label", ""), "cell_values": cell.get("values") or {},
         "metrics": metrics, "nodes": nodes, "templates": templates,
+        **_parameters(data.get("model")),
     }
     record["label"] = base_label(record)
     return record
+
+
+def _parameters(model) -> dict:
+    """``encoder_parameters`` and ``planner_parameters`` of a results file's ``model`` block
+    (written by evaluations that count them), None where absent or not a whole number."""
+    model = model if isinstance(model, dict) else {}
+    return {k: model[k] if isinstance(model.get(k), int) and not isinstance(model.get(k), bool) else None
+            for k in ("encoder_parameters", "planner_parameters")}
 
 
 def results_problem(data) -> str | None:

@@ -46,12 +46,19 @@ def markdown(headers: list[str], rows: list[list]) -> str:
 
 
 def main_table(records: list[dict]) -> str:
-    """env x label: val / train satisfaction, median seconds per spec, the paper's cell."""
+    """env x label: val / train satisfaction, median seconds per spec, the paper's cell; the
+    reference code's scoring (``satisfaction_paper``) and the encoder's parameter count where
+    some results file records them."""
+    scored = any(r.get("val_paper") is not None for r in records)
+    counted = any(r.get("encoder_parameters") is not None for r in records)
     return markdown(
         ["env", "method", "paper name", "val satisfaction [95% CI]", "val n", "train satisfaction [95% CI]",
-         "val sat. (predicted states)", "median s/spec (val)", "val results", "paper: val sat. / s (GPU)"],
+         "val sat. (predicted states)", *(["val sat. (paper's scoring)"] if scored else []),
+         *(["encoder parameters"] if counted else []), "median s/spec (val)", "val results",
+         "paper: val sat. / s (GPU)"],
         [[r["env"], r["label"], r["paper_method"] or "–", rate_text(r, "val"), n_text(r, "val"),
-          rate_text(r, "train"), rate_text(r, "val_predicted"), fmt(r["seconds_median"]), r["n_val"],
+          rate_text(r, "train"), rate_text(r, "val_predicted"), *([rate_text(r, "val_paper")] if scored else []),
+          *([fmt(r.get("encoder_parameters"), ",d")] if counted else []), fmt(r["seconds_median"]), r["n_val"],
           paper_text(r["paper"])] for r in records])
 
 
@@ -126,10 +133,13 @@ def missing_cells(records: list[dict]) -> list[str]:
 
 
 def encoders_table(records: list[dict]) -> str:
-    return markdown(["env", "backbone", "ODE steps", "encoder", "train satisfaction [95% CI]",
-                     "val satisfaction [95% CI]", "val n"],
-                    [[r["env"], r["backbone"], r["ode_steps"], r["series"], rate_text(r, "train"), rate_text(r, "val"),
-                      n_text(r, "val")] for r in records])
+    """Per encoder: train and val satisfaction, n, and its parameter count where recorded."""
+    counted = any(r.get("encoder_parameters") is not None for r in records)
+    return markdown(["env", "backbone", "ODE steps", "encoder", *(["parameters"] if counted else []),
+                     "train satisfaction [95% CI]", "val satisfaction [95% CI]", "val n"],
+                    [[r["env"], r["backbone"], r["ode_steps"], r["series"],
+                      *([fmt(r.get("encoder_parameters"), ",d")] if counted else []), rate_text(r, "train"),
+                      rate_text(r, "val"), n_text(r, "val")] for r in records])
 
 
 def _p(x) -> str:

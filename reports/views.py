@@ -188,6 +188,13 @@ def _rates(rows: list[dict], **names: tuple) -> dict:
     return out
 
 
+def _parameters(rows: list[dict]) -> int | None:
+    """The encoder's parameter count of a group's runs (results files that record it), None
+    where none does."""
+    counts = {r.get("encoder_parameters") for r in rows if r.get("encoder_parameters") is not None}
+    return max(counts) if counts else None
+
+
 def main(rows: list[dict]) -> list[dict]:
     """One record per (env, label): val/train satisfaction, val median seconds per spec, the
     number of val results files averaged, and the paper's (satisfaction, seconds) if it has the cell."""
@@ -202,7 +209,8 @@ def main(rows: list[dict]) -> list[dict]:
             "paper_column": paper_column(first) if paper_mismatch(first) else None,
             "paper": paper_cell(env, paper), "scale": first.get("scale") or "",
             **_rates(group, val=("satisfaction", "val"), train=("satisfaction", "train"),
-                     val_predicted=("satisfaction_predicted_states", "val")),
+                     val_predicted=("satisfaction_predicted_states", "val"), val_paper=("satisfaction_paper", "val")),
+            "encoder_parameters": _parameters(group),
             "seconds_median": _mean(group, "seconds_median", "val"),
             "seconds_iqr": seconds_quartiles([r for r in group if r["metric"] == "seconds_median" and r["split"] == "val"]),
             "n_val": len({(r["run_dir"], r["results_file"]) for r in group if r["split"] == "val"}),
@@ -229,6 +237,7 @@ def encoders(rows: list[dict]) -> list[dict]:
             first = min(part, key=row_key)
             out.append({"env": env, "backbone": backbone, "ode_steps": steps, "series": series,
                         "encoder": first["encoder"], "scale": first.get("scale") or "",
+                        "encoder_parameters": _parameters(part),
                         **_rates(part, train=("satisfaction", "train"), val=("satisfaction", "val")),
                         "_key": (env_key(env), _index(METHOD_ORDER, backbone), row_key(first))})
     return sorted(out, key=lambda r: r.pop("_key"))

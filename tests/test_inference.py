@@ -192,3 +192,25 @@ def test_the_same_model_under_two_labels_is_shown_once(tmp_path) -> None:
     rows = gather(tmp_path).rows
     assert views.duplicate_labels(rows) == {("linear", "study", "gcn+flow-mlp (10 steps)"): "gcn (10 steps)"}
     assert [r["label"] for r in views.main(rows)] == ["gcn (10 steps)"]
+
+
+def test_the_papers_scoring_and_the_encoders_parameter_count_are_shown_where_recorded(tmp_path) -> None:
+    root = tmp_path / "runs"
+    for name, count, paper in (("gcn", 1234, [1, 1, 0, 0]), ("gru", 56789, [1, 1, 1, 0])):
+        run(root, f"{name}-s0", name, 0, {"": (0, [1, 0, 1, 0])})
+        folder = root / f"{name}-s0"
+        body = json.loads((folder / "results.json").read_text())
+        body["metrics"]["val"]["satisfaction_paper"] = float(np.mean(paper))
+        body["model"] = {"encoder_parameters": count, "planner_parameters": count + 10}
+        (folder / "results.json").write_text(json.dumps(body))
+    rows = gather(root).rows
+    (gru,) = [r for r in rows if r["encoder"] == "gru" and r["metric"] == "satisfaction_paper"]
+    assert (gru["value"], gru["successes"], gru["trials"], gru["encoder_parameters"]) == (0.75, 3, 4, 56789)
+    built = build(root, tmp_path / "out", scenes=False)
+    text = built.report.read_text()
+    assert "val sat. (paper's scoring)" in text and "| encoder parameters |" in text and "56,789" in text
+    encoders = text.split("## Encoders")[1].split("## Encoders, paired")[0]
+    assert "| parameters |" in encoders and "1,234" in encoders
+    plain = tmp_path / "plain"  # results without them: no such columns
+    run(plain, "gcn-s0", "gcn", 0, {"": (0, [1, 0, 1, 0])})
+    assert "paper's scoring" not in build(plain, tmp_path / "out2", scenes=False).report.read_text()
