@@ -1,12 +1,15 @@
 """Markdown tables of the figures' records (see :mod:`reports.views`), ours beside the paper's.
-Rates are printed with their 95% Wilson interval, ``0.600 [0.39, 0.78]``, where the counts
-are known."""
+Rates are printed with their 95% interval, ``0.600 [0.39, 0.78]`` (Wilson for a single run, the
+cluster bootstrap over specifications for pooled repeats), where the counts are known; n as
+specifications x repeats where repeats are pooled."""
 
 from __future__ import annotations
 
 from pathlib import PurePath
 
 from reports.paper import ENVS, HEADLINE, METHODS
+
+FAST = "Fast (TeLoGraF, 10 steps)"  # the paper's column name, and what it is
 from reports.views import TEMPLATES
 
 
@@ -20,7 +23,15 @@ def rate_text(r: dict, name: str, n: bool = False) -> str:
     if value is None:
         return "–"
     text = f"{value:.3f}" + (f" [{ci[0]:.2f}, {ci[1]:.2f}]" if ci else "")
-    return text + (f", n={trials}" if n and trials else "")
+    return text + (f", n={n_text(r, name)}" if n and trials else "")
+
+
+def n_text(r: dict, name: str) -> str:
+    """A rate's n: ``256`` for a single run, ``256 x 2`` (specifications x repeats) pooled."""
+    shape, trials = r.get(f"{name}_shape"), r.get(f"{name}_n")
+    if shape and shape[1] > 1:
+        return f"{shape[0]} x {shape[1]}"
+    return "–" if not trials else str(trials)
 
 
 def paper_text(cell: tuple[float, float] | None) -> str:
@@ -35,12 +46,19 @@ def markdown(headers: list[str], rows: list[list]) -> str:
 
 
 def main_table(records: list[dict]) -> str:
-    """env x label: val / train satisfaction, median seconds per spec, the paper's cell."""
+    """env x label: val / train satisfaction, median seconds per spec, the paper's cell; the
+    reference code's scoring (``satisfaction_paper``) and the encoder's parameter count where
+    some results file records them."""
+    scored = any(r.get("val_paper") is not None for r in records)
+    counted = any(r.get("encoder_parameters") is not None for r in records)
     return markdown(
         ["env", "method", "paper name", "val satisfaction [95% CI]", "val n", "train satisfaction [95% CI]",
-         "val sat. (predicted states)", "median s/spec (val)", "val results", "paper: val sat. / s (GPU)"],
-        [[r["env"], r["label"], r["paper_method"] or "–", rate_text(r, "val"), r.get("val_n") or "–",
-          rate_text(r, "train"), rate_text(r, "val_predicted"), fmt(r["seconds_median"]), r["n_val"],
+         "val sat. (predicted states)", *(["val sat. (paper's scoring)"] if scored else []),
+         *(["encoder parameters"] if counted else []), "median s/spec (val)", "val results",
+         "paper: val sat. / s (GPU)"],
+        [[r["env"], r["label"], r["paper_method"] or "–", rate_text(r, "val"), n_text(r, "val"),
+          rate_text(r, "train"), rate_text(r, "val_predicted"), *([rate_text(r, "val_paper")] if scored else []),
+          *([fmt(r.get("encoder_parameters"), ",d")] if counted else []), fmt(r["seconds_median"]), r["n_val"],
           paper_text(r["paper"])] for r in records])
 
 
@@ -65,7 +83,7 @@ def _ours(r: dict, bold: bool = False) -> str:
     """``0.61 / 0.79 s [0.56, 0.65] n=512``, the rate and time in bold with ``bold``."""
     ci, n, value = r.get("val_ci"), r.get("val_n"), f"{r['val']:.2f} / {fmt(r['seconds_median'], '.2g')} s"
     return "".join([f"**{value}**" if bold else value, f" [{ci[0]:.2f}, {ci[1]:.2f}]" if ci else "",
-                    f" n={n}" if n else ""])
+                    f" n={n_text(r, 'val')}" if n else ""])
 
 
 def paper_matrix(records: list[dict]) -> str:
@@ -74,11 +92,13 @@ def paper_matrix(records: list[dict]) -> str:
     network (only where no run on the paper's fills the cell) also by their method and label;
     all carry their interval and n."""
     ours, variants = best_per_cell(records), best_per_cell(records, "paper_variant")
+    unlike = best_per_cell(records, "paper_column")  # runs not sampled as the paper samples
     rows = []
     for env in ENVS.values():
         row = [env]
         for m in METHODS:
             mine, variant, paper = ours.get((env, m)), variants.get((env, m)), HEADLINE.get((env, m))
+            other = unlike.get((env, m))
             if mine and comparable(mine):
                 row.append(f"{_ours(mine, bold=True)} (paper {paper_text(paper)})")
             elif mine:
@@ -86,26 +106,40 @@ def paper_matrix(records: list[dict]) -> str:
             elif variant:
                 row.append(f"{_ours(variant)}: {variant['label']}, `{variant['method']}` at scale={variant['scale']} "
                            f"(paper {paper_text(paper)})")
+            elif other and paper:
+                row.append(f"not evaluated as the paper does ({other['paper_mismatch']}; ours {_ours(other)}: "
+                           f"{other['label']}) (paper {paper_text(paper)})")
             else:
                 row.append(f"not run (paper {paper_text(paper)})" if paper else "–")
         rows.append(row)
-    return markdown(["env", *METHODS], rows)
+    return markdown(["env", *(FAST if m == "Fast" else m for m in METHODS)], rows)
 
 
 def missing_cells(records: list[dict]) -> list[str]:
     """The paper's (env, method) cells we have no val result for, as ``"Panda: CTG (paper ...)"``;
     ``; only on another network`` where runs on another network stand for it."""
     ours, variants = best_per_cell(records), best_per_cell(records, "paper_variant")
-    return [f"{env}: {m} (paper {paper_text(HEADLINE[env, m])}"
-            + (f"; only on another network: {variants[env, m]['method']})" if (env, m) in variants else ")")
+    unlike = best_per_cell(records, "paper_column")
+
+    def why(env: str, m: str) -> str:
+        if (env, m) in variants:
+            return f"; only on another network: {variants[env, m]['method']})"
+        if (env, m) in unlike:
+            return f"; not evaluated as the paper does: {unlike[env, m]['paper_mismatch']})"
+        return ")"
+
+    return [f"{env}: {m} (paper {paper_text(HEADLINE[env, m])}" + why(env, m)
             for env in ENVS.values() for m in METHODS if (env, m) in HEADLINE and (env, m) not in ours]
 
 
 def encoders_table(records: list[dict]) -> str:
-    return markdown(["env", "backbone", "ODE steps", "encoder", "train satisfaction [95% CI]",
-                     "val satisfaction [95% CI]", "val n"],
-                    [[r["env"], r["backbone"], r["ode_steps"], r["series"], rate_text(r, "train"), rate_text(r, "val"),
-                      r.get("val_n") or "–"] for r in records])
+    """Per encoder: train and val satisfaction, n, and its parameter count where recorded."""
+    counted = any(r.get("encoder_parameters") is not None for r in records)
+    return markdown(["env", "backbone", "ODE steps", "encoder", *(["parameters"] if counted else []),
+                     "train satisfaction [95% CI]", "val satisfaction [95% CI]", "val n"],
+                    [[r["env"], r["backbone"], r["ode_steps"], r["series"],
+                      *([fmt(r.get("encoder_parameters"), ",d")] if counted else []), rate_text(r, "train"),
+                      rate_text(r, "val"), n_text(r, "val")] for r in records])
 
 
 def _p(x) -> str:
@@ -118,48 +152,81 @@ def _diff(r: dict) -> str:
 
 
 def _paired_rate(r: dict) -> str:
+    if r.get("rate_low") is None:
+        return f"{r['rate']:.3f}"
     return f"{r['rate']:.3f} [{r['rate_low']:.2f}, {r['rate_high']:.2f}]"
+
+
+INFERENCE_HEADERS = ["p (test)", "family", "p Holm", "TOST p Holm", "verdict"]
+
+
+def _n(r: dict) -> str:
+    """``n pairs`` as specifications x seeds: ``256 x 2``."""
+    seeds = r.get("seeds") or 1
+    specs = r.get("specs")
+    return f"{specs} x {seeds}" if specs and specs * seeds == r["n_pairs"] else str(r["n_pairs"])
+
+
+def _inference(r: dict) -> list[str]:
+    """The test's p (and which: McNemar for one seed, a t test over specifications for several),
+    the family, the Holm-adjusted p, the TOST's, the verdict (**bold**: the primary endpoint)."""
+    test = {"mcnemar": "McNemar", "cluster-t": "cluster t"}.get(r.get("test"), r.get("test") or "")
+    verdict = r.get("verdict") or "–"
+    return [f"{_p(r.get('p'))} ({test})" if test else _p(r.get("p")), r.get("family") or "–", _p(r.get("p_holm")),
+            _p(r.get("p_tost_holm")), f"**{verdict} (primary)**" if r.get("primary") else verdict]
 
 
 def paired_table(records: list[dict]) -> str:
     """The paired encoder comparison (:mod:`reports.paired`), one row per encoder and setting."""
-    return markdown(["scale", "env", "method", "split", "ODE steps", "OOD k", "encoder", "vs", "seeds", "n pairs",
-                     "rate [95% CI]", "reference rate", "diff vs reference [95% CI]",
-                     "discordant (reference only / encoder only)", "McNemar p"],
+    return markdown(["scale", "env", "method", "split", "ODE steps", "OOD k", "encoder", "vs",
+                     "n (specs x seeds)", "rate [95% CI]", "reference rate", "diff vs reference [95% CI]",
+                     "discordant (reference only / encoder only)", *INFERENCE_HEADERS],
                     [[r["scale"] or "–", r["env"], r["method"], r["split"], fmt(r["ode_steps"], "d"), r["ood"],
-                      r["label"], r["reference_label"], r["seeds"], r["n_pairs"], _paired_rate(r),
+                      r["label"], r["reference_label"], _n(r), _paired_rate(r),
                       fmt(r["reference_rate"]), _diff(r), f"{r['only_reference']} / {r['only_encoder']}",
-                      _p(r["p_mcnemar"])] for r in records])
+                      *_inference(r)] for r in records])
 
 
 def methods_paired_table(records: list[dict]) -> str:
     """Every method of an env against gcn + flow (:mod:`reports.paired_methods`)."""
-    return markdown(["scale", "env", "split", "method", "ODE steps", "vs", "seeds", "n pairs", "rate [95% CI]",
-                     "gcn + flow rate", "diff [95% CI]", "discordant (gcn + flow only / method only)", "McNemar p"],
+    return markdown(["scale", "env", "split", "method", "ODE steps", "vs", "n (specs x seeds)", "rate [95% CI]",
+                     "gcn + flow rate", "diff [95% CI]", "discordant (gcn + flow only / method only)",
+                     *INFERENCE_HEADERS],
                     [[r["scale"] or "–", r["env"], r["split"], r["label"], fmt(r["ode_steps"], "d"),
-                      r["reference_label"], r["seeds"], r["n_pairs"], _paired_rate(r), fmt(r["reference_rate"]),
-                      _diff(r), f"{r['only_reference']} / {r['only_method']}", _p(r["p_mcnemar"])]
+                      r["reference_label"], _n(r), _paired_rate(r), fmt(r["reference_rate"]),
+                      _diff(r), f"{r['only_reference']} / {r['only_method']}", *_inference(r)]
                      for r in records])
 
 
 def ode_paired_table(records: list[dict]) -> str:
     """Each ODE step count against its series' most (:func:`reports.paired.ode_steps`)."""
-    return markdown(["scale", "env", "method", "split", "ODE steps", "vs", "seeds", "n pairs", "rate [95% CI]",
+    return markdown(["scale", "env", "method", "split", "ODE steps", "vs", "n (specs x seeds)", "rate [95% CI]",
                      "rate at the most steps", "diff [95% CI]", "discordant (most steps only / these only)",
-                     "McNemar p"],
+                     *INFERENCE_HEADERS],
                     [[r["scale"] or "–", r["env"], r["label"], r["split"], r["ode_steps"], r["reference_steps"],
-                      r["seeds"], r["n_pairs"], _paired_rate(r), fmt(r["reference_rate"]), _diff(r),
-                      f"{r['only_reference']} / {r['only_steps']}", _p(r["p_mcnemar"])] for r in records])
+                      _n(r), _paired_rate(r), fmt(r["reference_rate"]), _diff(r),
+                      f"{r['only_reference']} / {r['only_steps']}", *_inference(r)] for r in records])
 
 
 def ood_paired_table(records: list[dict]) -> str:
     """Each OOD k against its series' k = 0 (:func:`reports.paired.ood`)."""
-    return markdown(["scale", "env", "method", "split", "ODE steps", "OOD k", "vs k", "seeds", "n pairs",
+    return markdown(["scale", "env", "method", "split", "ODE steps", "OOD k", "vs k", "n (specs x seeds)",
                      "rate [95% CI]", "rate at k = 0", "diff [95% CI]", "discordant (k = 0 only / k only)",
-                     "McNemar p"],
+                     *INFERENCE_HEADERS],
                     [[r["scale"] or "–", r["env"], r["label"], r["split"], fmt(r["ode_steps"], "d"), r["ood"],
-                      r["reference_ood"], r["seeds"], r["n_pairs"], _paired_rate(r), fmt(r["reference_rate"]),
-                      _diff(r), f"{r['only_reference']} / {r['only_ood']}", _p(r["p_mcnemar"])] for r in records])
+                      r["reference_ood"], _n(r), _paired_rate(r), fmt(r["reference_rate"]),
+                      _diff(r), f"{r['only_reference']} / {r['only_ood']}", *_inference(r)] for r in records])
+
+
+def ood_interaction_table(records: list[dict]) -> str:
+    """Each encoder's OOD change against the reference encoder's (:mod:`reports.paired_ood`)."""
+    return markdown(["scale", "env", "split", "ODE steps", "OOD k", "encoder", "vs", "contrast", "n (specs x seeds)",
+                     "seeds' formulas alike", "encoder's change", "reference's change", "diff [95% CI]",
+                     *INFERENCE_HEADERS],
+                    [[r["scale"] or "–", r["env"], r["split"], fmt(r["ode_steps"], "d"), r["ood"], r["label"],
+                      r["reference_label"], r["contrast"], _n(r), r.get("seeds_same_formulas") or "–",
+                      f"{r['change']:+.3f}", f"{r['reference_change']:+.3f}", _diff(r), *_inference(r)]
+                     for r in records])
 
 
 def templates_table(records: list[dict]) -> str:
@@ -177,13 +244,13 @@ def ode_table(records: list[dict]) -> str:
 def ood_table(records: list[dict]) -> str:
     return markdown(["env", "method", "OOD k", "mean nodes per spec", "val satisfaction [95% CI]", "val n"],
                     [[r["env"], r["label"], r["ood"], fmt(r["nodes_mean"], ".1f"), rate_text(r, "val"),
-                      r.get("val_n") or "–"] for r in records])
+                      n_text(r, "val")] for r in records])
 
 
 def all_specs_table(records: list[dict]) -> str:
     return markdown(["env", "method", "split", "all specifications [95% CI]", "n", "with a demonstration [95% CI]", "n"],
-                    [[r["env"], r["label"], r["split"], rate_text(r, "all"), r.get("all_n") or "–",
-                      rate_text(r, "solved"), r.get("solved_n") or "–"] for r in records])
+                    [[r["env"], r["label"], r["split"], rate_text(r, "all"), n_text(r, "all"),
+                      rate_text(r, "solved"), n_text(r, "solved")] for r in records])
 
 
 def scenes_table(records: list[dict]) -> str:

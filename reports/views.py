@@ -6,11 +6,14 @@ settings contributes only its evaluation with the most samples (``fit``'s closin
 a fuller ``ablate eval``, say). The headline views (main comparison, templates) use OOD-free
 results at 10 and 100 ODE steps (all steps of a run evaluated at neither).
 
-A rate ``x`` (``val``, ``train``, a template's name, ...) comes with ``x_ci``, its 95% Wilson
-interval, and ``x_n``, the trials it is over: repeats are pooled as independent trials
-(satisfied specifications over specifications evaluated, summed over the repeats: their mean
-when they evaluate equally many); where a repeat's counts are not known the rate is the mean of
-the repeats and ``x_ci`` / ``x_n`` are ``None``.
+A rate ``x`` (``val``, ``train``, a template's name, ...) comes with ``x_ci``, its 95%
+interval, ``x_n``, the evaluations it is over, and ``x_shape``, (specifications, repeats).
+Repeats are pooled (satisfied specifications over specifications evaluated, summed over the
+repeats: their mean when they evaluate equally many), but not as independent trials: a single
+run's interval is Wilson's, a pooled rate's the cluster bootstrap over specifications, each
+with all its repeats (:mod:`reports.clustered`; ``None`` where an eval csv is missing). Where a
+repeat's counts are not known the rate is the mean of the repeats and ``x_ci`` / ``x_n`` are
+``None``.
 
 Scales (``scale=cpu``, ``scale=paper``, ...) are never pooled: every view groups by scale too,
 and :func:`at_scale` keeps the rows of one scale plus those without one (classical methods
@@ -21,8 +24,11 @@ from __future__ import annotations
 
 import re
 import statistics
+from pathlib import Path
 
-from reports.paper import ODE_STEPS, paper_cell, paper_method, paper_variant
+from reports.paper import ODE_STEPS, paper_cell, paper_column, paper_method, paper_mismatch, paper_variant
+from reports.clustered import pooled_interval, seconds_quartiles
+from reports.gather import _read_yaml, _signature
 from reports.stats import wilson
 
 ENV_ORDER = ["linear", "dubins", "pointmaze", "antmaze", "panda"]
@@ -92,9 +98,48 @@ def most_samples(rows: list[dict]) -> list[dict]:
     return [r for r in rows if (r.get("samples") or 0) == most[key(r)]]
 
 
+_IDENTITY: dict[str, tuple] = {}
+
+
+def _identity(run_dir: str) -> tuple:
+    """What a trained run is: its training settings (config.yaml less paths, loggers and the
+    evaluation: :func:`reports.gather._signature`), its seed and its data seed. Two folders of
+    one identity trained the same model (a sweep cell repeated in another sweep)."""
+    if run_dir not in _IDENTITY:
+        config = _read_yaml(Path(run_dir) / "config.yaml")
+        env = (config.get("env") or {}).get("name", "")
+        _IDENTITY[run_dir] = (_signature(config, None, env), config.get("seed"), (config.get("data") or {}).get("seed"))
+    return _IDENTITY[run_dir]
+
+
+def duplicate_labels(rows: list[dict]) -> dict[tuple, str]:
+    """(env, scale, label) -> the label shown instead, for the trained labels whose every
+    evaluation (run identity, ODE steps, samples) is one of another label's in the same env and
+    scale: the same model shown twice under two names. Labels with more evaluations are kept
+    first (ties: by name)."""
+    evals: dict[tuple, set] = {}
+    for r in rows:
+        if learned(r) and r.get("run_dir"):
+            key = (r["env"], _scale(r), r["label"])
+            evals.setdefault(key, set()).add((_identity(r["run_dir"]), r.get("ode_steps"), r.get("samples")))
+    kept: dict[tuple, list[tuple[str, set]]] = {}
+    out = {}
+    for key in sorted(evals, key=lambda k: (-len(evals[k]), k)):
+        group = kept.setdefault(key[:2], [])
+        shown = set().union(*(e for _, e in group)) if group else set()
+        if evals[key] <= shown:
+            out[key] = next(label for label, e in group if evals[key] & e)
+        else:
+            group.append((key[2], evals[key]))
+    return out
+
+
 def headline(rows: list[dict]) -> list[dict]:
-    """OOD-free rows; trained runs only at 10 or 100 ODE steps unless they have neither."""
+    """OOD-free rows; trained runs only at 10 or 100 ODE steps unless they have neither; a label
+    that repeats another's runs (:func:`duplicate_labels`) left out."""
     rows = [r for r in most_samples(rows) if not r.get("ood")]
+    repeats = duplicate_labels(rows)
+    rows = [r for r in rows if (r["env"], _scale(r), r["label"]) not in repeats]
     standard = {r["run_dir"] for r in rows if r.get("ode_steps") in HEADLINE_STEPS}
     return [r for r in rows if not learned(r) or r.get("ode_steps") in HEADLINE_STEPS
             or r["run_dir"] not in standard]
@@ -113,22 +158,41 @@ def _mean(rows: list[dict], metric: str, split: str | None = None) -> float | No
 
 
 def rate(rows: list[dict], metric: str, split: str | None = None) -> tuple[float | None, tuple | None, int | None]:
-    """(rate, 95% Wilson interval, trials) of a rate metric over repeats (see the module docstring)."""
+    """(rate, 95% interval, trials) of a rate metric over repeats (see the module docstring)."""
+    value, ci, n, _ = rate_and_shape(rows, metric, split)
+    return value, ci, n
+
+
+def rate_and_shape(rows: list[dict], metric: str, split: str | None = None) -> tuple:
+    """(rate, 95% interval, trials, (specifications, repeats) or None): one repeat's interval
+    is Wilson's, several repeats' the cluster bootstrap over specifications
+    (:func:`reports.clustered.pooled_interval`; None where an eval csv is missing)."""
     part = [r for r in rows if r["metric"] == metric and (split is None or r["split"] == split)]
     if not part:
-        return None, None, None
+        return None, None, None, None
     if all(r.get("successes") is not None and r.get("trials") for r in part):
         k, n = sum(r["successes"] for r in part), sum(r["trials"] for r in part)
-        return k / n, wilson(k, n), n
-    return statistics.fmean(r["value"] for r in part), None, None
+        if len(part) == 1:
+            return k / n, wilson(k, n), n, (n, 1)
+        ci, specs, repeats = pooled_interval(part)
+        return k / n, ci, n, ((specs, repeats) if specs else None)
+    return statistics.fmean(r["value"] for r in part), None, None, None
 
 
 def _rates(rows: list[dict], **names: tuple) -> dict:
-    """``name=(metric, split)`` -> ``{name: rate, name_ci: interval, name_n: trials}``."""
+    """``name=(metric, split)`` -> ``{name: rate, name_ci: interval, name_n: trials, name_shape:
+    (specifications, repeats)}``."""
     out = {}
     for name, (metric, split) in names.items():
-        out[name], out[f"{name}_ci"], out[f"{name}_n"] = rate(rows, metric, split)
+        out[name], out[f"{name}_ci"], out[f"{name}_n"], out[f"{name}_shape"] = rate_and_shape(rows, metric, split)
     return out
+
+
+def _parameters(rows: list[dict]) -> int | None:
+    """The encoder's parameter count of a group's runs (results files that record it), None
+    where none does."""
+    counts = {r.get("encoder_parameters") for r in rows if r.get("encoder_parameters") is not None}
+    return max(counts) if counts else None
 
 
 def main(rows: list[dict]) -> list[dict]:
@@ -141,11 +205,14 @@ def main(rows: list[dict]) -> list[dict]:
         out.append({
             "env": env, "label": label, "method": first["method"], "encoder": first["encoder"],
             "ode_steps": first["ode_steps"], "refine_steps": first["refine_steps"], "paper_method": paper,
-            "paper_variant": paper_variant(first),
+            "paper_variant": paper_variant(first), "paper_mismatch": paper_mismatch(first),
+            "paper_column": paper_column(first) if paper_mismatch(first) else None,
             "paper": paper_cell(env, paper), "scale": first.get("scale") or "",
             **_rates(group, val=("satisfaction", "val"), train=("satisfaction", "train"),
-                     val_predicted=("satisfaction_predicted_states", "val")),
+                     val_predicted=("satisfaction_predicted_states", "val"), val_paper=("satisfaction_paper", "val")),
+            "encoder_parameters": _parameters(group),
             "seconds_median": _mean(group, "seconds_median", "val"),
+            "seconds_iqr": seconds_quartiles([r for r in group if r["metric"] == "seconds_median" and r["split"] == "val"]),
             "n_val": len({(r["run_dir"], r["results_file"]) for r in group if r["split"] == "val"}),
             "_key": (env_key(env), row_key(first)),
         })
@@ -154,10 +221,13 @@ def main(rows: list[dict]) -> list[dict]:
 
 def encoders(rows: list[dict]) -> list[dict]:
     """Train and val satisfaction per encoder (series: label less its steps), trained runs
-    without OOD or refinement, grouped by (env, backbone); each group at the ODE steps most
+    without OOD or refinement (a label repeating another's runs left out, :func:`duplicate_labels`),
+    grouped by (env, backbone); each group at the ODE steps most
     of its encoders were evaluated with."""
     rows = [r for r in most_samples(rows) if learned(r) and not r.get("ood") and not r.get("refine_steps")
             and r["metric"] == "satisfaction"]
+    repeats = duplicate_labels(rows)
+    rows = [r for r in rows if (r["env"], _scale(r), r["label"]) not in repeats]
     out = []
     for (env, backbone, _), group in _groups(rows, lambda r: (r["env"], r["backbone"], _scale(r))).items():
         by_steps = _groups(group, lambda r: (r["ode_steps"],))
@@ -167,6 +237,7 @@ def encoders(rows: list[dict]) -> list[dict]:
             first = min(part, key=row_key)
             out.append({"env": env, "backbone": backbone, "ode_steps": steps, "series": series,
                         "encoder": first["encoder"], "scale": first.get("scale") or "",
+                        "encoder_parameters": _parameters(part),
                         **_rates(part, train=("satisfaction", "train"), val=("satisfaction", "val")),
                         "_key": (env_key(env), _index(METHOD_ORDER, backbone), row_key(first))})
     return sorted(out, key=lambda r: r.pop("_key"))
@@ -177,8 +248,11 @@ def templates(rows: list[dict]) -> list[dict]:
     rows = [r for r in headline(rows) if r["split"] == "val" and r["metric"].startswith("template_")]
     out = []
     for (env, _, label), group in _groups(rows, lambda r: (r["env"], _scale(r), r["label"])).items():
-        out.append({"env": env, "label": label, **_rates(group, **{t: (f"template_{t}", None) for t in TEMPLATES}),
-                    "_key": (env_key(env), row_key(min(group, key=row_key)))})
+        first = min(group, key=row_key)
+        out.append({"env": env, "label": label, "method": first["method"], "encoder": first.get("encoder") or "",
+                    "ode_steps": first.get("ode_steps"), "refine_steps": first.get("refine_steps"),
+                    **_rates(group, **{t: (f"template_{t}", None) for t in TEMPLATES}),
+                    "_key": (env_key(env), row_key(first))})
     return sorted(out, key=lambda r: r.pop("_key"))
 
 
@@ -197,7 +271,8 @@ def ode_steps(rows: list[dict]) -> list[dict]:
             paper = None
             if env == ODE_STEPS["env"] and paper_method({**first, "ode_steps": 100}) == ODE_STEPS["method"]:
                 paper = ODE_STEPS["points"].get(steps)
-            out.append({"env": env, "series": series, "ode_steps": steps, "paper": paper,
+            out.append({"env": env, "series": series, "ode_steps": steps, "paper": paper, "method": first["method"],
+                        "encoder": first.get("encoder") or "",
                         **_rates(part, train=("satisfaction", "train"), val=("satisfaction", "val")),
                         "_key": (env_key(env), row_key(first)[:2], series, steps)})
     return sorted(out, key=lambda r: r.pop("_key"))
@@ -233,7 +308,8 @@ def all_specs(rows: list[dict]) -> list[dict]:
         first = min(group, key=row_key)
         runs = {r["run_dir"] for r in group}
         beside = [r for r in solved.get(key, []) if r["run_dir"] in runs] or solved.get(key, [])
-        out.append({"env": key[0], "label": key[2], "split": key[3], "scale": key[1],
+        out.append({"env": key[0], "label": key[2], "split": key[3], "scale": key[1], "method": first["method"],
+                    "encoder": first.get("encoder") or "", "ode_steps": first.get("ode_steps"),
                     **_rates(group, all=("satisfaction", None)), **_rates(beside, solved=("satisfaction", None)),
                     "_key": (env_key(key[0]), row_key(first), key[3] != "val")})
     return sorted(out, key=lambda r: r.pop("_key"))

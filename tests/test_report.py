@@ -26,7 +26,7 @@ matplotlib.use("Agg")
 NODES = [10, 12, 14, 16]  # nodes of the specs of every synthetic split (cycled), before OOD copies
 TEMPLATE_NAMES = ["single", "multi", "sequential", "partial"]  # spec i has template i % 4
 N_SPECS = 20  # specs per synthetic split: rates are multiples of 1/20, templates' of 1/5
-FIGURES = ["main_comparison", "encoders", "templates", "ode_steps", "ood", "scenes"]
+FIGURES = ["main_comparison", "encoders", "templates_bars", "ode_steps", "ood", "scenes"]
 
 
 def spec_rows(split: str, sat: float, seconds: float, ood: int = 0) -> list[dict]:
@@ -163,6 +163,16 @@ def reported(synthetic, tmp_path_factory):
     return out, stdout.getvalue(), code
 
 
+def pooled_by_hand(satisfied: list[int]) -> tuple[float, float]:
+    """The cluster bootstrap interval of seeds satisfying the first k of the N_SPECS specifications."""
+    import numpy as np
+
+    from reports.stats import cluster_bootstrap
+
+    m = np.array([[float(i < k) for k in satisfied] for i in range(N_SPECS)])
+    return cluster_bootstrap(m)[1:]
+
+
 def find(rows, **where) -> list[dict]:
     return [r for r in rows if all(r[k] == v for k, v in where.items())]
 
@@ -280,7 +290,11 @@ def test_report_puts_paper_numbers_beside_ours_and_names_missing_cells(reported)
     assert "**0.90 / 0.2 s** [0.70, 0.97] n=20 (paper 0.95 / 4.9 s)" in matrix  # classical: no scale, bold
     # trained runs here are at scale=cpu: beside the paper's numbers, but not in bold and named so
     assert "0.50 / 5 s [0.30, 0.70] n=20 at scale=cpu (paper 0.49 / 1.4 s)" in matrix
-    assert "0.55 / 0.5 s [0.40, 0.69] n=40 at scale=cpu (paper 0.51 / 0.15 s)" in matrix  # two seeds pooled
+    # two seeds pooled (12 and 10 of the same 20 specifications, nested): n is 20 specifications x
+    # 2 seeds, the interval a bootstrap over the 20 specifications with both their seeds
+    low, high = pooled_by_hand([12, 10])
+    assert f"0.55 / 0.5 s [{low:.2f}, {high:.2f}] n=20 x 2 at scale=cpu (paper 0.51 / 0.15 s)" in matrix
+    assert "[0.40, 0.69]" not in matrix  # Wilson's, as if the 40 evaluations were independent: narrower
     assert "**0.50 / 5" not in matrix and "**0.55" not in matrix
     missing = text.split("## Not yet run")[1]
     assert "- Panda: CTG (paper 0.45 / 5 s)" in missing and "- Dubins: LTLDoG" in missing
@@ -389,7 +403,8 @@ OLD_COLUMNS = ["sweep", "cell", "label", "run_dir", "results_file", "method", "e
 
 def test_rate_rows_carry_their_counts_and_wilson_interval(synthetic) -> None:
     assert COLUMNS[:len(OLD_COLUMNS)] == OLD_COLUMNS  # the old columns first, in their order
-    assert COLUMNS[len(OLD_COLUMNS):] == ["successes", "trials", "ci_low", "ci_high", "checkpoint", "specs"]
+    assert COLUMNS[len(OLD_COLUMNS):] == ["successes", "trials", "ci_low", "ci_high", "checkpoint", "specs",
+                                          "encoder_parameters", "planner_parameters"]
     rows = gather(synthetic).rows
     (grad,) = find(rows, env="linear", method="grad", split="val", metric="satisfaction", specs="solved")
     assert (grad["successes"], grad["trials"]) == (18, 20)
@@ -431,9 +446,15 @@ def test_paired_encoder_comparison_in_report_and_paired_csv(reported) -> None:
     assert {(r["split"], r["ood"]) for r in rows} == {("val", "0"), ("val", "1"), ("val", "3"), ("train", "0")}
     text = (out / "report.md").read_text()
     section = text.split("## Encoders, paired")[1].split("\n## ")[0]
-    assert "| encoder | vs | seeds | n pairs | rate [95% CI] | reference rate | diff vs reference [95% CI] |" in section
-    line = (f"| cpu | linear | flow | val | 10 | 0 | gru+flow | gcn+flow | 1 | 20 | 0.300 [0.15, 0.52] | 0.600 | "
-            f"-0.300 [{float(val['diff_low']):+.2f}, {float(val['diff_high']):+.2f}] | 6 / 0 | 0.031 |")
+    # one seed: McNemar is the test; the undeclared family is the table's 4 rows, 3 of them at
+    # p = 2 / 2**6 (val k = 0, 1, 3) and train at 0.5: Holm gives 4 * 2 / 2**6 to the smallest
+    assert (val["test"], val["p"], val["family"]) == ("mcnemar", val["p_mcnemar"], "encoders (undeclared)")
+    assert float(val["p_holm"]) == pytest.approx(4 * binomial_two_sided(6, 0))
+    assert val["verdict"] == "inconclusive"  # not below 0.05 after Holm; 20 specs show no equivalence
+    assert "| encoder | vs | n (specs x seeds) | rate [95% CI] | reference rate | diff vs reference [95% CI] |" in section
+    line = (f"| cpu | linear | flow | val | 10 | 0 | gru+flow | gcn+flow | 20 x 1 | 0.300 [0.15, 0.52] | 0.600 | "
+            f"-0.300 [{float(val['diff_low']):+.2f}, {float(val['diff_high']):+.2f}] | 6 / 0 | 0.031 (McNemar) | "
+            "encoders (undeclared) | 0.125 | 1.000 | inconclusive |")
     assert line in section
 
 
@@ -454,8 +475,9 @@ def test_ode_steps_are_paired_against_the_most_steps_of_the_same_run(reported) -
     assert {k[2] for k in rows if k[:2] == ("linear", "val")} == {"1", "2", "5", "10", "25", "50"}
     section = (out / "report.md").read_text().split("## ODE steps")[1].split("\n## ")[0]
     assert "### Paired against the most steps" in section
-    assert (f"| cpu | linear | gcn+flow | val | 1 | 100 | 1 | 20 | 0.300 [0.15, 0.52] | 0.500 | -0.200 "
-            f"[{float(one['diff_low']):+.2f}, {float(one['diff_high']):+.2f}] | 4 / 0 | 0.125 |") in section
+    assert (f"| cpu | linear | gcn+flow | val | 1 | 100 | 20 x 1 | 0.300 [0.15, 0.52] | 0.500 | -0.200 "
+            f"[{float(one['diff_low']):+.2f}, {float(one['diff_high']):+.2f}] | 4 / 0 | 0.125 (McNemar) | "
+            f"ode_steps (undeclared) | {float(one['p_holm']):.3f} |") in section
 
 
 def test_ood_evaluations_are_paired_against_k_0_of_the_same_runs(reported) -> None:
@@ -477,8 +499,12 @@ def test_ood_evaluations_are_paired_against_k_0_of_the_same_runs(reported) -> No
     assert (float(gru["rate"]), float(gru["reference_rate"]), gru["only_reference"]) == (0.0, pytest.approx(0.3), "6")
     section = (out / "report.md").read_text().split("## Out-of-distribution specifications")[1].split("\n## ")[0]
     assert "### Paired against k = 0" in section
-    assert (f"| cpu | linear | gcn+flow (10 steps) | val | 10 | 1 | 0 | 1 | 20 | 0.500 [0.30, 0.70] | 0.600 | "
-            f"-0.100 [{float(one['diff_low']):+.2f}, {float(one['diff_high']):+.2f}] | 2 / 0 | 0.500 |") in section
+    assert (f"| cpu | linear | gcn+flow (10 steps) | val | 10 | 1 | 0 | 20 x 1 | 0.500 [0.30, 0.70] | 0.600 | "
+            f"-0.100 [{float(one['diff_low']):+.2f}, {float(one['diff_high']):+.2f}] | 2 / 0 | 0.500 (McNemar) | "
+            "ood (undeclared) | 1.000 | 1.000 | inconclusive |") in section
+    # the four OOD rows are one family: p = 0.5, 2 / 2**6, 0.5, 2 / 2**6 -> Holm 1, 4 / 2**5, 1, 4 / 2**5
+    assert [float(rows[(f"{e}+flow (10 steps)", k)]["p_holm"]) for e in ("gcn", "gru") for k in ("1", "3")] == \
+        pytest.approx([1.0, 0.125, 1.0, 0.125])
 
 
 def test_rate_bars_draw_the_interval_and_n() -> None:
@@ -520,7 +546,9 @@ def test_scales_are_never_mixed_the_largest_by_default_or_the_one_asked_for(tmp_
     text = built.report.read_text()
     assert "Runs at **scale=paper** (also under this root: cpu)." in text
     matrix = text.split("### Against the paper")[1].split("##")[0]
-    assert "**0.65 / 0.2 s** [0.50, 0.78] n=40 (paper 0.51 / 0.15 s)" in matrix and "scale=cpu" not in matrix
+    low, high = pooled_by_hand([14, 12])
+    assert f"**0.65 / 0.2 s** [{low:.2f}, {high:.2f}] n=20 x 2 (paper 0.51 / 0.15 s)" in matrix
+    assert "scale=cpu" not in matrix
     assert {r["scale"] for r in read_table(tmp_path / "default" / "table.csv")} == {"cpu", "paper", ""}
     (pair,) = [r for r in built.paired if r["split"] == "val"]
     assert (pair["scale"], pair["seeds"], pair["n_pairs"], pair["rate"], pair["reference_rate"]) == \
