@@ -8,8 +8,9 @@ its ``config.yaml`` and, for sweep cells, ``cell.json``. The table has one row p
 ``ablate.paper_score``; absent from results written before it), ``seconds_median``, ``seconds_mean``,
 ``solver_iterations_median`` (Grad's and refinement's gradient steps, where taken), ``template_<name>``
 (per-template satisfaction), ``satisfaction_paper`` (the reference code's scoring: best of K by
-its smooth robustness of the predicted states, where the results file has it) and ``nodes_mean`` (mean formula size of the split's specs, from
-the eval csv). Rate rows (``satisfaction``, ``satisfaction_predicted_states``, ``template_*``)
+its smooth robustness of the predicted states, where the results file has it) and
+``nodes_mean`` (mean formula size of the split's specs, from the eval csv). Rate rows
+(``satisfaction``, ``satisfaction_predicted_states``, ``satisfaction_paper``, ``template_*``)
 also carry ``successes`` of ``trials`` and their 95% Wilson score interval ``ci_low`` ..
 ``ci_high`` (:func:`reports.stats.wilson`): trials are the split's ``n_specs`` (a template's:
 its specifications in the eval csv), successes the rate times the trials where that is a whole
@@ -54,11 +55,9 @@ COLUMNS = ["sweep", "cell", "label", "run_dir", "results_file", "method", "encod
 INTS = ("seed", "n_specs", "samples", "ode_steps", "ood", "refine_steps", "successes", "trials", "encoder_parameters",
         "planner_parameters")
 FLOATS = ("value", "ci_low", "ci_high")
-RATES = ("satisfaction", "satisfaction_predicted_states",  # and template_<name>: satisfaction-type metrics
-         "satisfaction_paper")  # the reference's score (ablate.paper_score); results before it lack it
-BASE_METRICS = ("satisfaction", "satisfaction_predicted_states", "seconds_median", "seconds_mean",
-                "solver_iterations_median",  # Grad's and refinement's gradient steps
-                "satisfaction_paper")
+RATES = ("satisfaction", "satisfaction_predicted_states", "satisfaction_paper")  # and template_<name>: satisfaction-type metrics
+BASE_METRICS = ("satisfaction", "satisfaction_predicted_states", "satisfaction_paper", "seconds_median",
+                "seconds_mean", "solver_iterations_median")  # the last: Grad's and refinement's gradient steps
 SKIP_DIRS = {"wandb", "checkpoints", "logs"}
 RESULTS = re.compile(r"results(-.+)?\.json")
 # config keys that do not change what a run is (left out of its setup signature)
