@@ -68,6 +68,7 @@ class TemporalUNet(nn.Module):
         self.dim, self.factor = dim, 2 ** (len(widths) - 1)
         self.time = nn.Sequential(nn.Linear(dim, emb), FusedMish(), nn.Linear(emb, emb))
         self.cond = nn.Sequential(nn.Linear(cond_dim, emb), FusedMish(), nn.Linear(emb, emb))
+
         def attend(width: int) -> nn.Module:
             return ResidualAttention(width) if attention else nn.Identity()
 
