@@ -93,7 +93,7 @@ class Planner(L.LightningModule):
             bad = self.trainer.strategy.reduce_boolean_decision(bad, all=False)
         if bad:
             raise NonFiniteLossError(
-                f"training stopped: the training loss is {float(loss)} at epoch {self.current_epoch}, step "
+                f"training stopped: the training loss is {float(loss.detach())} at epoch {self.current_epoch}, step "
                 f"{self.global_step}; no results written (lower optim.lr, now {self.lr:g}, or check the data)")
 
     def training_step(self, batch: dict, batch_idx: int) -> Tensor:

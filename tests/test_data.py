@@ -488,12 +488,13 @@ def test_train_batch_has_the_documented_shapes(linear_root, module) -> None:
     assert batch["controls"].shape == (B, T, m)
     assert batch["x0"].shape == (B, n)
     torch.testing.assert_close(batch["x0"], batch["states"][:, 0], rtol=0, atol=0)
-    cond = batch["cond"]
-    assert cond.num_graphs == B
-    counts = torch.bincount(cond.batch, minlength=B).tolist()
-    assert counts == [parse(formula_of[s]).num_nodes for s in batch["spec"].tolist()]
+    cond, index = batch["cond"], batch["cond_index"]  # each distinct formula once; item i's is cond[index[i]]
+    U = len(set(batch["spec"].tolist()))
+    assert cond.num_graphs == U and index.shape == (B,) and sorted(set(index.tolist())) == list(range(U))
+    counts = torch.bincount(cond.batch, minlength=U).tolist()
+    assert [counts[j] for j in index.tolist()] == [parse(formula_of[s]).num_nodes for s in batch["spec"].tolist()]
     assert cond.x.shape == (sum(counts), 8)
-    assert cond.edge_index.shape == (2, sum(counts) - B)  # one tree per graph
+    assert cond.edge_index.shape == (2, sum(counts) - U)  # one tree per graph
     val = next(iter(module.val_dataloader()))
     assert all(s % 5 == 4 for s in val["spec"].tolist())
 
@@ -504,13 +505,13 @@ def test_sequence_features_collate_with_padding(linear_root) -> None:
     dm = STLDataModule(linear_root, batch_size=5, featurize=sequence, collate=collate_sequences)
     for batch in dm.train_dataloader():
         padded, lengths = batch["cond"]
-        B = len(batch["spec"])
+        index = batch["cond_index"].tolist()  # item i's formula is row index[i]
         tokens = [sequence(parse(formula_of[s])) for s in batch["spec"].tolist()]
-        assert lengths.tolist() == [t.shape[0] for t in tokens]
-        assert padded.shape == (B, max(lengths.tolist()), TOKEN_DIM)
-        for row, t in zip(padded, tokens):
-            torch.testing.assert_close(row[: len(t)], t)
-            assert torch.all(row[len(t):] == 0)
+        assert [lengths[j] for j in index] == [t.shape[0] for t in tokens]
+        assert padded.shape == (len(set(index)), max(lengths.tolist()), TOKEN_DIM)
+        for j, t in zip(index, tokens):
+            torch.testing.assert_close(padded[j, : len(t)], t)
+            assert torch.all(padded[j, len(t):] == 0)
 
 
 def test_collate_sequences_pads_to_the_longest() -> None:

@@ -50,7 +50,7 @@ def test_every_config_composes(encoder, backbone, env, scale) -> None:
 
 
 def test_config_errors_name_the_key() -> None:
-    with pytest.raises(ConfigError, match=r"unknown encoder 'gnn'; choose one of \[.*'gcn', .*'treelstm'\]"):
+    with pytest.raises(ConfigError, match=r"unknown encoder 'gnn'; choose one of \[.*'gcn', .*'treelstm', 'treelstm_hop'\]"):
         compose(["encoder=gnn"])
     with pytest.raises(ConfigError, match="did you mean 'trainer.max_epochs'"):
         compose(["trainer.max_epoch=3"])

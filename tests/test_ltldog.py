@@ -250,7 +250,7 @@ def test_the_config_composes_and_builds() -> None:
     # score_encoder (a name here, the encoder built from it there) and score_layers (its layers)
     keys = group_kwargs(compose(["backbone=ltldog"]).backbone)
     params = inspect.signature(LTLDoG).parameters
-    passed = {"channels", "horizon", "cond_dim", "dim", "net", "positions"}  # the env, the encoder, model.*
+    passed = {"channels", "horizon", "cond_dim", "dim", "net", "positions", "attention"}  # the env, the encoder, model.*
     assert set(keys) - {"score_layers"} == set(params) - passed
     built = {"score_encoder", "score_layers"}
     assert all(keys[k] == params[k].default for k in keys if k not in built), keys

@@ -231,8 +231,8 @@ def test_plan_ranks_nan_rollouts_last(monkeypatch, tmp_path):
     nan, far, inside = torch.full((3, 2), NAN), torch.full((3, 2), 5.0), torch.zeros(3, 2)
     env = _fake_run(monkeypatch, torch.stack([nan, far, inside, nan]))
     config = PlanConfig(run=str(tmp_path), x0=[0, 0], samples=4, show=2, out=str(tmp_path / "p.png"))
-    out, best, what = plan("F[0,2] circle(0, 0, 1)", config)
-    assert best == 1.0 and what == "best robustness" and out.exists()
+    out, best, what, seconds = plan("F[0,2] circle(0, 0, 1)", config)
+    assert best == 1.0 and what == "best robustness" and out.exists() and seconds["plan"] >= 0
     drawn = env.drawn["trajectories"]
     assert torch.isfinite(drawn).all() and torch.equal(drawn[0], inside) and torch.equal(drawn[1], far)
 

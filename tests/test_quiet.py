@@ -3,6 +3,7 @@ library deprecation warning; ``ablate -v`` keeps them. ``ablate --help`` reads a
 
 from __future__ import annotations
 
+import logging
 import warnings
 
 import pytest
@@ -15,9 +16,23 @@ QUICK = ["logger.wandb=offline", "trainer.max_epochs=1", "eval.n_specs=1", "eval
 DEPRECATIONS = (DeprecationWarning, PendingDeprecationWarning, FutureWarning)
 
 
+class Records(logging.Handler):
+    """The messages that pass Lightning's rank-zero logger (its filters run before any
+    handler), whichever stream its own handler was bound to when it was imported."""
+
+    def __init__(self) -> None:
+        super().__init__(logging.INFO)
+        self.messages: list[str] = []
+
+    def emit(self, record: logging.LogRecord) -> None:
+        self.messages.append(str(record.msg))
+
+
 @pytest.mark.heavy(30)
 def test_a_fit_is_quiet_by_default_and_verbose_with_v(tiny_data, tmp_path, capfd, recwarn, monkeypatch):
     monkeypatch.delenv("WANDB_SILENT", raising=False)  # set by the command: undone after the test
+    records = Records()
+    logging.getLogger("lightning.pytorch.utilities.rank_zero").addHandler(records)
     assert main(["fit", f"data.path={tiny_data}", f"run.dir={tmp_path / 'quiet'}", *QUICK]) == 0
     out, err = capfd.readouterr()
     text = out + err
@@ -25,13 +40,16 @@ def test_a_fit_is_quiet_by_default_and_verbose_with_v(tiny_data, tmp_path, capfd
     for noise in ("wandb:", "anonymous", "Tip", "litlogger", "LeafSpec", "Run summary"):
         assert noise not in text, (noise, text)
     assert not [w for w in recwarn if issubclass(w.category, DEPRECATIONS)], [str(w.message) for w in recwarn]
+    assert records.messages and not [m for m in records.messages if "Tip" in m], records.messages
     recwarn.clear()
+    records.messages.clear()
     warnings.resetwarnings()
     warnings.simplefilter("default")
     monkeypatch.delenv("WANDB_SILENT", raising=False)
     assert main(["-v", "fit", f"data.path={tiny_data}", f"run.dir={tmp_path / 'loud'}", *QUICK]) == 0
-    out, err = capfd.readouterr()
-    assert "Tip" in out + err
+    capfd.readouterr()
+    logging.getLogger("lightning.pytorch.utilities.rank_zero").removeHandler(records)
+    assert [m for m in records.messages if "Tip" in m], records.messages
     assert any(issubclass(w.category, FutureWarning) and "LeafSpec" in str(w.message) for w in recwarn), \
         [str(w.message) for w in recwarn]
 

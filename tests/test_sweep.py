@@ -304,7 +304,7 @@ def test_the_smoke_sweep_and_the_report_run_end_to_end(tmp_path, monkeypatch, ca
     report = (tmp_path / "report" / "report.md").read_text()
     for label in ("gcn+flow", "gru+flow", "grad_lite"):
         assert label in report, label
-    for figure in ("main_comparison", "encoders", "templates", "ode_steps", "scenes"):
+    for figure in ("main_comparison", "encoders", "templates_bars", "ode_steps", "scenes"):
         for suffix in (".png", ".pdf"):
             path = tmp_path / "report" / "figures" / (figure + suffix)
             assert path.exists() and path.stat().st_size > 1000, path
@@ -367,7 +367,8 @@ def test_a_folder_holding_another_cells_record_is_refused(tmp_path, capsys) -> N
     folder.mkdir(parents=True)
     other = {**cell.to_json(), "overrides": [*cell.overrides[:-1], "iterations=3", cell.overrides[-1]]}
     (folder / CELL_FILE).write_text(json.dumps(other))
-    (folder / "results-splitval.json").write_text(json.dumps({"metrics": {}}))  # the other cell's, "done"
+    (folder / "results-splitval.json").write_text(json.dumps({"metrics": {"val": {"satisfaction": 1.0, "n_specs": 1}}}))
+    (folder / "eval-splitval.csv").write_text("split,spec,satisfied\nval,0,True\n")  # the other cell's, "done"
     assert is_done(cell, folder)
     for flags in (["--dry-run"], []):
         assert main(["sweep", str(path), "--root", str(root), *flags]) == 2
@@ -411,7 +412,8 @@ def test_dry_run_costs_cells_by_the_minutes_finished_ones_took(tmp_path, capsys)
     for label, tries in (("gcn-s0", [(300.0, 1), (240.0, 0)]), ("gru-s0", [(60.0, 0)])):  # gcn: resumed once
         folder = cell_folder(root, sweep, cells[label])
         folder.mkdir(parents=True)
-        (folder / "results.json").write_text("{}")
+        (folder / "results.json").write_text(json.dumps({"metrics": {"val": {"satisfaction": 0.0, "n_specs": 1}}}))
+        (folder / "eval.csv").write_text("split,spec,satisfied\nval,0,False\n")  # a result to trust
         (folder / LOG_FILE).write_text("".join(f"=== start\n{DONE_LINE} {s} s, exit {c}\n" for s, c in tries))
     assert main(["sweep", str(path), "--root", str(root), "--dry-run"]) == 0
     lines = capsys.readouterr().out.splitlines()

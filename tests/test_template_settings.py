@@ -154,7 +154,8 @@ def test_the_paper_protocol_sets_the_reference_s_data_and_evaluation(capsys) -> 
         (False, [1, 1, 1, 1], "budgeted")
     assert main(["config", "protocol=paper"]) == 0
     out = capsys.readouterr().out
-    assert "protocol=paper sets" in out and "eval.shuffle_operands" in out.splitlines()[1]
+    header = out.split("\nkey ")[0]  # the paragraph above the table names every key the protocol sets
+    assert "protocol=paper sets" in header and "eval.shuffle_operands" in header
     assert any(line.startswith("eval.shuffle_operands *") for line in out.splitlines())
     assert not any(line.startswith("eval.ood *") for line in out.splitlines())
     assert main(["config"]) == 0 and "(marked *)" not in capsys.readouterr().out  # strict sets nothing

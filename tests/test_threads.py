@@ -81,11 +81,14 @@ def test_the_cli_applies_threads(monkeypatch, capsys):
 def test_local_sweep_workers_split_the_cores(monkeypatch, tmp_path):
     seen = []
 
-    def fake_run(args, env, **kwargs):
-        seen.append((env[threads.ENV], env["OMP_NUM_THREADS"]))
-        return subprocess.CompletedProcess(args, 0)
+    class FakePopen:  # a cell process that has already finished
+        def __init__(self, args, env, **kwargs):
+            seen.append((env[threads.ENV], env["OMP_NUM_THREADS"]))
 
-    monkeypatch.setattr(executors.subprocess, "run", fake_run)
+        def wait(self) -> int:
+            return 0
+
+    monkeypatch.setattr(executors.subprocess, "Popen", FakePopen)
     monkeypatch.setattr(executors, "_gpu_count", lambda: 0)
     monkeypatch.setenv(threads.ENV, "4")
     folders = [tmp_path / f"c{i}" for i in range(3)]
