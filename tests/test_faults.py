@@ -14,6 +14,7 @@ import subprocess
 import sys
 import tempfile
 import textwrap
+import time
 from pathlib import Path
 
 import pytest
@@ -277,3 +278,36 @@ def test_a_report_leaves_out_results_it_cannot_trust_and_says_why(finished_run, 
     gathered = gather(root)
     assert len(gathered.problems) == 1 and message in gathered.problems[0] and str(run) in gathered.problems[0]
     assert not ours(gathered)
+
+
+def test_pool_workers_end_with_a_killed_parent(tmp_path) -> None:
+    """``ablate data``'s pool workers get SIGTERM when their parent is killed -9 (Linux); a busy
+    one would otherwise finish its task first (a shard: minutes) with nobody to collect it."""
+    if not sys.platform.startswith("linux"):
+        pytest.skip("PR_SET_PDEATHSIG is Linux's")
+    script = tmp_path / "parent.py"
+    script.write_text(
+        "import multiprocessing, os, sys, time\n"
+        "from ablate.parent_death import die_with_parent\n"
+        "if __name__ == '__main__':\n"
+        "    ctx = multiprocessing.get_context('spawn')\n"
+        "    pool = ctx.Pool(1, initializer=die_with_parent)\n"
+        "    print(pool.apply(os.getpid), flush=True)\n"
+        "    pool.apply_async(time.sleep, (60,))  # the worker is busy, as with a shard\n"
+        "    time.sleep(60)\n")
+    parent = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True)
+    worker = int(parent.stdout.readline())
+    os.kill(worker, 0)  # alive
+    parent.kill()
+    parent.wait()
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline:
+        try:
+            state = Path(f"/proc/{worker}/stat").read_text().rsplit(")", 1)[1].split()[0]
+        except (FileNotFoundError, ProcessLookupError):
+            return
+        if state == "Z":  # ended, not yet reaped by its new parent
+            return
+        time.sleep(0.1)
+    os.kill(worker, signal.SIGKILL)
+    pytest.fail(f"pool worker {worker} outlived its killed parent by 10 s")

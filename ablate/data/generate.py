@@ -41,6 +41,7 @@ import torch
 
 import envs
 from ablate import folder_lock
+from ablate.parent_death import die_with_parent
 from ablate.config import ConfigError, apply_overrides, to_dict
 from ablate.config_rules import SEED_MAX
 from ablate.data.shards import (
@@ -416,7 +417,7 @@ def _generate(root: Path, config: DataConfig, todo: list[int], progress: bool) -
     jobs = [(config, root, i) for i in todo]
     if config.workers > 1 and len(jobs) > 1:
         ctx = multiprocessing.get_context("spawn")
-        with ctx.Pool(min(config.workers, len(jobs))) as pool:
+        with ctx.Pool(min(config.workers, len(jobs)), initializer=die_with_parent) as pool:
             for n in pool.imap_unordered(_work, jobs):
                 bar.update(n)
     else:
