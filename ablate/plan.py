@@ -37,6 +37,7 @@ _COUNTS = {"samples": 1, "ode_steps": 1, "show": 1}  # key -> smallest allowed v
 _NUMBER = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?|[+-]?(?:nan|inf|infinity)",
                      re.ASCII | re.IGNORECASE)
 _SEEDS = 2**63  # torch.Generator.manual_seed takes [0, 2^63)
+FLOAT32_MAX = float(torch.finfo(torch.float32).max)
 
 
 def _start_state(value: Any) -> list[float]:
@@ -53,6 +54,8 @@ def _start_state(value: Any) -> list[float]:
             raise ValueError(f"x0 must be a list of numbers like [x,y]; x0[{k}] is {v!r}")
         if not math.isfinite(v):
             raise ValueError(f"x0 must be finite; x0[{k}] is {v}")
+        if abs(v) > FLOAT32_MAX:  # the planner's dtype: it would become inf, the plans NaN
+            raise ValueError(f"x0[{k}] is {v:g}, beyond float32's range (+-{FLOAT32_MAX:.3g})")
         out.append(float(v))
     if not out:
         raise ValueError("x0 is empty; give the start position, e.g. x0=[x,y]")
@@ -75,7 +78,23 @@ def check_config(config: PlanConfig) -> list[float]:
     resolve_device(config.device, "device")  # an unknown name, or cuda without CUDA: refused here
     if not config.run:
         raise ValueError("ablate plan needs run=<run folder>")
+    figure_path(config)  # a missing folder for out=, refused before any work
     return _start_state(config.x0)
+
+
+def figure_path(config: PlanConfig) -> Path:
+    """Where the figure goes: ``out`` (a folder: ``plan.png`` in it; no suffix: ``.png`` added,
+    as matplotlib would), default ``<run>/plan.png``; its folder must exist."""
+    if not config.out:
+        return Path(config.run) / "plan.png"
+    out = Path(config.out)
+    if out.is_dir():
+        return out / "plan.png"
+    if not out.suffix:
+        out = out.with_suffix(".png")
+    if not out.parent.is_dir():
+        raise ValueError(f"out={config.out}: the folder {out.parent} does not exist")
+    return out
 
 
 def plan(text: str, config: PlanConfig) -> tuple[Path, float, str, dict]:
@@ -117,6 +136,9 @@ def plan(text: str, config: PlanConfig) -> tuple[Path, float, str, dict]:
     ranked = rank_plans(formula, env, x0, controls, predicted)  # as ablate eval ranks and scores
     states, order = ranked.planned, ranked.order[: config.show]  # NaN last
     best, executed = best_score(formula, env, x0, controls, predicted, ranked)
+    if not math.isfinite(best):
+        raise ValueError(f"every plan's robustness is {best} from x0={x0.tolist()}: a start state far outside "
+                         f"the {env.name} workspace, or a diverged model; nothing drawn")
     seconds = time.perf_counter() - start
     what = "best robustness"
     if executed is not None:  # the best plan as executed, drawn in place of its plan
@@ -134,7 +156,7 @@ def plan(text: str, config: PlanConfig) -> tuple[Path, float, str, dict]:
         marks = highlight(ax, formula, shown[0].numpy())
     fig.text(0.5, -0.01, caption(formula, marks, seconds, samples, steps, best=best, load_seconds=load_seconds),
              ha="center", va="top", fontsize=6.5, family="monospace")
-    out = Path(config.out) if config.out else Path(config.run) / "plan.png"
+    out = figure_path(config)
     fig.savefig(out, dpi=120, bbox_inches="tight")
     plt.close(fig)
     return out, best, what, {"load": load_seconds, "plan": seconds}

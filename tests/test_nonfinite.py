@@ -237,6 +237,23 @@ def test_plan_ranks_nan_rollouts_last(monkeypatch, tmp_path):
     assert torch.isfinite(drawn).all() and torch.equal(drawn[0], inside) and torch.equal(drawn[1], far)
 
 
+def test_plan_refuses_plans_whose_robustness_is_all_nan(monkeypatch, tmp_path):
+    _fake_run(monkeypatch, torch.full((4, 3, 2), NAN))
+    with pytest.raises(ValueError, match=r"every plan's robustness is nan from x0=\[0.0, 0.0\]: .*nothing drawn"):
+        plan("F[0,2] circle(0, 0, 1)", PlanConfig(run=str(tmp_path), x0=[0, 0], out=str(tmp_path / "p.png")))
+    assert not (tmp_path / "p.png").exists()
+
+
+def test_plan_out_names_the_file_written(monkeypatch, tmp_path):
+    _fake_run(monkeypatch, torch.zeros(4, 3, 2))
+    folder = tmp_path / "figs"
+    folder.mkdir()
+    for out, expected in ((folder, folder / "plan.png"), (tmp_path / "best", tmp_path / "best.png"),
+                          (tmp_path / "b.pdf", tmp_path / "b.pdf")):
+        written, *_ = plan("F[0,2] circle(0, 0, 1)", PlanConfig(run=str(tmp_path), x0=[0, 0], out=str(out)))
+        assert written == expected and expected.is_file(), (out, written)
+
+
 def test_plan_checks_x0_length_against_the_env(monkeypatch, tmp_path):
     _fake_run(monkeypatch, torch.zeros(4, 3, 2))
     with pytest.raises(ValueError, match="x0 needs 2 numbers .* for fake, got 3"):
@@ -256,6 +273,8 @@ def test_plan_checks_x0_length_against_the_env(monkeypatch, tmp_path):
     ("show=0", "show must be an integer >= 1, got 0"),
     ("seed=-1", "seed must be an integer in [0, 2^63), got -1"),
     ("precision=fp16", "precision must be one of auto, bf16, fp32, got 'fp16'"),
+    ("x0=[1e300,0]", "x0[0] is 1e+300, beyond float32's range (+-3.4e+38)"),
+    ("out=/nonexistent-folder/p.png", "out=/nonexistent-folder/p.png: the folder /nonexistent-folder does not exist"),
 ])
 def test_plan_refuses_bad_settings_before_any_work(override, message, tmp_path, capsys):
     # the run folder does not exist: each error comes before anything is loaded
