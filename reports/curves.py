@@ -32,8 +32,10 @@ def _number(text) -> float | None:
 
 
 def read_losses(path: Path) -> dict[str, dict[int, float]]:
-    """``{"train": {epoch: loss}, "val": {epoch: loss}}`` from one metrics.csv (epochs sorted;
-    a split without a finite loss is absent; ``{}`` for a missing or unreadable file)."""
+    """``{"train": {epoch: loss}, "val": {epoch: loss}}`` from one metrics.csv, epochs counted
+    from 1 as the progress lines and ``epoch-NNNN`` snapshots count them (Lightning's column
+    counts from 0); sorted; a split without a finite loss is absent; ``{}`` for a missing or
+    unreadable file."""
     try:
         with open(path, newline="") as f:
             rows = list(csv.DictReader(f))
@@ -47,7 +49,7 @@ def read_losses(path: Path) -> dict[str, dict[int, float]]:
                 epoch, value = _number(row.get("epoch")), _number(row.get(name))
                 if epoch is None or value is None or epoch < 0 or epoch != int(epoch):
                     continue
-                values.setdefault(int(epoch), []).append(value)
+                values.setdefault(int(epoch) + 1, []).append(value)
             if values:
                 out[split] = {e: statistics.fmean(v) for e, v in sorted(values.items())}
                 break
@@ -117,7 +119,7 @@ def satisfaction(rows: list[dict]) -> list[dict]:
             if (r.get("ode_steps"), r.get("samples")) != settings:
                 continue
             match = SNAPSHOT.fullmatch(r.get("checkpoint") or "")
-            epoch = int(match.group(1)) if match else (last + 1 if last is not None and
+            epoch = int(match.group(1)) if match else (last if last is not None and
                                                        (r.get("checkpoint") or "last") == "last" else None)
             if epoch is None or r.get("ci_low") is None or not r.get("trials"):
                 continue  # gather's rows carry the Wilson interval of their counts

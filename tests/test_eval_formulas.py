@@ -112,3 +112,26 @@ def test_the_formula_seed_changes_the_variants_and_shuffling_comes_after_the_ood
         assert canonical(shuffled) == canonical(copied)
     assert any(_operand_orders(eval_formula(it, 3, True, 0)) != _operand_orders(eval_formula(it, 3, False, 0))
                for it in items)
+
+
+def test_the_graph_encoder_is_blind_to_operand_order_and_a_sequence_encoder_is_not() -> None:
+    """Why shuffling matters for the comparison: the reference GCN (mean readout, sum over
+    children) gives a shuffled formula the embedding of the original, to float rounding;
+    the GRU reads the operands in order, so the same shuffle moves its embedding."""
+    import encoders
+    from ablate.config import compose, group_kwargs
+
+    text = ("(F[0,20] circle(1, 2, 0.5) & G[0,63] !box(0, 0, 1) & F[30,50] circle(-2, 1, 0.4)) | "
+            "(G[10,40] !circle(0, 0, 0.8) & F[5,60] box(2, -2, 0.6))")
+    f = parse(text)
+    g = shuffle_operands(f, np.random.default_rng(3))
+    assert str(g) != str(f)
+    change = {}
+    for name in ("gcn", "gru"):
+        torch.manual_seed(0)
+        cfg = compose(["protocol=paper", f"encoder={name}", "encoder.hidden=32", "encoder.out_dim=32"])
+        encoder = encoders.make(name, **group_kwargs(cfg.encoder)).eval()
+        with torch.no_grad():
+            a, b = (encoder(encoder.collate([encoder.featurize(h)])) for h in (f, g))
+        change[name] = float((a - b).abs().max() / a.abs().max())
+    assert change["gcn"] < 1e-5 and change["gru"] > 1e-2, change

@@ -619,7 +619,7 @@ def test_learning_curves_are_drawn_from_every_trained_runs_metrics_csv(reported)
     assert "`logs/metrics.csv`" in section and "](figures/learning_curves.png)" in section
     assert "| sweep / folder | env | method | seed | run | epochs | last train loss | last val loss | best val loss |" \
         in section
-    last = f"{train_loss(EPOCHS - 1, 1):.4g} (epoch {EPOCHS - 1})"
+    last = f"{train_loss(EPOCHS - 1, 1):.4g} (epoch {EPOCHS})"  # the last of EPOCHS epochs, counted from 1
     assert f"| runs | linear | gcn+flow | 1 | `gcn-flow-linear-cpu-s1` | {EPOCHS} | {last} |" in section
     assert curves.train_label("gcn+flow (10 steps) + refine (8) [main]") == "gcn+flow [main]"
 
@@ -633,8 +633,8 @@ def test_learning_curve_records_per_epoch_means_and_panels(synthetic, tmp_path) 
                            "gcn-ddpm-linear-cpu-s0", "goal-ctg-linear-cpu-s0", "gcn-flow-dubins-cpu-s0"}
     s1 = by_run["gcn-flow-linear-cpu-s1"]
     assert (s1["group"], s1["env"], s1["label"], s1["seed"]) == ("runs", "linear", "gcn+flow", 1)
-    assert s1["train"] == pytest.approx({e: train_loss(e, 1) for e in range(EPOCHS)})
-    assert s1["val"] == pytest.approx({e: val_loss(e, 1) for e in range(EPOCHS)})
+    assert s1["train"] == pytest.approx({e + 1: train_loss(e, 1) for e in range(EPOCHS)})  # counted from 1
+    assert s1["val"] == pytest.approx({e + 1: val_loss(e, 1) for e in range(EPOCHS)})
     assert by_run["gcn-flow-linear-cpu-s0"]["label"] == "gcn+flow"  # one label for every step count evaluated
 
 
@@ -649,9 +649,9 @@ def test_learning_curves_read_odd_files_and_say_why_they_are_skipped(tmp_path) -
                    "0,2,,inf,\n0,2,,2.5,\n"    # inf left out
                    "1.0,3,oops,,\n1,4,,1.5\n"  # a loss that is not a number; a short row
                    "2,5,0.5,,\n")
-    assert read_losses(odd) == {"train": {0: 2.0, 2: 0.5}, "val": {0: 2.5, 1: 1.5}}
+    assert read_losses(odd) == {"train": {1: 2.0, 3: 0.5}, "val": {1: 2.5, 2: 1.5}}  # epochs from 1
     odd.write_text("epoch,step,train/loss,train/loss_epoch\n0,0,5.0,\n0,1,5.0,1.0\n")
-    assert read_losses(odd) == {"train": {0: 1.0}}  # Lightning's epoch mean is preferred
+    assert read_losses(odd) == {"train": {1: 1.0}}  # Lightning's epoch mean is preferred
     for text in ("", "epoch,step\n", "no,header,at,all\n1,2,3,4\n"):
         odd.write_text(text)
         assert read_losses(odd) == {}

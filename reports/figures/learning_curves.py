@@ -13,6 +13,10 @@ def loss_kind(curve: dict) -> str:
     return "DDPM loss" if curve.get("backbone") == "ddpm" else "flow-matching loss"
 
 
+def runs_count(n: int) -> str:
+    return f"{n} run" if n == 1 else f"{n} runs"
+
+
 def learning_curves(rows: list[dict], out: Path) -> Drawn:
     """Train (dashed) and val (solid) loss per epoch of each trained run, from its
     ``logs/metrics.csv`` (:mod:`reports.curves`): one panel per sweep (else the folder holding
@@ -47,7 +51,7 @@ def learning_curves(rows: list[dict], out: Path) -> Drawn:
             ax.set_yscale("log")
         labels = list(dict.fromkeys(c["label"] for c in runs))
         handles = [Line2D([], [], color=colors[name], lw=1.5,
-                          label=f"{name} ({sum(c['label'] == name for c in runs)} runs)") for name in labels]
+                          label=f"{name} ({runs_count(sum(c['label'] == name for c in runs))})") for name in labels]
         handles += [Line2D([], [], color="0.3", ls="-", label="val"),
                     Line2D([], [], color="0.3", ls="--", label="train")]
         ax.legend(handles=handles, fontsize=6.5)
