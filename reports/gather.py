@@ -330,19 +330,23 @@ def gather(root: Path) -> Gathered:
 
 
 def write_table(rows: list[dict], folder: Path) -> list[Path]:
-    """``table.csv`` (always) and ``table.parquet`` (when pyarrow is installed) in ``folder``."""
+    """``table.csv`` (always) and ``table.parquet`` (when pyarrow is installed) in ``folder``;
+    ``run_dir`` relative to ``folder``, so that a committed table is the same on every clone."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
+    rows = [{**r, "run_dir": os.path.relpath(Path(r["run_dir"]).resolve(), folder.resolve())} for r in rows]
     paths = [write_csv(folder / "table.csv", COLUMNS, rows)]
     parquet = write_parquet(folder / "table.parquet", COLUMNS, rows)
     return paths + ([parquet] if parquet else [])
 
 
 def read_table(path: Path) -> list[dict]:
-    """A ``table.csv`` back as rows: integers and values typed, empty fields ``None``."""
+    """A ``table.csv`` back as rows: integers and values typed, empty fields ``None``,
+    ``run_dir`` absolute again."""
     with open(path, newline="") as f:
         rows = list(csv.DictReader(f))
     for row in rows:
+        row["run_dir"] = os.path.normpath(Path(path).resolve().parent / row["run_dir"])
         for key in INTS:
             row[key] = int(row[key]) if row[key] != "" else None
         for key in FLOATS:
