@@ -65,13 +65,20 @@ def test_a_killed_evaluation_resumes_with_the_rows_of_an_uninterrupted_one(tmp_p
     assert not (tmp_path / "eval-x.partial.json").exists()
 
 
+def _interrupted(tmp_path, env, settings: dict, stop_at: int):
+    """An evaluation under ``settings`` stopped after ``stop_at`` specifications: its partial
+    file written (a save after every specification)."""
+    progress = progress_for(tmp_path, "", settings, RandomControls(env), items())
+    progress.every = 0.0
+    with pytest.raises(Stop):
+        evaluate(RandomControls(env, stop_at=stop_at), env, items(), seed=3, progress=False, resume=progress)
+    return progress
+
+
 def test_a_partial_file_from_other_settings_is_set_aside_not_mixed_in(tmp_path) -> None:
     env = envs.make("linear")
     whole = evaluate(RandomControls(env), env, items(), seed=3, progress=False)
-    other = progress_for(tmp_path, "", {"samples": 7}, RandomControls(env), items())
-    other.every = 0.0
-    with pytest.raises(Stop):
-        evaluate(RandomControls(env, stop_at=2), env, items(), seed=3, progress=False, resume=other)
+    _interrupted(tmp_path, env, {"samples": 7}, stop_at=2)
     these = progress_for(tmp_path, "", {"samples": 6}, RandomControls(env), items())
     fresh = RandomControls(env)
     rows = evaluate(fresh, env, items(), seed=3, progress=False, resume=these)
@@ -116,10 +123,7 @@ def test_the_key_holds_the_weights_so_a_model_trained_further_starts_over(tmp_pa
 def test_a_partial_file_whose_rows_do_not_match_the_specifications_is_set_aside(tmp_path, edit) -> None:
     env = envs.make("linear")
     whole = evaluate(RandomControls(env), env, items(), seed=3, progress=False)
-    progress = progress_for(tmp_path, "", {"samples": 6}, RandomControls(env), items())
-    progress.every = 0.0
-    with pytest.raises(Stop):
-        evaluate(RandomControls(env, stop_at=3), env, items(), seed=3, progress=False, resume=progress)
+    progress = _interrupted(tmp_path, env, {"samples": 6}, stop_at=3)
     path = tmp_path / "eval.partial.json"
     saved = json.loads(path.read_text())
     if edit == "too many rows":
