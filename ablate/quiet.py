@@ -26,8 +26,17 @@ class DropTips(logging.Filter):
         return not str(record.msg).startswith("💡 Tip")
 
 
+VERBOSE_ENV = "ABLATE_VERBOSE"  # "1" in the children of an `ablate -v` command (a sweep's cells)
+
+
+def inherited() -> bool:
+    """Whether the command that started this process asked for ``-v``."""
+    return os.environ.get(VERBOSE_ENV) == "1"
+
+
 def apply(verbose: bool) -> None:
     """Quiet the libraries for this process and its children, unless ``verbose``."""
+    os.environ[VERBOSE_ENV] = "1" if verbose else "0"
     for name in RANK_ZERO_LOGGERS:
         logger = logging.getLogger(name)
         for f in [f for f in logger.filters if isinstance(f, DropTips)]:  # an earlier call's, in this process

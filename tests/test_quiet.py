@@ -3,6 +3,7 @@ library deprecation warning; ``ablate -v`` keeps them. ``ablate --help`` reads a
 
 from __future__ import annotations
 
+import json
 import logging
 import warnings
 
@@ -31,6 +32,7 @@ class Records(logging.Handler):
 @pytest.mark.heavy(30)
 def test_a_fit_is_quiet_by_default_and_verbose_with_v(tiny_data, tmp_path, capfd, recwarn, monkeypatch):
     monkeypatch.delenv("WANDB_SILENT", raising=False)  # set by the command: undone after the test
+    monkeypatch.delenv("ABLATE_VERBOSE", raising=False)  # likewise
     records = Records()
     logging.getLogger("lightning.pytorch.utilities.rank_zero").addHandler(records)
     assert main(["fit", f"data.path={tiny_data}", f"run.dir={tmp_path / 'quiet'}", *QUICK]) == 0
@@ -78,3 +80,20 @@ def test_the_suite_turns_the_projects_own_warnings_into_errors():
         warnings.warn_explicit("ours", UserWarning, "x.py", 1, module="backbones.mish")
     with pytest.warns(UserWarning, match="theirs"):
         warnings.warn_explicit("theirs", UserWarning, "y.py", 1, module="torch.nn.modules")
+
+
+@pytest.mark.parametrize("flags, verbose", [([], False), (["-v"], True)])
+def test_a_sweeps_cells_are_as_quiet_as_the_sweep(flags, verbose, monkeypatch, tmp_path):
+    """A cell runs in its own process (python -m ablate.sweep.cell): it takes the sweep's -v."""
+    from ablate import quiet
+    from ablate.sweep import cell
+
+    monkeypatch.delenv(quiet.VERBOSE_ENV, raising=False)
+    assert main([*flags, "stl", "show", "true"]) == 0  # any command sets it for its children
+    seen = []
+    monkeypatch.setattr(quiet, "apply", seen.append)
+    monkeypatch.setattr(cell, "run_cell", lambda c, folder: folder)
+    record = {"id": "x", "label": "x", "overrides": [], "evals": [[]], "method": None, "values": {}}
+    (tmp_path / "cell.json").write_text(json.dumps(record))
+    assert cell.main([str(tmp_path / "cell.json")]) == 0
+    assert seen == [verbose]

@@ -94,9 +94,10 @@ def main(argv: list[str]) -> int:
     """``python -m ablate.sweep.cell CELL_JSON``: run the cell described in a ``cell.json``."""
     import logging
 
-    from ablate import threads
+    from ablate import quiet, threads
 
     logging.basicConfig(level=logging.INFO, format="%(message)s")
+    quiet.apply(quiet.inherited())  # as quiet as the sweep that started it (ablate -v sweep: not)
     threads.apply(threads.configured())  # the share its executor gave it ($ABLATE_THREADS)
     path = Path(argv[0])
     record = json.loads(path.read_text())
