@@ -13,8 +13,10 @@ from __future__ import annotations
 
 import argparse
 import csv
+import json
 from pathlib import Path
 
+from ablate.results_check import eval_csv_of
 from reports.stats import mcnemar_exact, paired_bootstrap, wilson
 
 SCORES = {"ours": "satisfied", "paper": "satisfied_paper"}
@@ -27,11 +29,16 @@ def val_outcomes(path: Path, column: str) -> dict[int, bool]:
 
 
 def protocols(run: Path) -> dict[str, Path]:
-    """The run's shuffled (fit) and canonical (sweep) eval csv files."""
-    canonical = [p for p in run.glob("eval-*.csv") if "shuffle_operands~3dfalse" in p.name]
-    if not canonical:
-        raise SystemExit(f"{run}: no canonical evaluation (eval-*shuffle_operands~3dfalse*.csv)")
-    return {"shuffled": run / "eval.csv", "canonical": canonical[0]}
+    """The run's shuffled (its fit's) and canonical eval csv files, found by the settings each
+    results file records, not by its name."""
+    found = {}
+    for path in sorted(run.glob("results*.json")):
+        settings = json.loads(path.read_text()).get("eval", {})
+        if settings.get("ood", 0) == 0 and settings.get("checkpoint", "last") == "last":
+            found.setdefault("shuffled" if settings.get("shuffle_operands") else "canonical", eval_csv_of(path))
+    if set(found) != {"shuffled", "canonical"}:
+        raise SystemExit(f"{run}: needs a shuffled and a canonical evaluation of its last weights, has {sorted(found)}")
+    return found
 
 
 def rate(values: list[bool]) -> str:
