@@ -204,7 +204,9 @@ def evaluate(method, env, items: list[EvalSpec], ood: int = 0, seed: int = 0,
     the paper's score (``best_rho_paper``: the reference's smooth robustness, best of the
     predicted states, of the original formula, :mod:`ablate.paper_score`; temperature
     ``paper_tau`` or the reference's for the env), and seconds from featurising the formula to
-    the last exact score. ``seed`` drives the sampling; the formulas (:func:`eval_formula`)
+    the last exact score (``seconds``: planning and ranking) and to the row's end
+    (``seconds_total``: also executing the best, its plan quality and the paper's score; what
+    the progress line's rate counts). ``seed`` drives the sampling; the formulas (:func:`eval_formula`)
     depend on ``formula_seed`` only. With ``resume``, rows saved by an interrupted run with the
     same settings are reused and progress is saved as it goes."""
     device = method.device
@@ -213,6 +215,7 @@ def evaluate(method, env, items: list[EvalSpec], ood: int = 0, seed: int = 0,
     rows = resume.load(generator) if resume else []  # its key names these items
     for item in tracked(items[len(rows):], len(items) - len(rows), f"eval {method.name}", "spec",
                         enabled=progress):
+        begun = time.perf_counter()  # seconds_total: all of this specification's evaluation
         formula = eval_formula(item, ood, shuffle, formula_seed)
         _sync(device)
         start = time.perf_counter()
@@ -238,6 +241,7 @@ def evaluate(method, env, items: list[EvalSpec], ood: int = 0, seed: int = 0,
             "seconds": seconds, "solver_iterations": plans.solver_iterations,
             **plan_quality(env, formula, plans.predicted[ranked.best], executed),  # the plan that decided
         })
+        rows[-1]["seconds_total"] = time.perf_counter() - begun  # what the progress line's rate counts
         if resume:
             resume.save(rows, generator)
     return rows
@@ -246,6 +250,11 @@ def evaluate(method, env, items: list[EvalSpec], ood: int = 0, seed: int = 0,
 def _rate(flags: list) -> float | None:
     """The share of true flags; None where any is None (not scored)."""
     return None if any(f is None for f in flags) else float(np.mean(flags))
+
+
+def _mean_or_none(values: list) -> float | None:
+    """The mean; None where any value is missing (rows from before the figure was recorded)."""
+    return None if any(v is None for v in values) else statistics.fmean(values)
 
 
 def summarize(rows: list[dict]) -> dict:
@@ -270,6 +279,8 @@ def summarize(rows: list[dict]) -> dict:
             },
             "seconds_median": statistics.median(seconds),
             "seconds_mean": statistics.fmean(seconds),
+            # planning, scoring, executing and the paper's score: the progress line's s/spec
+            "seconds_total_mean": _mean_or_none([r.get("seconds_total") for r in part]),
         }
         steps = [r["solver_iterations"] for r in part if r.get("solver_iterations") is not None]
         out[split]["solver_iterations_median"] = statistics.median(steps) if steps else None  # Grad, refinement

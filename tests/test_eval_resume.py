@@ -44,7 +44,7 @@ def items() -> list[EvalSpec]:
 
 
 def without_seconds(rows: list[dict]) -> list[dict]:
-    return [{k: v for k, v in r.items() if k != "seconds"} for r in rows]
+    return [{k: v for k, v in r.items() if k not in ("seconds", "seconds_total")} for r in rows]
 
 
 def test_a_killed_evaluation_resumes_with_the_rows_of_an_uninterrupted_one(tmp_path) -> None:

@@ -178,7 +178,7 @@ def test_fit_eval_and_resume_end_to_end(tiny_data, tmp_path, capsys) -> None:
     assert main(["eval", f"run={run_dir}", "split=val", "n_specs=1", "samples=2", "ode_steps=1"]) == 0
     summary = capsys.readouterr().out.splitlines()[0]  # names its settings; the rate with its interval
     assert summary.startswith("val: satisfaction ") and "with split=val n_specs=1 samples=2 ode_steps=1;" in summary
-    assert "(95% Wilson) over 1 specs" in summary and "s/spec median" in summary
+    assert "(95% Wilson) over 1 specs" in summary and " s/spec (planning " in summary
     tagged = json.loads((run_dir / "results-splitval-n_specs1-samples2-ode_steps1.json").read_text())
     assert list(tagged["metrics"]) == ["val"] and tagged["eval"]["samples"] == 2
     assert main(["eval", f"run={run_dir}", "sample=2"]) == 2

@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import logging
 
+import pytest
+
 from ablate import progress
 from ablate.cli import main
 
@@ -57,3 +59,40 @@ def test_a_fit_into_a_log_file_prints_one_line_per_epoch_and_its_rates_once(tiny
     assert any(r.getMessage().startswith("eval learned: 2/2 specs") for r in caplog.records)
     out = capsys.readouterr()
     assert (out.out + out.err).count("train: satisfaction") == 1
+
+
+def test_the_summary_gives_the_progress_lines_seconds_per_spec(monkeypatch, caplog) -> None:
+    """Work after planning (here a slow paper's score) counts in seconds_total, as in the
+    progress line's rate; ``seconds`` stays planning alone."""
+    import time
+
+    import numpy as np
+    import torch
+
+    import envs
+    from ablate import evaluate as ev
+    from ablate.cli.fit import _seconds
+    from ablate.methods.base import Plans
+
+    class Quick:
+        name, device = "quick", torch.device("cpu")
+
+        def plan(self, formula, x0, generator) -> Plans:
+            controls = torch.zeros(2, env.horizon, env.control_dim)
+            return Plans(controls, env.rollout(x0[None].expand(2, -1), controls))
+
+    def slow_score(*args):
+        time.sleep(0.3)
+        return torch.zeros(2)
+
+    env = envs.make("linear")
+    monkeypatch.setattr(progress, "on_terminal", lambda: False)
+    monkeypatch.setattr(ev, "paper_scores", slow_score)
+    items = [ev.EvalSpec(i, "F[0,20] circle(0.5, 0.5, 0.4)", 0, "val", np.zeros(2, dtype=np.float32)) for i in range(3)]
+    with caplog.at_level(logging.INFO, logger="ablate.progress"):
+        summary = ev.summarize(ev.evaluate(Quick(), env, items, seed=0))["val"]
+    rate = float(caplog.records[-1].getMessage().split(", ")[1].split()[0])  # "3/3 specs, 0.30 s/spec, ..."
+    assert summary["seconds_total_mean"] == pytest.approx(rate, abs=0.01) and rate >= 0.3
+    assert summary["seconds_median"] < 0.3 <= summary["seconds_total_mean"]
+    assert _seconds(summary).startswith(f"{summary['seconds_total_mean']:.3f} s/spec (planning ")
+    assert _seconds({"seconds_median": 0.5}) == "planning 0.500 s/spec median"  # results from before

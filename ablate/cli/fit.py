@@ -120,10 +120,18 @@ def run_eval(args: argparse.Namespace) -> int:
     settings = " ".join(rest) or "the run's eval settings" if key == "run" else " ".join(rest) or "defaults"
     for split, m in summary.items():
         print(f"{split}: satisfaction {with_interval(m['satisfaction'], m['n_specs'])} (95% Wilson) over "
-              f"{m['n_specs']} specs with {settings}; planning {m['seconds_median']:.3f} s/spec median "
-              "(the progress line's rate also counts scoring the plans)")
+              f"{m['n_specs']} specs with {settings}; {_seconds(m)}")
     print(f"results: {folder}")
     return 0
+
+
+def _seconds(m: dict) -> str:
+    """A split's runtime in one figure, the progress line's: mean seconds a specification of the
+    whole evaluation, planning alone in brackets (results from before ``seconds_total_mean``
+    give planning only)."""
+    if m.get("seconds_total_mean") is None:
+        return f"planning {m['seconds_median']:.3f} s/spec median"
+    return f"{m['seconds_total_mean']:.3f} s/spec (planning {m['seconds_median']:.3f} median)"
 
 
 def _fit_eval_unfinished(folder: str) -> bool:
