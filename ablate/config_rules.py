@@ -51,7 +51,7 @@ def _splits(value) -> bool:
 
 COUNT = at_least(1)
 SEED_MAX = 2**32 - 1  # numpy's and Lightning's seeds are 32-bit
-SAMPLES_MAX = 65_536  # plans per specification held at once (all K are scored together)
+SAMPLES_MAX = 2**20  # plans per specification; more than 4,096 are drawn and scored in pieces (ablate/methods/learned.py)
 
 
 def between(low: int, high: int) -> Rule:

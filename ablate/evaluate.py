@@ -220,7 +220,7 @@ def evaluate(method, env, items: list[EvalSpec], ood: int = 0, seed: int = 0,
         _sync(device)
         start = time.perf_counter()
         x0 = torch.as_tensor(item.x0, dtype=torch.float32, device=device)
-        plans = method.plan(formula, x0, generator)
+        plans = method.plan(formula, x0, generator, also_keep=_best_of_other_scores(formula, item, env, tau))
         ranked = rank_plans(formula, env, x0, plans.controls, plans.predicted)  # a NaN sample never wins
         with torch.no_grad():
             rho_pred = ranked.rho if env.simulated else robustness(formula, env.positions(plans.predicted))
@@ -245,6 +245,19 @@ def evaluate(method, env, items: list[EvalSpec], ood: int = 0, seed: int = 0,
         if resume:
             resume.save(rows, generator)
     return rows
+
+
+def _best_of_other_scores(formula, item: EvalSpec, env, tau: float | None):
+    """For a method drawing its plans in pieces: of a piece (controls (k, T, m), predicted
+    (k, T+1, n)), the plans best by the scores recorded beside the ranking's (the predicted
+    states' robustness, the paper's score), so each maximum is the whole set's."""
+    def keep(controls: torch.Tensor, predicted: torch.Tensor) -> list[int]:
+        with torch.no_grad():
+            out = [] if env.simulated else [int(finite_or_lowest(robustness(formula, env.positions(predicted))).argmax())]
+            if tau is not None:
+                out.append(int(finite_or_lowest(paper_scores(parse(item.formula), env, predicted, tau)).argmax()))
+        return out
+    return keep
 
 
 def _rate(flags: list) -> float | None:

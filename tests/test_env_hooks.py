@@ -81,7 +81,7 @@ class Fixed(Method):
 
     name = "fixed"
 
-    def plan(self, formula, x0, generator):
+    def plan(self, formula, x0, generator, also_keep=None):
         env = LinearEnv()
         good = torch.full((1, env.horizon, 2), 5.0 / env.horizon / env.dt * 1.0)
         controls = torch.cat([good, -good])

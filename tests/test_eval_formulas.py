@@ -65,7 +65,7 @@ class Recorder(Method):
     def __init__(self, env) -> None:
         self.env, self.seen = env, []
 
-    def plan(self, formula, x0, generator) -> Plans:
+    def plan(self, formula, x0, generator, also_keep=None) -> Plans:
         self.seen.append((str(formula), sequence(formula)))
         u = torch.rand(4, self.env.horizon, self.env.control_dim, generator=generator) * 2 - 1
         states = self.env.rollout(x0[None].expand(4, -1), u)

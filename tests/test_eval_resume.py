@@ -31,7 +31,7 @@ class RandomControls:
     def __init__(self, env, stop_at: int | None = None) -> None:
         self.env, self.stop_at, self.calls = env, stop_at, 0
 
-    def plan(self, formula, x0, generator) -> Plans:
+    def plan(self, formula, x0, generator, also_keep=None) -> Plans:
         self.calls += 1
         if self.calls == self.stop_at:
             raise Stop

@@ -237,7 +237,7 @@ def test_seeds_and_samples_are_bounded_with_the_key_named(capsys):
     assert main(["data", "seed=100000000000000000000000"]) == 2
     one_line_error(capsys, "seed=100000000000000000000000", "4,294,967,295")
     assert main(["fit", "eval.samples=1000000000"]) == 2
-    one_line_error(capsys, "eval.samples=1000000000", "65,536")
+    one_line_error(capsys, "eval.samples=1000000000", "1,048,576")
 
 
 @pytest.mark.parametrize("executor, message", [({"name": "submitit", "parameters": {"bogus": 1}}, "bogus"),

@@ -130,7 +130,7 @@ class DemoMethod(Method):
     def __init__(self, demos: dict, samples: int) -> None:
         self.demos, self.samples = demos, samples
 
-    def plan(self, formula, x0, generator) -> Plans:
+    def plan(self, formula, x0, generator, also_keep=None) -> Plans:
         row = int(np.nonzero(np.all(self.demos["x0"] == x0.numpy(), axis=1))[0][0])
         controls = torch.from_numpy(self.demos["controls"][row]).float()[None].expand(self.samples, -1, -1)
         return Plans(controls, torch.full((self.samples, 65, 2), 99.0))

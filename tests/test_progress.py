@@ -77,7 +77,7 @@ def test_the_summary_gives_the_progress_lines_seconds_per_spec(monkeypatch, capl
     class Quick:
         name, device = "quick", torch.device("cpu")
 
-        def plan(self, formula, x0, generator) -> Plans:
+        def plan(self, formula, x0, generator, also_keep=None) -> Plans:
             controls = torch.zeros(2, env.horizon, env.control_dim)
             return Plans(controls, env.rollout(x0[None].expand(2, -1), controls))
 

@@ -108,7 +108,7 @@ def test_resume_keeps_the_history_of_metrics(tiny_data, finished_run, tmp_path):
     ("data.demos_per_spec=-1", "data.demos_per_spec=-1: must be >= 1"),
     ("data.n_specs=0", "data.n_specs=0: must be >= 1"),
     ("eval.n_specs=0", "eval.n_specs=0: must be >= 1"),
-    ("eval.samples=0", "eval.samples=0: must be an integer from 1 to 65,536"),
+    ("eval.samples=0", "eval.samples=0: must be an integer from 1 to 1,048,576"),
     ("optim.lr=-1", "optim.lr=-1: must be a finite number > 0"),
     ("logger.wandb=maybe", "logger.wandb=maybe: must be one of online, offline, disabled"),
 ])
@@ -127,7 +127,7 @@ def test_a_key_given_twice_is_judged_by_the_value_used():
 
 
 @pytest.mark.parametrize("override, message", [
-    ("samples=0", "eval.samples=0: must be an integer from 1 to 65,536"), ("samples=-3", "eval.samples=-3: must be an integer from 1 to 65,536"),
+    ("samples=0", "eval.samples=0: must be an integer from 1 to 1,048,576"), ("samples=-3", "eval.samples=-3: must be an integer from 1 to 1,048,576"),
     ("samples=abc", "eval.samples=abc: expected int"), ("samples=2.5", "eval.samples=2.5: expected int"),
     ("ode_steps=1.5", "eval.ode_steps=1.5: expected int"), ("n_specs=0", "eval.n_specs=0: must be >= 1"),
     ("split=test", "eval.splits=['test']: must be a non-empty list"), ("samples", "expected key=value"),

@@ -147,7 +147,7 @@ class TourMethod(Method):
     def __init__(self, path: torch.Tensor, samples: int = 3) -> None:
         self.path, self.samples = path, samples
 
-    def plan(self, formula, x0, generator) -> Plans:
+    def plan(self, formula, x0, generator, also_keep=None) -> Plans:
         still = x0[None].expand(len(self.path), -1)
         predicted = torch.stack([self.path, *[still] * (self.samples - 1)])
         return Plans(torch.zeros(self.samples, len(self.path) - 1, 2), predicted)

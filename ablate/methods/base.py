@@ -48,8 +48,11 @@ class Method:
         own = env.method_defaults.get(cls.name, {}) if env is not None else {}
         return dataclasses.replace(cls.base_defaults(), **own)
 
-    def plan(self, formula: Formula, x0: Tensor, generator: torch.Generator) -> Plans:
-        """Candidate plans for ``formula`` from ``x0`` (n,), random draws from ``generator``."""
+    def plan(self, formula: Formula, x0: Tensor, generator: torch.Generator, also_keep=None) -> Plans:
+        """Candidate plans for ``formula`` from ``x0`` (n,), random draws from ``generator``.
+        A method that draws its plans in pieces keeps of each the best it ranks and the indices
+        ``also_keep(controls, predicted)`` returns (the caller's other scores' best); one that
+        returns every plan it drew ignores it."""
         raise NotImplementedError
 
 

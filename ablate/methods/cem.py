@@ -37,7 +37,7 @@ class CEM(Method):
         if not 0 < self.config.elites <= self.config.population:
             raise ValueError(f"cem: need 0 < elites <= population, got {self.config}")
 
-    def plan(self, formula: Formula, x0: Tensor, generator: torch.Generator) -> Plans:
+    def plan(self, formula: Formula, x0: Tensor, generator: torch.Generator, also_keep=None) -> Plans:
         c, env = self.config, self.env
         limit = torch.tensor(env.control_limit)
         mean = torch.zeros(env.horizon, env.control_dim)

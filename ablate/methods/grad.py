@@ -44,7 +44,7 @@ class Grad(Method):
     def __init__(self, env, config: GradConfig | None = None) -> None:
         self.env, self.config = env, config or self.defaults(env)
 
-    def plan(self, formula: Formula, x0: Tensor, generator: torch.Generator) -> Plans:
+    def plan(self, formula: Formula, x0: Tensor, generator: torch.Generator, also_keep=None) -> Plans:
         c, env = self.config, self.env
         solver = SolverConfig(starts=1, inits=c.inits, iterations=c.iterations, lr=c.lr, tau=c.tau,
                               margin=c.margin, control_cost=c.control_cost, **stop_at(c.stop_rho, c.check_every))

@@ -62,16 +62,52 @@ class Learned(Method):
             raise ValueError(f"refinement optimises through differentiable dynamics, which the "
                              f"simulated env {env.name!r} does not have; set eval.refine_steps=0")
 
-    def plan(self, formula: Formula, x0: Tensor, generator: torch.Generator) -> Plans:
+    def plan(self, formula: Formula, x0: Tensor, generator: torch.Generator, also_keep=None) -> Plans:
+        """``samples`` plans; more than :data:`SAMPLE_CHUNK` are drawn in pieces of that size,
+        and of each piece only the candidates are kept (:func:`candidates`), so memory stays
+        bounded for any count and the best plan under every score is the one the whole set gives."""
         c, encoder = self.config, self.planner.encoder
         cond = encoder.to_device(encoder.collate([encoder.featurize(formula)]), self.device)
         x0 = x0.to(self.device, torch.float32)
-        controls, predicted = self.planner.sample(cond, x0, c.samples, c.ode_steps, generator=generator,
-                                                  formula=formula, env=self.env, dtype=self.dtype)
+        pieces = []
+        for n in chunk_sizes(c.samples, SAMPLE_CHUNK):
+            controls, predicted = self.planner.sample(cond, x0, n, c.ode_steps, generator=generator,
+                                                      formula=formula, env=self.env, dtype=self.dtype)
+            if n < c.samples:
+                keep = candidates(self.env, formula, x0, controls, predicted, max(CHUNK_KEEP, c.refine_keep),
+                                  also_keep)
+                controls, predicted = controls[keep], predicted[keep]
+            pieces.append((controls, predicted))
+        controls, predicted = (torch.cat(part) for part in zip(*pieces))
         if c.refine_steps == 0:
             return Plans(controls, predicted)
         refined, states, steps = refine(self.env, formula, x0, controls, c)
         return Plans(torch.cat([controls, refined]), torch.cat([predicted, states]), solver_iterations=steps)
+
+
+SAMPLE_CHUNK = 4096  # plans sampled and scored at once; more are drawn in pieces of this size
+CHUNK_KEEP = 64      # of each piece, at least this many of the best-ranked plans are kept
+
+
+def chunk_sizes(total: int, chunk: int) -> list[int]:
+    """``total`` in pieces of at most ``chunk``: ``(10, 4)`` -> ``[4, 4, 2]``."""
+    return [min(chunk, total - start) for start in range(0, total, chunk)]
+
+
+def candidates(env, formula: Formula, x0: Tensor, controls: Tensor, predicted: Tensor, top: int,
+               also_keep=None) -> Tensor:
+    """Indices (ascending) of the plans of one piece (controls (k, T, m), predicted (k, T+1, n))
+    that any later choice can want: the ``top`` best by the evaluation's ranking (exact
+    robustness of the rollout, of the predicted states on simulated envs; NaN last), and those
+    ``also_keep(controls, predicted)`` names (the evaluation's other scores' best). Kept in
+    their order, so ties still go to the first drawn."""
+    with torch.no_grad():
+        planned = predicted if env.simulated else env.rollout(x0[None].expand(len(controls), -1), controls)
+        rho = finite_or_lowest(robustness(formula, env.positions(planned)))
+        keep = [rho.topk(min(top, len(rho))).indices, rho.argmax()[None]]  # argmax: the first of ties
+        if also_keep is not None:
+            keep.append(torch.as_tensor(also_keep(controls, predicted), dtype=torch.long, device=rho.device))
+    return torch.unique(torch.cat(keep))  # sorted
 
 
 def refine(env, formula: Formula, x0: Tensor, controls: Tensor,
