@@ -6,6 +6,8 @@ reads it there, or ``--analysis FILE``; a report reads only result files and thi
 
     margin: 0.05                       # default equivalence margin (rates: +-0.05)
     hardware: 2-core AMD EPYC, CPU     # optional: where the runs were timed (the runtime panel names it)
+    specs: all                         # optional: the figures' specifications, all | solved (default:
+                                       # all where any evaluation scored every one, else solved)
     comparisons:                       # in order: a paired row takes the first that matches it
       - family: encoders               # the Holm family of the rows it matches
         table: encoders                # encoders | methods | ode_steps | ood | ood_interaction
@@ -73,6 +75,7 @@ class Analysis:
     hardware: str | None = None  # where the runs were timed, as declared
     comparisons: list[Comparison] = field(default_factory=list)
     path: Path | None = None  # where it was read from (None: nothing declared)
+    specs: str | None = None  # the figures' eval.specs, all | solved (None: reports.views.figure_specs decides)
 
 
 def _text(value) -> str:
@@ -104,9 +107,12 @@ def load(path: Path | None) -> Analysis:
         raise ValueError(f"{path}: not YAML ({type(exc).__name__})") from None
     if not isinstance(data, dict):
         raise ValueError(f"{path}: expected a mapping with 'comparisons', got {type(data).__name__}")
-    unknown = set(data) - {"margin", "comparisons", "hardware"}
+    unknown = set(data) - {"margin", "comparisons", "hardware", "specs"}
     if unknown:
-        raise ValueError(f"{path}: unknown key(s) {sorted(unknown)}; known: comparisons, hardware, margin")
+        raise ValueError(f"{path}: unknown key(s) {sorted(unknown)}; known: comparisons, hardware, margin, specs")
+    specs = data.get("specs")
+    if specs is not None and specs not in ("all", "solved"):
+        raise ValueError(f"{path}: specs: expected all or solved, got {specs!r}")
     hardware = data.get("hardware")
     if hardware is not None and not isinstance(hardware, str):
         raise ValueError(f"{path}: hardware: expected a sentence, got {hardware!r}")
@@ -114,7 +120,7 @@ def load(path: Path | None) -> Analysis:
     items = data.get("comparisons") or []
     if not isinstance(items, list):
         raise ValueError(f"{path}: comparisons must be a list, got {items!r}")
-    return Analysis(margin, hardware, [_comparison(path, i, c, margin) for i, c in enumerate(items)], path)
+    return Analysis(margin, hardware, [_comparison(path, i, c, margin) for i, c in enumerate(items)], path, specs)
 
 
 def _comparison(path: Path, i: int, item, margin: float) -> Comparison:

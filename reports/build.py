@@ -19,6 +19,11 @@ Output folder (default ``<runs root>/../report``)::
                          (eval.specs=all, figure all_specs) beside the solved ones, and what
                          is not run yet
 
+The figures and paired tables score one set of specifications (reports.views.figure_specs):
+the analysis file's ``specs`` where declared, else the set more (run, split) evaluations scored
+(``eval.specs=all``, the studies' default, on a tie), else the solved-only view; report.md and
+every figure's title say which.
+
 Scales are never mixed: each figure is drawn from the runs of one scale (and the classical
 methods, which have none): ``scale`` where given (``ablate report --scale cpu``), else the
 largest scale present that gives the figure data (paper, then study, then cpu, then smoke).
@@ -71,13 +76,12 @@ SECTIONS = {  # figure -> (title, what it shows, table of its records)
         "final weights at the run's last epoch; these evaluations appear in no other figure."),
         tables.satisfaction_curves_table),
     "all_specs": ("Every specification, solved by the data generator or not", (
-        "Every figure above scores the specifications with a demonstration (`eval.specs=solved`), each from its "
-        "best demonstration's start: the specifications and starts where the data generator's solver, gradient "
-        "descent like Grad, succeeded. Here runs evaluated with `eval.specs=all` score the first specifications "
-        "of a split whether solved or not, each from its own start (the solver's first), beside the rate over the "
-        "solved ones of the same runs (of the same method where those runs have none: a classical sweep of its "
-        "own); 95% Wilson intervals, n pooled over repeats. The two are different specifications and starts, so "
-        "they are not paired."), tables.all_specs_table),
+        "Runs evaluated with `eval.specs=all` score the first specifications of a split whether the data "
+        "generator's solver (gradient descent like Grad) solved them or not, each from its own start (the "
+        "solver's first); `eval.specs=solved` scores only those with a demonstration, each from its best "
+        "demonstration's start. Both rates of the same runs (of the same method where those runs have none: a "
+        "classical sweep of its own); 95% Wilson intervals, n pooled over repeats. The two are different "
+        "specifications and starts, so they are not paired."), tables.all_specs_table),
     "scenes": ("Example scenes", ("Val specifications of one trained run with their best planned trajectories "
                "(goals green, obstacles red; mazes: the executed path dashed black), from the run's "
                "`scenes*.json` (made by `ablate eval run=DIR scenes=8`; the report plans nothing)."),
@@ -102,6 +106,7 @@ class Built:
     method_pairs: list[dict] = field(default_factory=list)  # reports.paired_methods records
     ood_interactions: list[dict] = field(default_factory=list)  # reports.paired_ood records
     declared: analysis.Analysis = field(default_factory=analysis.Analysis)  # the declared comparisons
+    specs: str = "solved"  # the specifications the figures and paired tables score (eval.specs)
 
 
 def default_root() -> Path:
@@ -129,7 +134,8 @@ def build(root: Path | None = None, out: Path | None = None, scenes_file: Path |
         raise ValueError(f"--scale {scale}: no run at that scale under {root} "
                          f"(scales there: {', '.join(present) or 'none, classical methods only'})")
     table = write_table(gathered.rows, out)
-    rows = views.solved_only(gathered.rows)  # the figures' protocol; eval.specs=all has its own section
+    specs = views.figure_specs(gathered.rows, declared.specs)  # the figures' specifications
+    rows = views.with_specs(gathered.rows, specs)  # the other set is in the all_specs section only
     at = views.at_scale(rows, scale)
     pairs, ode_pairs, ood_pairs = paired.paired(at), paired.ode_steps(at), paired.ood(at)
     method_pairs, interactions = paired_methods.methods(at), paired_ood.interactions(at)
@@ -151,7 +157,7 @@ def build(root: Path | None = None, out: Path | None = None, scenes_file: Path |
     else:
         drawn.append(Drawn("scenes", None, "not drawn (--no-scenes)"))
     built = Built(root, out, table, out / "report.md", drawn, len(gathered.files), gathered.problems,
-                  pairs, scale, present, ode_pairs, ood_pairs, method_pairs, interactions, declared)
+                  pairs, scale, present, ode_pairs, ood_pairs, method_pairs, interactions, declared, specs)
     write_text(built.report, render(built, rows))
     return built
 
@@ -241,7 +247,7 @@ def _all_pairs(built: Built) -> list[dict]:
 
 
 def render(built: Built, rows: list[dict]) -> str:
-    """The text of ``report.md`` (``rows``: the figures' rows, ``eval.specs=solved``)."""
+    """The text of ``report.md`` (``rows``: the figures' rows, ``eval.specs=built.specs``)."""
     from reports.views import main
 
     headline = main(rows)
@@ -258,7 +264,14 @@ def render(built: Built, rows: list[dict]) -> str:
          "largest; the main comparison and the templates use OOD-free results at 10 and 100 ODE steps. "
          "Rates carry their 95% Wilson score interval [low, high]; n is the number of specification "
          "evaluations a rate is over (summed over repeats).\n"),
-        (f"Scales under this root: {scales}. Scales are never mixed: "
+        (f"**Specifications: {views.SPEC_SETS[built.specs]}** (`eval.specs={built.specs}`"
+         + (", as the analysis file declares" if built.declared.specs else
+            ", the default: the set that more evaluations scored, every specification on a tie")
+         + "): every figure and paired table but the last section's scores these; "
+         + ("a solved-only view leaves out the specifications the data generator could not solve, which "
+            "flatters every method (the last section gives both rates). " if built.specs == "solved" else
+            "the last section gives the solved-only rates beside them. ")
+         + f"Scales under this root: {scales}. Scales are never mixed: "
          + (f"every figure shows scale={built.scale} runs only" if built.scale else
             "each figure shows the runs of one scale, the largest with data for it (`--scale NAME` picks one)")
          + ", with the classical methods (they train nothing, so have no scale).\n"),

@@ -16,7 +16,7 @@ also carry ``successes`` of ``trials`` and their 95% Wilson score interval ``ci_
 its specifications in the eval csv), successes the rate times the trials where that is a whole
 number; those columns are empty on other rows and where the counts are not known. ``specs``: which
 specifications were evaluated (``eval.specs``: ``solved``, those with a demonstration, or
-``all``); the figures use ``solved`` only (:func:`reports.views.solved_only`).
+``all``); the figures use one of the two (:func:`reports.views.figure_specs`).
 
 Methods: classical runs are named by ``method.name`` (grad, grad_lite, cem); trained runs by
 their backbone (flow, ddpm, ctg, ltldog), with ``encoder`` set, and ``-<net>`` appended when

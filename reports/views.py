@@ -77,10 +77,38 @@ def learned(row: dict) -> bool:
     return bool(row.get("encoder"))
 
 
+SPEC_SETS = {  # eval.specs -> how a figure or table names the specifications it scores
+    "all": "every specification",
+    "solved": "solved-only: the specifications the data generator solved",
+}
+
+
+def spec_set(row: dict) -> str:
+    """A row's ``eval.specs`` (results written before it are ``solved``)."""
+    return row.get("specs") or "solved"
+
+
+def figure_specs(rows: list[dict], declared: str | None = None) -> str:
+    """The specifications the figures and paired tables score: ``declared`` (the analysis
+    file's ``specs``) where given, else ``all`` where at least as many (run, split) were
+    evaluated over every specification as over the solved ones (a study's sweep scores them
+    all), else ``solved`` (a few extra ``eval.specs=all`` evaluations do not replace the rest)."""
+    if declared is not None:
+        return declared
+    cover = {which: {(r.get("run_dir"), r.get("split")) for r in rows if spec_set(r) == which}
+             for which in ("all", "solved")}
+    return "all" if cover["all"] and len(cover["all"]) >= len(cover["solved"]) else "solved"
+
+
+def with_specs(rows: list[dict], which: str) -> list[dict]:
+    """Rows of evaluations over ``which`` specifications (``all`` or ``solved``): the two are
+    different populations, never mixed in one figure."""
+    return [r for r in rows if spec_set(r) == which]
+
+
 def solved_only(rows: list[dict]) -> list[dict]:
-    """Rows of evaluations over the specifications with a demonstration (``eval.specs=solved``,
-    every figure's protocol): an evaluation over all of them (``all``) is another population."""
-    return [r for r in rows if (r.get("specs") or "solved") == "solved"]
+    """Rows of evaluations over the specifications with a demonstration (``eval.specs=solved``)."""
+    return with_specs(rows, "solved")
 
 
 def most_samples(rows: list[dict]) -> list[dict]:

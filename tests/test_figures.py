@@ -131,3 +131,29 @@ def test_a_saved_figure_has_the_same_bytes_each_time(tmp_path) -> None:
     second = [p.read_bytes() for p in save_figure(fig, tmp_path / "b", "f")]
     plt.close(fig)
     assert first == second and b"CreationDate" not in first[0]
+
+
+@pytest.mark.parametrize("sets, title", [(["all"], "scale=study; every specification"),
+                                         (["solved", None], "scale=study; solved-only: the specifications the data generator solved"),
+                                         (["all", "solved"], "scale=study; every specification beside the solved-only ones")])
+def test_a_figures_title_names_its_scale_and_specifications(sets, title) -> None:
+    from matplotlib.figure import Figure
+
+    from reports.figures.common import _scale_title
+
+    fig = Figure()
+    _scale_title(fig, [{"scale": "study", "specs": s} for s in sets])  # None: results from before eval.specs
+    assert fig._suptitle.get_text() == title
+
+
+def test_scene_goals_of_a_nested_chain_are_numbered_in_the_order_they_are_reached() -> None:
+    from ablate.stl import parse
+    from reports.figures.scenes import goal_order, legend
+
+    chain = parse("F[0,20] (circle(1, 1, 0.5) & F[0,20] (circle(-1, 2, 0.5) & F[0,10] circle(3, 0, 0.5)))"
+                  " & G[0,60] !circle(0, 0, 1)")
+    assert goal_order(chain) == {(1.0, 1.0): 1, (-1.0, 2.0): 2, (3.0, 0.0): 3}  # the avoided disc has no number
+    assert goal_order(parse("F[0,20] circle(1, 1, 0.5) & F[0,30] circle(2, 2, 0.5)")) == {}  # no order to show
+    handles, labels = legend(3, executed=True, maze=True)
+    assert labels == ["goal (reach)", "obstacle (avoid)", "wall", "start", "best plan", "2nd", "3rd",
+                      "executed in the simulator (x: its end)"] and len(handles) == len(labels)

@@ -20,9 +20,12 @@ from reports.stats import cluster_bootstrap, holm, mcnemar_exact, wilson
 TEMPLATES = ["single", "multi", "sequential", "partial"]
 
 
-def run(root, name: str, encoder: str, seed: int, evals: dict, cell: dict | None = None) -> None:
+def run(root, name: str, encoder: str, seed: int, evals: dict, cell: dict | None = None,
+        specs: dict | None = None) -> None:
     """A trained Linear run of ``encoder`` at ``seed``: one results file per ``tag -> (ood,
-    satisfied)``, its eval csv with spec i of template i % 4 and 10 + 5 k nodes."""
+    satisfied)``, its eval csv with spec i of template i % 4 and 10 + 5 k nodes; ``specs``:
+    tag -> eval.specs (default solved)."""
+    specs = specs or {}
     folder = root / name
     folder.mkdir(parents=True)
     config = {"seed": seed, "scale": "study", "encoder": {"name": encoder}, "backbone": {"name": "flow"},
@@ -38,7 +41,8 @@ def run(root, name: str, encoder: str, seed: int, evals: dict, cell: dict | None
             writer.writeheader()
             writer.writerows(rows)
         metrics = {"val": {"n_specs": len(rows), "satisfaction": float(np.mean(satisfied)), "seconds_median": 0.5}}
-        body = {"eval": {"samples": 16, "ode_steps": 10, "ood": ood, "refine_steps": 0}, "metrics": metrics}
+        body = {"eval": {"samples": 16, "ode_steps": 10, "ood": ood, "refine_steps": 0, "specs": specs.get(tag, "solved")},
+                "metrics": metrics}
         (folder / f"results{tag}.json").write_text(json.dumps(body))
 
 
@@ -214,3 +218,33 @@ def test_the_papers_scoring_and_the_encoders_parameter_count_are_shown_where_rec
     plain = tmp_path / "plain"  # results without them: no such columns
     run(plain, "gcn-s0", "gcn", 0, {"": (0, [1, 0, 1, 0])})
     assert "paper's scoring" not in build(plain, tmp_path / "out2", scenes=False).report.read_text()
+
+
+def test_the_figures_score_every_specification_in_a_study_and_label_a_solved_only_view(tmp_path) -> None:
+    """Evaluated both ways, the runs' figures and paired tables use every specification by
+    default; an analysis file's ``specs: solved`` gives the solved-only view, labelled; a few
+    extra evaluations over every specification do not replace the rest."""
+    root = tmp_path / "runs"
+    solved, every = [1] * 16, [1, 0] * 8  # the solved specifications are all satisfied; all of them half
+    for encoder in ("gcn", "gru"):
+        run(root, encoder, encoder, 0, {"": (0, solved), "-specsall": (0, every)}, specs={"-specsall": "all"})
+
+    def paired_rate(out) -> str:
+        (row,) = [r for r in csv.DictReader(open(out / "paired.csv")) if r["encoder"] == "gru"]
+        return row["rate"]
+
+    built = build(root, tmp_path / "default", scenes=False)
+    assert built.specs == "all" and float(paired_rate(built.out)) == 0.5
+    assert "**Specifications: every specification** (`eval.specs=all`" in built.report.read_text()
+    (root / "analysis.yaml").write_text("specs: solved\n")
+    built = build(root, tmp_path / "declared", scenes=False)
+    assert built.specs == "solved" and float(paired_rate(built.out)) == 1.0
+    text = built.report.read_text()
+    assert "**Specifications: solved-only: the specifications the data generator solved** (`eval.specs=solved`, " \
+           "as the analysis file declares)" in text and "flatters every method" in text
+    (root / "analysis.yaml").unlink()
+    run(root, "gcn-s1", "gcn", 1, {"": (0, solved)})  # more runs scored on the solved ones only
+    assert build(root, tmp_path / "mixed", scenes=False).specs == "solved"
+    with pytest.raises(ValueError, match="specs: expected all or solved, got 'some'"):
+        (root / "analysis.yaml").write_text("specs: some\n")
+        analysis.load(root / "analysis.yaml")

@@ -77,10 +77,16 @@ def _rate_bars(ax, x, recs: list[dict], name: str, width: float, color, label: s
 
 
 def _scale_title(fig: Figure, rows: list[dict]) -> None:
-    """The scale(s) of the rows drawn, as the figure's title."""
+    """The scale(s) of the rows drawn and the specifications they score, as the figure's title."""
     present = views.scales(rows)
-    if present:
-        fig.suptitle(f"scale={', '.join(present)}" + ("" if len(present) == 1 else " (mixed!)"), fontsize=8)
+    parts = [f"scale={', '.join(present)}" + ("" if len(present) == 1 else " (mixed!)")] if present else []
+    sets = sorted({views.spec_set(r) for r in rows})
+    if len(sets) == 1:
+        parts.append(views.SPEC_SETS[sets[0]])
+    elif sets:
+        parts.append("every specification beside the solved-only ones")
+    if parts:
+        fig.suptitle("; ".join(parts), fontsize=8)
 
 
 def _label_colors(labels: list[str]) -> dict[str, tuple]:

@@ -3,6 +3,8 @@
 # Holm runs within each family, the TOST at the margin, and the verdict follows from both.
 margin: 0.05                     # equivalence margin of every comparison unless its own says
 hardware: "2-core AMD EPYC CPU, fp32 (docs/study.md)"   # where these runs were timed
+specs: solved                    # this study scored the specifications with a demonstration (its
+                                 # study_all_specs.yaml runs, every one, are in the last section)
 comparisons:
   # primary endpoint: the sequence and tree encoders against GCN, Linear val, both seeds
   - family: encoders vs GCN (val)
