@@ -104,6 +104,7 @@ RULES: dict[str, Rule] = {
     "model.knot_interpolation": one_of("linear", "cubic"),
     "encoder.readout": one_of("linear", "mean"), "encoder.last_activation": one_of("relu", "none"),
     "model.attention": ((lambda v: isinstance(v, bool)), "true or false"),
+    "model.states_only": ((lambda v: isinstance(v, bool)), "true or false"),
     "trainer.spec_batches": ((lambda v: isinstance(v, bool)), "true or false"),
     "model.channel_weights": ((lambda v: v is None or (isinstance(v, (list, ListConfig)) and len(v) > 0 and all(
         not isinstance(w, bool) and isinstance(w, (int, float)) and math.isfinite(w) and w >= 0 for w in v)
@@ -159,6 +160,8 @@ def check(cfg: DictConfig, prefix: str = "") -> None:
     if not prefix and OmegaConf.select(cfg, "model.attention") and cfg.model.net != "unet":
         raise ConfigValueError(f"model.attention=true: only the U-Net has attention (model.net={cfg.model.net}); "
                                "use model.net=unet or model.attention=false")
+    if not prefix and OmegaConf.select(cfg, "model.states_only"):
+        _check_states_only(cfg)
     if not prefix and cfg.run.resume and cfg.run.overwrite:
         raise ConfigValueError("run.resume=true and run.overwrite=true: choose one (continue the run, or delete it)")
     finetune = OmegaConf.select(cfg, "encoder.finetune_layers")
@@ -169,3 +172,19 @@ def check(cfg: DictConfig, prefix: str = "") -> None:
     if not prefix and heads and cfg.encoder.hidden % heads:
         raise ConfigValueError(f"encoder.hidden={cfg.encoder.hidden}: must be a multiple of "
                                f"encoder.heads={heads}")
+
+
+def _check_states_only(cfg) -> None:
+    """``model.states_only=true`` needs an env that executes plans by tracking their states
+    (the simulated mazes) and a backbone that does not guide through the planned controls."""
+    import backbones
+    import envs
+
+    env = envs.ENVS[cfg.env.name] if cfg.env.name in envs.ENVS else None
+    if env is not None and not env.simulated:
+        raise ConfigValueError(f"model.states_only=true: env {cfg.env.name} scores the rollout of the planned "
+                               "controls; only the simulated mazes (pointmaze, antmaze) track planned positions")
+    backbone = backbones.BACKBONES[cfg.backbone.name] if cfg.backbone.name in backbones.BACKBONES else None
+    if backbone is not None and backbone.guided:
+        raise ConfigValueError(f"model.states_only=true: backbone {cfg.backbone.name} guides through the planned "
+                               "controls; use flow or ddpm")

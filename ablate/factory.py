@@ -60,7 +60,8 @@ def build_planner(cfg: DictConfig, stats: dict) -> tuple[Planner, object]:
     (ltldog) gets that encoder built here, ``hidden`` = ``out_dim`` = ``score_hidden`` and
     ``layers`` = ``score_layers`` where the encoder takes layers, and the env's ``positions``.
     ``model.attention`` and ``model.channel_weights`` (keys an old run's config may lack: off)
-    go to the backbone; the weights must be one per channel of the env's rows."""
+    go to the backbone; the weights must be one per channel of the env's rows.
+    ``model.states_only``: rows of the positions only (2 channels), completed by the env."""
     import backbones
     import encoders
     from ablate.data.module import Normalizer
@@ -75,7 +76,8 @@ def build_planner(cfg: DictConfig, stats: dict) -> tuple[Planner, object]:
         takes = inspect.signature(encoders.ENCODERS[name]).parameters if name in encoders.ENCODERS else {}
         sizes = {"hidden": width, "out_dim": width, **({"layers": layers} if "layers" in takes else {})}
         kwargs.update(score_encoder=encoders.make(name, **sizes), positions=env.positions)
-    channels = env.state_dim + env.control_dim
+    states_only = OmegaConf.select(cfg, "model.states_only", default=False)  # positions only (mazes)
+    channels = 2 if states_only else env.state_dim + env.control_dim
     knots = OmegaConf.select(cfg, "model.knots", default=0)  # 0: the backbone generates all T rows
     backbone = backbones.make(
         cfg.backbone.name, channels=channels, horizon=knots or env.horizon, cond_dim=encoder.out_dim + cfg.model.x0_dim,
@@ -84,8 +86,9 @@ def build_planner(cfg: DictConfig, stats: dict) -> tuple[Planner, object]:
     weights = OmegaConf.select(cfg, "model.channel_weights", default=None)
     if weights is not None:
         if len(weights) != channels:
+            rows = "x, y" if states_only else f"{env.control_dim} controls, then {env.state_dim} states"
             raise ValueError(f"model.channel_weights: {len(weights)} weights for the {channels} channels of env "
-                             f"{cfg.env.name} (rows: {env.control_dim} controls, then {env.state_dim} states)")
+                             f"{cfg.env.name} (rows: {rows})")
         backbone.set_channel_weights(list(weights))
     if knots:
         from backbones.knots import Knots
@@ -94,7 +97,8 @@ def build_planner(cfg: DictConfig, stats: dict) -> tuple[Planner, object]:
                          OmegaConf.select(cfg, "model.knot_interpolation", default="linear"))
     planner = Planner(encoder, backbone, Normalizer(stats), env.state_dim, env.control_dim,
                       x0_dim=cfg.model.x0_dim, lr=cfg.optim.lr, final_lr=cfg.optim.final_lr,
-                      decay_fraction=cfg.optim.decay_fraction)
+                      decay_fraction=cfg.optim.decay_fraction,
+                      complete_states=env.states_from_positions if states_only else None)
     return planner, env
 
 

@@ -1,8 +1,11 @@
 """The Planner: an encoder and a backbone composed into a LightningModule.
 
 A trajectory is generated as T rows ``(u_t, x_{t+1})`` (controls and next states, both
-standardised): (B, T, m + n). The condition is the encoder's embedding of the formula beside
-a small MLP embedding of the standardised initial state.
+standardised): (B, T, m + n); with ``states_only`` (the reference's ``--partial_xy``, for the
+simulated mazes) as T rows of the next positions ``(x, y)``: (B, T, 2), the rest of each state
+completed by the env (``env.states_from_positions``: velocities from the positions) and the
+controls left to the env's tracker (zeros). The condition is the encoder's embedding of the
+formula beside a small MLP embedding of the standardised initial state.
 """
 
 from __future__ import annotations
@@ -42,7 +45,9 @@ class Planner(L.LightningModule):
 
     def __init__(self, encoder: nn.Module, backbone: Backbone, normalizer: Normalizer,
                  state_dim: int, control_dim: int, x0_dim: int = 32, lr: float = 5e-4,
-                 final_lr: float = 5e-5, decay_fraction: float = 0.9) -> None:
+                 final_lr: float = 5e-5, decay_fraction: float = 0.9, complete_states=None) -> None:
+        """``complete_states``: positions (B, T+1, 2) in world units -> states (B, T+1, n), the
+        env's (``env.states_from_positions``); given, the planner plans positions only."""
         super().__init__()
         if not isinstance(backbone, Backbone):
             raise TypeError(f"the planner's backbone must be a backbones.Backbone, got {type(backbone).__name__}")
@@ -50,6 +55,8 @@ class Planner(L.LightningModule):
         self.state_dim, self.control_dim = state_dim, control_dim
         self.x0_mlp = nn.Sequential(nn.Linear(state_dim, x0_dim), nn.Mish(), nn.Linear(x0_dim, x0_dim))
         self.lr, self.final_lr, self.decay_fraction = lr, final_lr, decay_fraction
+        self.complete_states = complete_states
+        self.channels = 2 if complete_states is not None else control_dim + state_dim  # of a row
 
     def condition(self, cond_batch: Any, x0: Tensor, index: Tensor | None = None) -> Tensor:
         """Formula batch (U formulas) and standardised x0 (B, n) -> condition (B, d + x0_dim).
@@ -64,9 +71,11 @@ class Planner(L.LightningModule):
         """The condition (B, d + x0_dim) of a training batch (its ``cond``, ``cond_index``, ``x0``)."""
         return self.condition(batch["cond"], batch["x0"], batch.get("cond_index"))
 
-    @staticmethod
-    def rows(batch: dict) -> Tensor:
-        """Standardised controls (B, T, m) and states (B, T+1, n) -> rows (B, T, m + n)."""
+    def rows(self, batch: dict) -> Tensor:
+        """Standardised controls (B, T, m) and states (B, T+1, n) -> rows (B, T, m + n), or
+        the next positions (B, T, 2) where the planner plans positions only."""
+        if self.complete_states is not None:
+            return batch["states"][:, 1:, :2]
         return torch.cat([batch["controls"], batch["states"][:, 1:]], dim=-1)
 
     def _loss(self, batch: dict, stage: str) -> Tensor:
@@ -104,7 +113,15 @@ class Planner(L.LightningModule):
 
     def decode(self, rows: Tensor, x0: Tensor) -> tuple[Tensor, Tensor]:
         """Standardised rows (B, T, m + n) and x0 (n,) in world units -> controls (B, T, m)
-        and states (B, T+1, n) with x0 first, in world units (differentiable)."""
+        and states (B, T+1, n) with x0 first, in world units (differentiable). Positions-only
+        rows (B, T, 2) give zero controls and the env's completed states."""
+        if self.complete_states is not None:
+            norm = self.normalizer
+            xy = rows * norm.std["states"][:2].to(rows) + norm.mean["states"][:2].to(rows)
+            xy = torch.cat([x0[:2].to(xy)[None, None].expand(len(rows), 1, -1), xy], dim=1)
+            states = self.complete_states(xy)
+            states = torch.cat([x0.to(states)[None, None].expand(len(rows), 1, -1), states[:, 1:]], dim=1)
+            return rows.new_zeros(len(rows), rows.shape[1], self.control_dim), states
         controls = self.normalizer.decode("controls", rows[..., : self.control_dim])
         states = self.normalizer.decode("states", rows[..., self.control_dim :])
         states = torch.cat([x0.to(states)[None, None].expand(len(rows), 1, -1), states], dim=1)

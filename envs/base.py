@@ -99,6 +99,15 @@ class Env:
         """What the predicates read: (..., T + 1, n) -> (..., T + 1, 2)."""
         return states[..., :2]
 
+    def states_from_positions(self, positions: Tensor) -> Tensor:
+        """Full states of planned positions, for a planner that plans positions only
+        (``model.states_only``): (B, T + 1, 2) -> (B, T + 1, n), differentiable. Default: the
+        positions where they are the whole state (AntMaze's xy); an env with more state says how."""
+        if self.state_dim != 2:
+            raise ValueError(f"env {self.name!r} cannot complete its {self.state_dim}-number states from planned "
+                             "positions (model.states_only=true)")
+        return positions
+
     def penalty(self, formulas: list[Formula], states: Tensor, controls: Tensor) -> Tensor:
         """Solver loss beyond the STL term (joint limits, clearances, a robot's body kept off
         its obstacles): ``formulas[i]`` is row i's specification, states (B, T + 1, n),

@@ -74,8 +74,17 @@ class PointMazeEnv(MazeEnv):
     state_dim: ClassVar[int] = 4
     control_dim: ClassVar[int] = 2
     sim_scaling: ClassVar[float] = 1.0
-    dt: float = 0.01
+    dt: float = 0.01  # the simulator's step: p_{t+1} = p_t + dt * v_{t+1} (checked on demonstrations)
     gains: PDGains = PDGains()
+
+    def states_from_positions(self, positions: Tensor) -> Tensor:
+        """Planned positions (B, T + 1, 2) -> states (B, T + 1, 4): each velocity the one
+        that reaches the next position in a step (v_{t+1} = (p_{t+1} - p_t) / dt, the
+        simulator's own relation), the first velocity 0 (the planner replaces the first state
+        by x0)."""
+        velocity = torch.diff(positions, dim=1) / self.dt
+        velocity = torch.cat([torch.zeros_like(velocity[:, :1]), velocity], dim=1)
+        return torch.cat([positions, velocity], dim=-1)
 
     def start_state(self, position: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         return np.array([position[0], position[1], 0.0, 0.0])

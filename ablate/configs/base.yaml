@@ -25,6 +25,7 @@ model:
   knot_interpolation: linear  # how knots become the T rows: linear | cubic (natural spline)
   attention: false    # true: a residual, pre-norm LinearAttention after every U-Net level's blocks (the reference's; needs net=unet)
   channel_weights: null  # per-channel loss weights in row order (controls, then next states), divided by their mean; null: uniform
+  states_only: false  # true: rows of the next positions (x, y) only, the env's tracker finds the controls (the reference's --partial_xy; simulated mazes, unguided backbones)
 optim:
   lr: 5.0e-4  # Adam learning rate at the start
   final_lr: 5.0e-5    # reached by cosine decay at decay_fraction of training, then constant
