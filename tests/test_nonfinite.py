@@ -132,7 +132,7 @@ class _Fixed:
     def __init__(self, predicted):
         self.predicted = predicted
 
-    def plan(self, formula, x0, generator):
+    def plan(self, formula, x0, generator, also_keep=None):
         return Plans(torch.zeros(len(self.predicted), 2, 2), self.predicted)
 
 
@@ -166,7 +166,7 @@ class _Plans:
     def __init__(self, controls, predicted):
         self.controls, self.predicted = controls, predicted
 
-    def plan(self, formula, x0, generator):
+    def plan(self, formula, x0, generator, also_keep=None):
         return Plans(self.controls, self.predicted)
 
 

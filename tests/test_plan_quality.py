@@ -85,7 +85,7 @@ class Offset(Method):
     def __init__(self, env, controls: torch.Tensor, shift: tuple[float, float]) -> None:
         self.env, self.controls, self.shift = env, controls, torch.tensor(shift)
 
-    def plan(self, formula, x0, generator):
+    def plan(self, formula, x0, generator, also_keep=None):
         rollout = self.env.rollout(x0[None], self.controls[None])
         return Plans(self.controls[None], rollout + self.shift)
 
@@ -118,7 +118,7 @@ class Fixed(Method):
 
     name = "fixed"
 
-    def plan(self, formula, x0, generator):
+    def plan(self, formula, x0, generator, also_keep=None):
         states = torch.zeros(1, len(THROUGH_WALL), 4)
         states[0, :, :2] = torch.as_tensor(THROUGH_WALL)
         return Plans(torch.zeros(1, len(THROUGH_WALL) - 1, 2), states)
