@@ -113,6 +113,7 @@ RULES: dict[str, Rule] = {
 
 RULES.update({  # the evaluation and data keys of the paper's protocol (issue 41)
     "eval.shuffle_operands": ((lambda v: isinstance(v, bool)), "true or false"),
+    "eval.rank": one_of("robustness", "feasible"),
     "eval.formula_seed": at_least(0),
     "eval.paper_tau": ((lambda v: v is None or (math.isfinite(v) and v > 0)),
                        "a finite number > 0 (or null: the reference's per env)"),
@@ -162,6 +163,8 @@ def check(cfg: DictConfig, prefix: str = "") -> None:
                                "use model.net=unet or model.attention=false")
     if not prefix and OmegaConf.select(cfg, "model.states_only"):
         _check_states_only(cfg)
+    if prefix in ("", "eval.") and OmegaConf.select(cfg, "eval.rank") == "feasible":
+        _check_feasible_rank(cfg)
     if not prefix and cfg.run.resume and cfg.run.overwrite:
         raise ConfigValueError("run.resume=true and run.overwrite=true: choose one (continue the run, or delete it)")
     finetune = OmegaConf.select(cfg, "encoder.finetune_layers")
@@ -172,6 +175,18 @@ def check(cfg: DictConfig, prefix: str = "") -> None:
     if not prefix and heads and cfg.encoder.hidden % heads:
         raise ConfigValueError(f"encoder.hidden={cfg.encoder.hidden}: must be a multiple of "
                                f"encoder.heads={heads}")
+
+
+def _check_feasible_rank(cfg) -> None:
+    """``eval.rank=feasible`` orders plans by their positions inside walls: the mazes' only."""
+    import envs
+    from envs.maze_specs import MazeEnv
+
+    env = envs.ENVS.get(cfg.env.name)
+    if env is not None and not issubclass(env, MazeEnv):
+        raise ConfigValueError(f"eval.rank=feasible: env {cfg.env.name} has no walls to keep plans out of "
+                               "(its obstacles are in the specification, which robustness already scores); "
+                               "only the mazes (pointmaze, antmaze) take it")
 
 
 def _check_states_only(cfg) -> None:

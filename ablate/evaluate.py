@@ -29,13 +29,14 @@ import torch
 
 from ablate.data.shards import write_csv, write_json
 from ablate.eval_resume import EvalProgress, partial_path
-from ablate.plan_quality import plan_quality, summarize_quality
+from ablate.plan_quality import plan_quality, summarize_quality, wall_shares
 from ablate.progress import tracked
 from ablate.stl import parse, robustness
 from ablate.stl.robustness import finite_or_lowest
 from ablate.paper_score import paper_scores, reference_tau
 from ablate.stl.augment import augment, shuffle_operands
 from ablate.stl.templates import TEMPLATES
+from envs.maze_specs import MazeEnv
 
 SPLITS = {"train": 0, "val": 1}
 
@@ -115,9 +116,11 @@ def checked_starts(starts: dict[int, np.ndarray], demos: dict) -> dict[int, np.n
 
 
 def recorded_settings(settings: dict) -> dict:
-    """Eval settings as results and progress files record them: ``specs`` only where it is not
-    the default ``solved`` (results written before the key existed keep their key)."""
-    return {k: v for k, v in settings.items() if not (k == "specs" and v == "solved")}
+    """Eval settings as results and progress files record them: ``specs`` and ``rank`` only
+    where they are not the defaults ``solved`` and ``robustness`` (results written before the
+    keys existed keep their key)."""
+    defaults = {"specs": "solved", "rank": "robustness"}
+    return {k: v for k, v in settings.items() if not (k in defaults and v == defaults[k])}
 
 
 @dataclass
@@ -137,14 +140,34 @@ class Ranked:
         return int(self.order[0])
 
 
-def rank_plans(formula, env, x0: torch.Tensor, controls: torch.Tensor, predicted: torch.Tensor) -> Ranked:
+RANKS = ("robustness", "feasible")
+"""``eval.rank``: the order in which plans are chosen (:func:`rank_plans`)."""
+
+
+def rank_plans(formula, env, x0: torch.Tensor, controls: torch.Tensor, predicted: torch.Tensor,
+               rank: str = "robustness") -> Ranked:
     """Score K plans: controls (K, T, m), predicted (K, T+1, n), x0 (n,). The one place plans
-    are scored (``ablate eval``, ``ablate plan``, the example scenes)."""
+    are scored (``ablate eval``, ``ablate plan``, the example scenes). ``rank="feasible"``
+    (mazes): plans whose own states satisfy first, then fewer planned positions in walls, then
+    robustness (:func:`feasible_order`)."""
     with torch.no_grad():
         planned = predicted if env.simulated else env.rollout(x0[None].expand(len(controls), -1), controls)
         rho = robustness(formula, env.positions(planned))
         order = torch.argsort(finite_or_lowest(rho), descending=True, stable=True)
+        if rank == "feasible":
+            order = feasible_order(env, planned, rho, order)
     return Ranked(planned, rho, order)
+
+
+def feasible_order(env, planned: torch.Tensor, rho: torch.Tensor, order: torch.Tensor) -> torch.Tensor:
+    """``order`` (K,), the plans by robustness, re-sorted (stably) by the share of each plan's
+    positions (planned (K, T+1, n)) inside the maze's walls, then by whether its robustness
+    rho (K,) is > 0: a satisfying plan with the fewest positions in walls comes first."""
+    if not isinstance(env, MazeEnv):
+        raise ValueError(f"eval.rank=feasible needs a maze's walls; env {env.name} has none")
+    share = wall_shares(env.grid, env.positions(planned)).to(order.device)
+    order = order[torch.argsort(share[order], stable=True)]
+    return order[torch.argsort((rho[order] > 0).to(torch.int8), descending=True, stable=True)]
 
 
 def best_score(formula, env, x0: torch.Tensor, controls: torch.Tensor, predicted: torch.Tensor,
@@ -190,15 +213,16 @@ def eval_formula(item: EvalSpec, ood: int = 0, shuffle: bool = False, formula_se
 
 
 def formula_settings(settings) -> dict:
-    """:func:`evaluate`'s formula and paper-score keywords from an ``eval`` config section
-    (keys a run made before them lacks get their defaults)."""
+    """:func:`evaluate`'s formula, ranking and paper-score keywords from an ``eval`` config
+    section (keys a run made before them lacks get their defaults)."""
     return {"shuffle": bool(settings.get("shuffle_operands", False)),
-            "formula_seed": int(settings.get("formula_seed", 0)), "paper_tau": settings.get("paper_tau")}
+            "formula_seed": int(settings.get("formula_seed", 0)), "paper_tau": settings.get("paper_tau"),
+            "rank": str(settings.get("rank", "robustness"))}
 
 
 def evaluate(method, env, items: list[EvalSpec], ood: int = 0, seed: int = 0,
              progress: bool = True, resume: EvalProgress | None = None, *, shuffle: bool = False,
-             formula_seed: int = 0, paper_tau: float | None = None) -> list[dict]:
+             formula_seed: int = 0, paper_tau: float | None = None, rank: str = "robustness") -> list[dict]:
     """One row per specification: best exact robustness of the rollouts of ``method``'s
     controls (:class:`ablate.methods.Method`), of its predicted states, satisfaction of each,
     the paper's score (``best_rho_paper``: the reference's smooth robustness, best of the
@@ -207,7 +231,7 @@ def evaluate(method, env, items: list[EvalSpec], ood: int = 0, seed: int = 0,
     the last exact score (``seconds``: planning and ranking) and to the row's end
     (``seconds_total``: also executing the best, its plan quality and the paper's score; what
     the progress line's rate counts). ``seed`` drives the sampling; the formulas (:func:`eval_formula`)
-    depend on ``formula_seed`` only. With ``resume``, rows saved by an interrupted run with the
+    depend on ``formula_seed`` only; ``rank`` chooses the plan executed (:func:`rank_plans`). With ``resume``, rows saved by an interrupted run with the
     same settings are reused and progress is saved as it goes."""
     device = method.device
     generator = torch.Generator(device=device).manual_seed(seed)
@@ -220,8 +244,8 @@ def evaluate(method, env, items: list[EvalSpec], ood: int = 0, seed: int = 0,
         _sync(device)
         start = time.perf_counter()
         x0 = torch.as_tensor(item.x0, dtype=torch.float32, device=device)
-        plans = method.plan(formula, x0, generator, also_keep=_best_of_other_scores(formula, item, env, tau))
-        ranked = rank_plans(formula, env, x0, plans.controls, plans.predicted)  # a NaN sample never wins
+        plans = method.plan(formula, x0, generator, also_keep=_best_of_other_scores(formula, item, env, tau, rank))
+        ranked = rank_plans(formula, env, x0, plans.controls, plans.predicted, rank)  # a NaN sample never wins
         with torch.no_grad():
             rho_pred = ranked.rho if env.simulated else robustness(formula, env.positions(plans.predicted))
             best_pred = rho_pred[finite_or_lowest(rho_pred).argmax()].item()
@@ -247,13 +271,17 @@ def evaluate(method, env, items: list[EvalSpec], ood: int = 0, seed: int = 0,
     return rows
 
 
-def _best_of_other_scores(formula, item: EvalSpec, env, tau: float | None):
+def _best_of_other_scores(formula, item: EvalSpec, env, tau: float | None, rank: str = "robustness"):
     """For a method drawing its plans in pieces: of a piece (controls (k, T, m), predicted
     (k, T+1, n)), the plans best by the scores recorded beside the ranking's (the predicted
-    states' robustness, the paper's score), so each maximum is the whole set's."""
+    states' robustness, the paper's score) and the first by ``rank``, so each maximum is the
+    whole set's."""
     def keep(controls: torch.Tensor, predicted: torch.Tensor) -> list[int]:
         with torch.no_grad():
             out = [] if env.simulated else [int(finite_or_lowest(robustness(formula, env.positions(predicted))).argmax())]
+            if rank != "robustness":
+                out.append(rank_plans(formula, env, torch.as_tensor(item.x0, dtype=torch.float32, device=controls.device),
+                                      controls, predicted, rank).best)
             if tau is not None:
                 out.append(int(finite_or_lowest(paper_scores(parse(item.formula), env, predicted, tau)).argmax()))
         return out

@@ -36,15 +36,25 @@ def longest_step(xy: np.ndarray) -> float:
 
 def in_walls(grid: MazeGrid, xy: np.ndarray) -> np.ndarray:
     """Whether each position of xy (L, 2) lies in a wall cell of ``grid`` or outside the maze:
-    (L,) bool (cells as :meth:`MazeGrid.xy_to_cell`)."""
+    (L,) bool (cells as :meth:`MazeGrid.xy_to_cell`; a non-finite position counts as a wall)."""
     hx, hy = grid.half_extent
+    finite = np.isfinite(xy).all(axis=1)
+    xy = np.where(finite[:, None], xy, 0.0)
     rows = np.floor((hy - xy[:, 1]) / grid.scaling).astype(np.int64)
     cols = np.floor((xy[:, 0] + hx) / grid.scaling).astype(np.int64)
-    inside = (rows >= 0) & (rows < grid.rows) & (cols >= 0) & (cols < grid.cols)
+    inside = finite & (rows >= 0) & (rows < grid.rows) & (cols >= 0) & (cols < grid.cols)
     layout = np.asarray(grid.layout)
     wall = np.ones(len(xy), dtype=bool)
     wall[inside] = layout[rows[inside], cols[inside]] == 1
     return wall
+
+
+def wall_shares(grid: MazeGrid, xy: torch.Tensor) -> torch.Tensor:
+    """For plans xy (K, L, 2): the share of each one's positions in walls or outside the maze,
+    (K,) float (as :func:`in_walls`; a non-finite position counts as in a wall)."""
+    flat = xy.detach().cpu().double().reshape(-1, 2).numpy()
+    inside = in_walls(grid, flat).reshape(xy.shape[:-1])
+    return torch.from_numpy(inside.mean(axis=-1))
 
 
 def in_obstacles(formula: Formula, xy: np.ndarray) -> np.ndarray | None:

@@ -47,7 +47,7 @@ def _states(t: torch.Tensor) -> list:
 
 
 def plan_scenes(method, env, items: list[EvalSpec], ood: int = 0, seed: int = 0, show: int = SHOW,
-                shuffle: bool = False, formula_seed: int = 0) -> list[dict]:
+                shuffle: bool = False, formula_seed: int = 0, rank: str = "robustness") -> list[dict]:
     """One scene (see the module's docstring) per item, planned by ``method``
     (:class:`ablate.methods.Method`) in ``env``, each formula the one the evaluation gives
     (:func:`ablate.evaluate.eval_formula`)."""
@@ -58,7 +58,7 @@ def plan_scenes(method, env, items: list[EvalSpec], ood: int = 0, seed: int = 0,
         formula = eval_formula(item, ood, shuffle, formula_seed)
         x0 = torch.as_tensor(item.x0, dtype=torch.float32, device=device)
         plans = method.plan(formula, x0, generator)
-        ranked = rank_plans(formula, env, x0, plans.controls, plans.predicted)  # as the evaluation ranks
+        ranked = rank_plans(formula, env, x0, plans.controls, plans.predicted, rank)  # as the evaluation ranks
         planned, rho, order = ranked.planned, ranked.rho, ranked.order[:show]
         scene = {"spec": item.index, "split": item.split, "template": TEMPLATES[item.template],
                  "formula": str(formula), "x0": np.asarray(item.x0, dtype=np.float64).tolist(),
@@ -93,7 +93,7 @@ def write_scenes(folder: Path, n: int, overrides: list[str] = (), show: int = SH
     method = learned_method(cfg, planner, env)
     variants = formula_settings(cfg.eval)
     scenes = plan_scenes(method, env, items, cfg.eval.ood, cfg.seed, show,
-                         variants["shuffle"], variants["formula_seed"])
+                         variants["shuffle"], variants["formula_seed"], variants["rank"])
     path = scenes_path(folder, overrides)
     write_json(path, {"run": str(folder.resolve()), "env": env.name, "seed": cfg.seed,
                       "eval": OmegaConf.to_container(cfg.eval), "overrides": overrides,

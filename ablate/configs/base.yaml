@@ -60,6 +60,7 @@ eval:
   checkpoint: last    # the weights evaluated: last | best | epoch-NNNN (a snapshot, see trainer.snapshot_every_n_epochs)
   shuffle_operands: false  # true: every &/| node's operands permuted at random, recursively, after the OOD copies (the reference's validation order)
   formula_seed: 0     # seed of the evaluated formulas' variants (OOD copies, shuffled operands), with each specification's index and text; not the training seed
+  rank: robustness    # which sampled plan is executed: robustness (the best exact robustness, the paper's choice) | feasible (mazes: plans whose own states satisfy first, then those with fewer planned positions inside walls, then robustness)
   paper_tau: null     # temperature of the paper's score (satisfaction_paper); null: the reference's per env (10 linear/dubins, 5000 mazes, 500 panda)
 logger:
   wandb: offline      # online | offline | disabled
