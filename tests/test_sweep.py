@@ -85,6 +85,15 @@ def test_bad_sweep_files_get_errors_naming_file_and_key(tmp_path, capsys, spec, 
     assert str(path) in err and message in err, err
 
 
+def test_a_sweep_file_that_is_not_yaml_gets_one_line_with_its_position(tmp_path, capsys) -> None:
+    path = tmp_path / "s.yaml"
+    path.write_text("name: x\nfixed: [env=linear, eval.splits=[val]]\ngrid: {encoder: [gcn]}\n")
+    assert main(["sweep", str(path), "--dry-run"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1, err
+    assert f"{path}: not valid YAML: expected ',' or ']', but got '[' at line 2, column 33" in err, err
+
+
 def test_every_shipped_sweep_file_expands(capsys) -> None:
     names = {p.stem for p in SWEEPS.glob("*.yaml")}
     assert {"main", "encoders", "encoders_linear_cpu", "ode_steps", "templates", "ood", "smoke"} <= names

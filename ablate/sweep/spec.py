@@ -245,6 +245,14 @@ def find_file(name: str | Path) -> Path:
                             f"(shipped: {', '.join(shipped())}; ablate sweep smoke runs sweeps/smoke.yaml)")
 
 
+def yaml_problem(exc: yaml.YAMLError) -> str:
+    """A YAML error in one line: its problem and where (``expected ',' or ']', but got '['
+    at line 12, column 57``)."""
+    mark = getattr(exc, "problem_mark", None)
+    problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+    return problem + (f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else "")
+
+
 def load(path: str | Path, extra: list[str] = ()) -> Sweep:
     """Read and check a sweep file (found by :func:`find_file`); ``extra`` overrides go after
     its ``fixed`` ones (e.g. ``scale=paper``). Errors name the file and the key."""
@@ -254,7 +262,7 @@ def load(path: str | Path, extra: list[str] = ()) -> Sweep:
     try:
         spec = yaml.safe_load(path.read_text())
     except yaml.YAMLError as exc:
-        raise ConfigError(f"{path}: not valid YAML: {exc}") from None
+        raise ConfigError(f"{path}: not valid YAML: {yaml_problem(exc)}") from None
     if not isinstance(spec, dict):
         raise _err(path, "", "expected a mapping with at least 'name' and 'grid'")
     unknown = set(spec) - TOP_KEYS
