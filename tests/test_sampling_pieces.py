@@ -11,6 +11,7 @@ from ablate.evaluate import EvalSpec, evaluate
 from ablate.methods import learned
 from ablate.methods.learned import Learned, LearnedConfig, candidates, chunk_sizes
 from ablate.stl import parse
+from envs.linear import LinearEnv
 
 FORMULAS = ["F[0,20] circle(0.5, 0.5, 0.4)", "G[0,30] !circle(0, 0, 0.3) & F[10,40] circle(-0.5, 0.2, 0.3)",
             "(F[0,20] circle(0.5, 0.5, 0.4)) & (F[20,60] circle(-0.5, -0.5, 0.4))"]
@@ -85,7 +86,7 @@ def test_refinement_starts_from_the_whole_sets_best(monkeypatch) -> None:
 
 
 def test_a_million_samples_are_drawn_a_piece_at_a_time() -> None:
-    env = envs.make("linear")
+    env = LinearEnv(horizon=6)  # short plans: the count, not their length, is what is tested
 
     class Fast(PlannerOneByOne):
         def sample(self, cond, x0, samples, steps, generator=None, formula=None, env=None, dtype=None):
@@ -94,7 +95,8 @@ def test_a_million_samples_are_drawn_a_piece_at_a_time() -> None:
             return controls, self.env.rollout(x0[None].expand(samples, -1), controls)
 
     planner = Fast(env)
-    plans = Learned(env, planner, config(10**6)).plan(parse(FORMULAS[0]), torch.zeros(2), torch.Generator())
+    plans = Learned(env, planner, config(10**6)).plan(parse("F[0,6] circle(0.5, 0.5, 0.4)"), torch.zeros(2),
+                                                     torch.Generator())
     assert max(planner.sizes) == learned.SAMPLE_CHUNK and sum(planner.sizes) == 10**6
     assert len(plans.controls) <= len(planner.sizes) * (learned.CHUNK_KEEP + 1)
 
