@@ -140,10 +140,6 @@ class Ranked:
         return int(self.order[0])
 
 
-RANKS = ("robustness", "feasible")
-"""``eval.rank``: the order in which plans are chosen (:func:`rank_plans`)."""
-
-
 def rank_plans(formula, env, x0: torch.Tensor, controls: torch.Tensor, predicted: torch.Tensor,
                rank: str = "robustness") -> Ranked:
     """Score K plans: controls (K, T, m), predicted (K, T+1, n), x0 (n,). The one place plans
@@ -231,8 +227,9 @@ def evaluate(method, env, items: list[EvalSpec], ood: int = 0, seed: int = 0,
     the last exact score (``seconds``: planning and ranking) and to the row's end
     (``seconds_total``: also executing the best, its plan quality and the paper's score; what
     the progress line's rate counts). ``seed`` drives the sampling; the formulas (:func:`eval_formula`)
-    depend on ``formula_seed`` only; ``rank`` chooses the plan executed (:func:`rank_plans`). With ``resume``, rows saved by an interrupted run with the
-    same settings are reused and progress is saved as it goes."""
+    depend on ``formula_seed`` only; ``rank`` chooses the plan executed (:func:`rank_plans`).
+    With ``resume``, rows saved by an interrupted run with the same settings are reused and
+    progress is saved as it goes."""
     device = method.device
     generator = torch.Generator(device=device).manual_seed(seed)
     tau = reference_tau(env, paper_tau)
