@@ -133,7 +133,7 @@ def plan(text: str, config: PlanConfig) -> tuple[Path, float, str, dict]:
     generator = torch.Generator(device=planner.device).manual_seed(config.seed)
     dtype = sampling_dtype(config.precision, planner.device)
     controls, predicted = planner.sample(cond, x0, samples, steps, generator=generator, dtype=dtype)
-    rank = str(cfg.eval.get("rank", "robustness"))  # the run's eval.rank (a run made before it: robustness)
+    rank = str(getattr(cfg.eval, "rank", None) or "robustness")  # the run's eval.rank (a run made before it: robustness)
     ranked = rank_plans(formula, env, x0, controls, predicted, rank)  # as ablate eval ranks and scores
     states, order = ranked.planned, ranked.order[: config.show]  # NaN last
     best, executed = best_score(formula, env, x0, controls, predicted, ranked)
