@@ -173,7 +173,7 @@ def snapshots(where: Path, every: int):
         def on_train_epoch_end(self, trainer, pl_module) -> None:
             epoch = trainer.current_epoch + 1
             if epoch % every == 0:
-                trainer.save_checkpoint(where / f"epoch-{epoch:04d}.ckpt")
+                trainer.save_checkpoint(where / f"epoch-{epoch:04d}.ckpt", weights_only=False)  # as last.ckpt, said: no log line
 
     return Snapshots()
 

@@ -3,6 +3,7 @@ files, and ``eval.checkpoint`` evaluates one of them (or best / last) instead of
 
 from __future__ import annotations
 
+import logging
 from pathlib import Path
 
 import pytest
@@ -14,11 +15,31 @@ from ablate.fit import load_run
 from test_run_safety import fit_args, one_line_error
 
 
+CHECKPOINT_LOG: list[str] = []  # what Lightning's checkpoint connector logged during the fit
+
+
+class _Messages(logging.Handler):
+    def emit(self, record: logging.LogRecord) -> None:
+        CHECKPOINT_LOG.append(record.getMessage())
+
+
 @pytest.fixture(scope="module")
 def snapshot_run(tiny_data, tmp_path_factory) -> Path:
     folder = tmp_path_factory.mktemp("runs") / "snap"
-    assert main(fit_args(tiny_data, folder, "trainer.max_epochs=4", "trainer.snapshot_every_n_epochs=2")) == 0
+    logger, handler = logging.getLogger("lightning.pytorch.trainer.connectors.checkpoint_connector"), _Messages()
+    level, logger.level = logger.level, logging.INFO
+    logger.addHandler(handler)
+    try:
+        assert main(fit_args(tiny_data, folder, "trainer.max_epochs=4", "trainer.snapshot_every_n_epochs=2")) == 0
+    finally:
+        logger.removeHandler(handler)
+        logger.setLevel(level)
     return folder
+
+
+def test_snapshots_are_written_without_a_weights_only_notice(snapshot_run):
+    """Lightning logs "`weights_only` was not set" for a save that does not say what it keeps."""
+    assert not [m for m in CHECKPOINT_LOG if "weights_only" in m], CHECKPOINT_LOG
 
 
 def weights(path: Path) -> dict:
