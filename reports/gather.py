@@ -16,7 +16,9 @@ also carry ``successes`` of ``trials`` and their 95% Wilson score interval ``ci_
 its specifications in the eval csv), successes the rate times the trials where that is a whole
 number; those columns are empty on other rows and where the counts are not known. ``specs``: which
 specifications were evaluated (``eval.specs``: ``solved``, those with a demonstration, or
-``all``); the figures use one of the two (:func:`reports.views.figure_specs`).
+``all``); the figures use one of the two (:func:`reports.views.figure_specs`). ``deviations``:
+a learned run's declared deviations from the paper's planner (``64 knots, states only,
+feasible plan``; empty for none: :func:`deviations`), which its display name carries.
 
 Methods: classical runs are named by ``method.name`` (grad, grad_lite, cem); trained runs by
 their backbone (flow, ddpm, ctg, ltldog), with ``encoder`` set, and ``-<net>`` appended when
@@ -24,7 +26,8 @@ the backbone's network is not the paper's U-Net (``flow-mlp`` for ``model.net=ml
 the paper's columns hold only as a variant: :func:`reports.paper.paper_variant`). Labels: ``cell.json``'s
 ``label`` (less a trailing ``-s<seed>``, its env's value, and the grid values that tell no
 cells of its sweep apart: :func:`shorten_cell_labels`), else ``<encoder>+<method>`` or the classical
-method's name; trained runs add `` (N steps)``, and `` + refine (K)`` when refined K steps.
+method's name; trained runs add `` (N steps)``, `` + refine (K)`` when refined K steps, and `` + feasible plan``
+when ``eval.rank=feasible`` chose the plan.
 Runs whose training or method settings differ (beyond seed and paths) but would share a label
 in an env and scale get `` [<sweep or folder>]`` appended, so only repeats of the same setup (seeds,
 repeated evaluations) share a label; runs of other scales may share it (they are never drawn
@@ -51,7 +54,7 @@ from reports.stats import successes, wilson
 COLUMNS = ["sweep", "cell", "label", "run_dir", "results_file", "method", "encoder", "backbone", "env",
            "seed", "scale", "split", "n_specs", "samples", "ode_steps", "ood", "refine_steps", "metric", "value",
            "successes", "trials", "ci_low", "ci_high", "checkpoint", "specs", "encoder_parameters",
-           "planner_parameters"]
+           "planner_parameters", "deviations"]
 INTS = ("seed", "n_specs", "samples", "ode_steps", "ood", "refine_steps", "successes", "trials", "encoder_parameters",
         "planner_parameters")
 FLOATS = ("value", "ci_low", "ci_high")
@@ -155,6 +158,8 @@ def read_record(results: Path) -> dict:
         "refine_steps": None if classical else settings.get("refine_steps", 0),
         "checkpoint": "" if classical else settings.get("checkpoint", "last"),
         "specs": settings.get("specs", "solved"),  # eval.specs: results written before it are "solved"
+        "deviations": "" if classical else deviations(config.get("model") or {}, settings),
+        "rank": settings.get("rank", "robustness"),
         "signature": _signature(config, method if classical else None, env),
         "cell_label": cell.get("label", ""), "cell_values": cell.get("values") or {},
         "metrics": metrics, "nodes": nodes, "templates": templates,
@@ -162,6 +167,15 @@ def read_record(results: Path) -> dict:
     }
     record["label"] = base_label(record)
     return record
+
+
+def deviations(model: dict, settings: dict) -> str:
+    """The declared deviations from the paper's planner a learned run's results carry, for its
+    name in figures: ``"64 knots, states only, feasible plan"``; ``""`` for none."""
+    out = [f"{model['knots']} knots"] if model.get("knots") else []
+    out += ["states only"] if model.get("states_only") else []
+    out += ["feasible plan"] if settings.get("rank") == "feasible" else []
+    return ", ".join(out)
 
 
 def _parameters(model) -> dict:
@@ -210,6 +224,8 @@ def base_label(record: dict) -> str:
             label += f" ({record['ode_steps']} steps)"
         if record["refine_steps"]:
             label += f" + refine ({record['refine_steps']})"
+        if record.get("rank") == "feasible":
+            label += " + feasible plan"  # another plan of the same samples: never pooled with the most robust
         if record.get("checkpoint") not in (None, "", "last"):
             label += f" @{record['checkpoint']}"  # a snapshot's evaluation: never pooled with the final
     return label

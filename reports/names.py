@@ -5,7 +5,8 @@ TeLoGraD, TeLoGraF, TeLoGraF Fast; a flow model on another encoder by its encode
 Transformer, TreeLSTM, Goal), then its variants as a suffix in parentheses: the sampling steps
 where they are not the method's own, the network where it is not the paper's U-Net (``MLP``),
 and what tells its runs from others of the same method (the sweep a label was told apart by,
-less ``study-``; a cell label's extra, ``e600``). The colour is the method's, variants share it.
+less ``study-``; a cell label's extra, ``e600``), and its declared deviations from the paper's
+planner (``64 knots``, ``states only``, ``feasible plan``). The colour is the method's, variants share it.
 """
 
 from __future__ import annotations
@@ -69,6 +70,7 @@ def variants(row: dict, steps: bool = True) -> list[str]:
         out.append(head.split("_", 1)[1])
     if row.get("refine_steps"):
         out.append(f"refined {row['refine_steps']}")
+    out += [d for d in str(row.get("deviations") or "").split(", ") if d]  # knots, states only, feasible plan
     return out
 
 

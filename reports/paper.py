@@ -35,8 +35,10 @@ def paper_method(row: dict) -> str | None:
     or ``None`` when the paper has no such method (refined plans, OOD specs, other encoders) or
     the run is not evaluated as the paper evaluates it (:func:`paper_mismatch`). Flow matching
     with GCN at 100 ODE steps is TeLoGraF, at 10 TeLoGraF (Fast); DDPM with GCN at 100 steps
-    TeLoGraD; CTG and LTLDoG at 100 steps (guiding the last 10)."""
-    if row.get("ood") or row.get("refine_steps"):
+    TeLoGraD; CTG and LTLDoG at 100 steps (guiding the last 10). A run with declared
+    deviations from the paper's planner (``deviations``: knots, states only, the feasible
+    plan) fills its column only as a variant (:func:`paper_variant`)."""
+    if row.get("ood") or row.get("refine_steps") or row.get("deviations"):
         return None
     method, encoder, steps = row.get("method"), row.get("encoder"), row.get("ode_steps")
     if method in _CLASSICAL:
@@ -74,13 +76,13 @@ def paper_column(row: dict) -> str | None:
 
 
 def paper_variant(row: dict) -> str | None:
-    """The paper's column a run on another network fills as a variant (``flow-mlp`` with gcn at
-    10 steps -> ``"Fast"``), or ``None``: where :func:`paper_method` is not ``None``, or the
-    method has no ``-<net>`` suffix."""
+    """The paper's column a run on another network or with declared deviations fills as a
+    variant (``flow-mlp`` with gcn at 10 steps -> ``"Fast"``; ``flow`` with ``64 knots``
+    the same), or ``None``: where :func:`paper_method` is not ``None``, or the run has neither."""
     method = str(row.get("method") or "")
-    if paper_method(row) or "-" not in method:
+    if paper_method(row) or ("-" not in method and not row.get("deviations")):
         return None
-    return paper_method({**row, "method": method.split("-")[0]})
+    return paper_method({**row, "method": method.split("-")[0], "deviations": ""})
 
 
 def paper_cell(env: str, method: str | None) -> tuple[float, float] | None:

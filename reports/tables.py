@@ -86,6 +86,11 @@ def _ours(r: dict, bold: bool = False) -> str:
                     f" n={n_text(r, 'val')}" if n else ""])
 
 
+def _deviations(r: dict) -> str:
+    """`` (64 knots, states only, feasible plan)`` for a record with declared deviations, else ``""``."""
+    return f" ({r['deviations']})" if r.get("deviations") else ""
+
+
 def paper_matrix(records: list[dict]) -> str:
     """The paper's layout (env rows, method columns): ours, then the paper's, per cell. Ours is
     bold only where :func:`comparable`; other runs are named by their scale, runs on another
@@ -104,8 +109,8 @@ def paper_matrix(records: list[dict]) -> str:
             elif mine:
                 row.append(f"{_ours(mine)} at scale={mine['scale']} (paper {paper_text(paper)})")
             elif variant:
-                row.append(f"{_ours(variant)}: {variant['label']}, `{variant['method']}` at scale={variant['scale']} "
-                           f"(paper {paper_text(paper)})")
+                row.append(f"{_ours(variant)}: {variant['label']}, `{variant['method']}`{_deviations(variant)} "
+                           f"at scale={variant['scale']} (paper {paper_text(paper)})")
             elif other and paper:
                 row.append(f"not evaluated as the paper does ({other['paper_mismatch']}; ours {_ours(other)}: "
                            f"{other['label']}) (paper {paper_text(paper)})")
@@ -123,7 +128,7 @@ def missing_cells(records: list[dict]) -> list[str]:
 
     def why(env: str, m: str) -> str:
         if (env, m) in variants:
-            return f"; only on another network: {variants[env, m]['method']})"
+            return f"; only on another network: {variants[env, m]['method']}{_deviations(variants[env, m])})"
         if (env, m) in unlike:
             return f"; not evaluated as the paper does: {unlike[env, m]['paper_mismatch']})"
         return ")"

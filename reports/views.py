@@ -235,7 +235,7 @@ def main(rows: list[dict]) -> list[dict]:
             "ode_steps": first["ode_steps"], "refine_steps": first["refine_steps"], "paper_method": paper,
             "paper_variant": paper_variant(first), "paper_mismatch": paper_mismatch(first),
             "paper_column": paper_column(first) if paper_mismatch(first) else None,
-            "paper": paper_cell(env, paper), "scale": first.get("scale") or "",
+            "paper": paper_cell(env, paper), "scale": first.get("scale") or "", "deviations": first.get("deviations") or "",
             **_rates(group, val=("satisfaction", "val"), train=("satisfaction", "train"),
                      val_predicted=("satisfaction_predicted_states", "val"), val_paper=("satisfaction_paper", "val")),
             "encoder_parameters": _parameters(group),

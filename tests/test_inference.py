@@ -178,6 +178,25 @@ def test_the_papers_columns_take_runs_sampled_as_the_paper_samples() -> None:
     assert paper_mismatch(row("ltldog", 100, "goal")) is None and paper_mismatch(row("flow", 10)) is None
 
 
+def test_a_planner_with_declared_deviations_is_named_by_them_and_fills_the_papers_column_only_as_a_variant() -> None:
+    from reports import names
+    from reports.gather import base_label, deviations
+    from reports.paper import paper_method, paper_variant
+
+    assert deviations({"knots": 64, "states_only": True, "net": "unet"}, {"rank": "feasible"}) == \
+        "64 knots, states only, feasible plan"
+    assert deviations({"knots": 0, "states_only": False}, {"rank": "robustness"}) == "" == deviations({}, {})
+    row = {"method": "flow", "encoder": "gcn", "ode_steps": 10, "ood": 0, "refine_steps": 0,
+           "label": "gcn (10 steps) + feasible plan", "deviations": "64 knots, states only, feasible plan"}
+    assert paper_method(row) is None and paper_variant(row) == "Fast"  # not the paper's planner: a variant
+    assert paper_method({**row, "deviations": ""}) == "Fast" and paper_variant({**row, "deviations": ""}) is None
+    assert names.display_name(row) == "TeLoGraF Fast (64 knots, states only, feasible plan)"
+    record = {"cell_label": "gcn-s0", "seed": 0, "encoder": "gcn", "backbone": "flow", "method": "flow",
+              "run_dir": "r", "ode_steps": 10, "refine_steps": 0, "checkpoint": "last"}
+    assert base_label({**record, "rank": "feasible"}) == "gcn (10 steps) + feasible plan"  # never pooled with ...
+    assert base_label({**record, "rank": "robustness"}) == "gcn (10 steps)" == base_label(record)  # ... the most robust
+
+
 def test_the_same_model_under_two_labels_is_shown_once(tmp_path) -> None:
     from reports import views
 

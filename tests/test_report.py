@@ -404,7 +404,7 @@ OLD_COLUMNS = ["sweep", "cell", "label", "run_dir", "results_file", "method", "e
 def test_rate_rows_carry_their_counts_and_wilson_interval(synthetic) -> None:
     assert COLUMNS[:len(OLD_COLUMNS)] == OLD_COLUMNS  # the old columns first, in their order
     assert COLUMNS[len(OLD_COLUMNS):] == ["successes", "trials", "ci_low", "ci_high", "checkpoint", "specs",
-                                          "encoder_parameters", "planner_parameters"]
+                                          "encoder_parameters", "planner_parameters", "deviations"]
     rows = gather(synthetic).rows
     (grad,) = find(rows, env="linear", method="grad", split="val", metric="satisfaction", specs="solved")
     assert (grad["successes"], grad["trials"]) == (18, 20)
