@@ -65,7 +65,7 @@ def variants(row: dict, steps: bool = True) -> list[str]:
     sweep = re.search(r"\[([^\]]+)\]", label)
     if sweep:
         out.append(sweep.group(1).removeprefix("study-"))
-    head = re.sub(r" \(\d+ steps\)| \+ refine \(\d+\)|\s*\[[^\]]*\]", "", label).strip()
+    head = re.sub(r" \(\d+ steps\)| \+ refine \(\d+\)| \+ feasible plan|\s*\[[^\]]*\]", "", label).strip()
     if "_" in head and head not in CLASSICAL:
         out.append(head.split("_", 1)[1])
     if row.get("refine_steps"):

@@ -122,13 +122,17 @@ def paper_matrix(records: list[dict]) -> str:
 
 def missing_cells(records: list[dict]) -> list[str]:
     """The paper's (env, method) cells we have no val result for, as ``"Panda: CTG (paper ...)"``;
-    ``; only on another network`` where runs on another network stand for it."""
+    ``; only on another network`` where runs on another network stand for it (``; only with
+    declared deviations`` where runs on the paper's network with knots, states only or the
+    feasible plan do)."""
     ours, variants = best_per_cell(records), best_per_cell(records, "paper_variant")
     unlike = best_per_cell(records, "paper_column")
 
     def why(env: str, m: str) -> str:
         if (env, m) in variants:
-            return f"; only on another network: {variants[env, m]['method']}{_deviations(variants[env, m])})"
+            r = variants[env, m]
+            how = "only on another network" if "-" in r["method"] else "only with declared deviations"
+            return f"; {how}: {r['method']}{_deviations(r)})"
         if (env, m) in unlike:
             return f"; not evaluated as the paper does: {unlike[env, m]['paper_mismatch']})"
         return ")"

@@ -191,6 +191,8 @@ def test_a_planner_with_declared_deviations_is_named_by_them_and_fills_the_paper
     assert paper_method(row) is None and paper_variant(row) == "Fast"  # not the paper's planner: a variant
     assert paper_method({**row, "deviations": ""}) == "Fast" and paper_variant({**row, "deviations": ""}) is None
     assert names.display_name(row) == "TeLoGraF Fast (64 knots, states only, feasible plan)"
+    e600 = {**row, "label": "telograf_e600 (10 steps) + feasible plan", "deviations": "feasible plan"}
+    assert names.display_name(e600) == "TeLoGraF Fast (e600, feasible plan)"  # the label's suffix is not repeated
     record = {"cell_label": "gcn-s0", "seed": 0, "encoder": "gcn", "backbone": "flow", "method": "flow",
               "run_dir": "r", "ode_steps": 10, "refine_steps": 0, "checkpoint": "last"}
     assert base_label({**record, "rank": "feasible"}) == "gcn (10 steps) + feasible plan"  # never pooled with ...
