@@ -19,6 +19,8 @@ specifications were evaluated (``eval.specs``: ``solved``, those with a demonstr
 ``all``); the figures use one of the two (:func:`reports.views.figure_specs`). ``deviations``:
 a learned run's declared deviations from the paper's planner (``64 knots, states only,
 feasible plan``; empty for none: :func:`deviations`), which its display name carries.
+``operands``: ``shuffled`` for an evaluation with ``eval.shuffle_operands=true`` (the paper's
+validation: each ``&`` / ``|`` node's operands in a random order), else ``canonical``.
 
 Methods: classical runs are named by ``method.name`` (grad, grad_lite, cem); trained runs by
 their backbone (flow, ddpm, ctg, ltldog), with ``encoder`` set, and ``-<net>`` appended when
@@ -27,7 +29,8 @@ the paper's columns hold only as a variant: :func:`reports.paper.paper_variant`)
 ``label`` (less a trailing ``-s<seed>``, its env's value, and the grid values that tell no
 cells of its sweep apart: :func:`shorten_cell_labels`), else ``<encoder>+<method>`` or the classical
 method's name; trained runs add `` (N steps)``, `` + refine (K)`` when refined K steps, and `` + feasible plan``
-when ``eval.rank=feasible`` chose the plan.
+when ``eval.rank=feasible`` chose the plan; every run adds `` + shuffled operands`` when evaluated on
+shuffled operands, so the two protocols are never pooled.
 Runs whose training or method settings differ (beyond seed and paths) but would share a label
 in an env and scale get `` [<sweep or folder>]`` appended, so only repeats of the same setup (seeds,
 repeated evaluations) share a label; runs of other scales may share it (they are never drawn
@@ -54,7 +57,7 @@ from reports.stats import successes, wilson
 COLUMNS = ["sweep", "cell", "label", "run_dir", "results_file", "method", "encoder", "backbone", "env",
            "seed", "scale", "split", "n_specs", "samples", "ode_steps", "ood", "refine_steps", "metric", "value",
            "successes", "trials", "ci_low", "ci_high", "checkpoint", "specs", "encoder_parameters",
-           "planner_parameters", "deviations"]
+           "planner_parameters", "deviations", "operands"]
 INTS = ("seed", "n_specs", "samples", "ode_steps", "ood", "refine_steps", "successes", "trials", "encoder_parameters",
         "planner_parameters")
 FLOATS = ("value", "ci_low", "ci_high")
@@ -62,6 +65,7 @@ RATES = ("satisfaction", "satisfaction_predicted_states", "satisfaction_paper") 
 BASE_METRICS = ("satisfaction", "satisfaction_predicted_states", "satisfaction_paper", "seconds_median",
                 "seconds_mean", "solver_iterations_median")  # the last: Grad's and refinement's gradient steps
 SKIP_DIRS = {"wandb", "checkpoints", "logs"}
+SHUFFLED = " + shuffled operands"  # a label's suffix for eval.shuffle_operands=true
 RESULTS = re.compile(r"results(-.+)?\.json")
 # config keys that do not change what a run is (left out of its setup signature)
 _NOT_SETUP = {"seed": None, "run": None, "logger": None, "eval": None,
@@ -160,6 +164,7 @@ def read_record(results: Path) -> dict:
         "specs": settings.get("specs", "solved"),  # eval.specs: results written before it are "solved"
         "deviations": "" if classical else deviations(config.get("model") or {}, settings),
         "rank": settings.get("rank", "robustness"),
+        "operands": "shuffled" if settings.get("shuffle_operands") else "canonical",  # eval.shuffle_operands
         "signature": _signature(config, method if classical else None, env),
         "cell_label": cell.get("label", ""), "cell_values": cell.get("values") or {},
         "metrics": metrics, "nodes": nodes, "templates": templates,
@@ -228,6 +233,8 @@ def base_label(record: dict) -> str:
             label += " + feasible plan"  # another plan of the same samples: never pooled with the most robust
         if record.get("checkpoint") not in (None, "", "last"):
             label += f" @{record['checkpoint']}"  # a snapshot's evaluation: never pooled with the final
+    if record.get("operands") == "shuffled":
+        label += SHUFFLED  # the paper's validation protocol: never pooled with canonical order
     return label
 
 

@@ -6,7 +6,8 @@ Transformer, TreeLSTM, Goal), then its variants as a suffix in parentheses: the 
 where they are not the method's own, the network where it is not the paper's U-Net (``MLP``),
 and what tells its runs from others of the same method (the sweep a label was told apart by,
 less ``study-``; a cell label's extra, ``e600``), and its declared deviations from the paper's
-planner (``64 knots``, ``states only``, ``feasible plan``). The colour is the method's, variants share it.
+planner (``64 knots``, ``states only``, ``feasible plan``), and ``shuffled operands`` for an
+evaluation on shuffled operands (the paper's validation). The colour is the method's, variants share it.
 """
 
 from __future__ import annotations
@@ -65,12 +66,14 @@ def variants(row: dict, steps: bool = True) -> list[str]:
     sweep = re.search(r"\[([^\]]+)\]", label)
     if sweep:
         out.append(sweep.group(1).removeprefix("study-"))
-    head = re.sub(r" \(\d+ steps\)| \+ refine \(\d+\)| \+ feasible plan|\s*\[[^\]]*\]", "", label).strip()
+    head = re.sub(r" \(\d+ steps\)| \+ refine \(\d+\)| \+ feasible plan| \+ shuffled operands|\s*\[[^\]]*\]", "",
+                  label).strip()
     if "_" in head and head not in CLASSICAL:
         out.append(head.split("_", 1)[1])
     if row.get("refine_steps"):
         out.append(f"refined {row['refine_steps']}")
     out += [d for d in str(row.get("deviations") or "").split(", ") if d]  # knots, states only, feasible plan
+    out += ["shuffled operands"] if row.get("operands") == "shuffled" else []
     return out
 
 

@@ -5,7 +5,7 @@ spec, from the runs' eval csv files.
 Runs are grouped by what they share: scale, env, method (backbone), the training settings
 other than the encoder (:func:`reports.gather` 's setup signature less ``encoder``), the data
 seed, and the evaluation's split, ODE steps, samples (each run's largest, as in
-:mod:`reports.views`), OOD k and refinement. Within a group, an encoder's observations are
+:mod:`reports.views`), OOD k, refinement and operand order (``eval.shuffle_operands``). Within a group, an encoder's observations are
 (seed, specification) pairs: seeds are pooled, a specification evaluated under seed ``s`` is
 paired with the reference's evaluation of the same specification (its index in the eval csv,
 whose template and node count must agree) under the same seed ``s``; seeds that only one of
@@ -77,7 +77,7 @@ def paired(rows: list[dict]) -> list[dict]:
     groups: dict[tuple, dict[str, dict]] = {}
     for r in sorted(rows, key=lambda r: (r["run_dir"], r["results_file"])):
         key = (r.get("scale") or "", r["env"], r["method"], r["split"], r.get("ode_steps"), r.get("samples"),
-               r.get("ood") or 0, r.get("refine_steps") or 0, *_setup(r["run_dir"], cache))
+               r.get("ood") or 0, r.get("refine_steps") or 0, r.get("operands") or "canonical", *_setup(r["run_dir"], cache))
         seeds = groups.setdefault(key, {}).setdefault(r["encoder"], {})
         seeds.setdefault(r["seed"], r)  # the first results file of a seed's run counts
     out = []

@@ -92,7 +92,7 @@ def interactions(rows: list[dict]) -> list[dict]:
     groups: dict[tuple, dict[str, dict[int, dict]]] = {}
     for r in sorted(rows, key=lambda r: (r["run_dir"], r["results_file"])):
         key = (r.get("scale") or "", r["env"], r["method"], r["split"], r.get("ode_steps"), r.get("samples"),
-               *_setup(r["run_dir"], cache))
+               r.get("operands") or "canonical", *_setup(r["run_dir"], cache))
         by_k = groups.setdefault(key, {}).setdefault(r["encoder"], {})
         by_k.setdefault(r.get("ood") or 0, {}).setdefault(r["seed"], r)
     out = []

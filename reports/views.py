@@ -114,11 +114,12 @@ def solved_only(rows: list[dict]) -> list[dict]:
 def most_samples(rows: list[dict]) -> list[dict]:
     """Rows of the runs' final weights (an evaluation of a learning-curve snapshot, ``eval
     checkpoint=epoch-NNNN`` or ``best``, is in table.csv only), less those of evaluations that
-    the same run also has with more samples at the same ODE steps, OOD k and refinement."""
+    the same run also has with more samples at the same ODE steps, OOD k, refinement, specifications
+    and operand order."""
     rows = [r for r in rows if (r.get("checkpoint") or "last") == "last"]
     def key(r: dict) -> tuple:
         return (r["run_dir"], r.get("ode_steps"), r.get("ood") or 0, r.get("refine_steps") or 0,
-                r.get("specs") or "solved")
+                r.get("specs") or "solved", r.get("operands") or "canonical")
 
     most: dict[tuple, int] = {}
     for r in rows:

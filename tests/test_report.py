@@ -404,7 +404,7 @@ OLD_COLUMNS = ["sweep", "cell", "label", "run_dir", "results_file", "method", "e
 def test_rate_rows_carry_their_counts_and_wilson_interval(synthetic) -> None:
     assert COLUMNS[:len(OLD_COLUMNS)] == OLD_COLUMNS  # the old columns first, in their order
     assert COLUMNS[len(OLD_COLUMNS):] == ["successes", "trials", "ci_low", "ci_high", "checkpoint", "specs",
-                                          "encoder_parameters", "planner_parameters", "deviations"]
+                                          "encoder_parameters", "planner_parameters", "deviations", "operands"]
     rows = gather(synthetic).rows
     (grad,) = find(rows, env="linear", method="grad", split="val", metric="satisfaction", specs="solved")
     assert (grad["successes"], grad["trials"]) == (18, 20)
@@ -456,6 +456,37 @@ def test_paired_encoder_comparison_in_report_and_paired_csv(reported) -> None:
             f"-0.300 [{float(val['diff_low']):+.2f}, {float(val['diff_high']):+.2f}] | 6 / 0 | 0.031 (McNemar) | "
             "encoders (undeclared) | 0.125 | 1.000 | inconclusive |")
     assert line in section
+
+
+def test_shuffled_and_canonical_operands_are_two_series_never_pooled_or_paired_across(tmp_path) -> None:
+    """#43's two protocols on the same weights: the fit's evaluation on shuffled operands
+    (results.json) and the sweep's on canonical order (results-splitval-canonical.json). Each is its
+    own labelled series and display name; encoders are paired within one order only."""
+    from reports import paired
+    from reports.names import display_name
+
+    root = tmp_path / "home"
+    for encoder, shuffled, canonical in (("gcn", 0.6, 0.6), ("gru", 0.3, 0.5)):
+        folder = root / "runs" / f"{encoder}-s0"
+        learned_run(root, folder.name, "linear", encoder, "flow", 0)
+        base = {"n_specs": N_SPECS, "samples": 16, "ode_steps": 10, "ood": 0, "refine_steps": 0}
+        write_results(folder, "", {**base, "shuffle_operands": True}, {"val": (shuffled, 0.5)})
+        write_results(folder, "-splitval-canonical", {**base, "shuffle_operands": False}, {"val": (canonical, 0.5)})
+    rows = [r for r in gather(root).rows if r["metric"] == "satisfaction"]
+    assert {(r["encoder"], r["operands"], r["label"], r["value"]) for r in rows} == {
+        ("gcn", "shuffled", "gcn+flow (10 steps) + shuffled operands", 0.6),
+        ("gcn", "canonical", "gcn+flow (10 steps)", 0.6),
+        ("gru", "shuffled", "gru+flow (10 steps) + shuffled operands", 0.3),
+        ("gru", "canonical", "gru+flow (10 steps)", 0.5)}
+    assert {display_name(r) for r in rows if r["encoder"] == "gru"} == {"GRU", "GRU (shuffled operands)"}
+    records = {r["label"]: r for r in paired.paired(rows)}
+    assert set(records) == {"gru+flow + shuffled operands", "gru+flow"}
+    shuffled, canonical = records["gru+flow + shuffled operands"], records["gru+flow"]
+    assert shuffled["reference_label"] == "gcn+flow + shuffled operands" and canonical["reference_label"] == "gcn+flow"
+    assert (shuffled["rate"], shuffled["reference_rate"], shuffled["diff"]) == pytest.approx((0.3, 0.6, -0.3))
+    assert (canonical["rate"], canonical["reference_rate"], canonical["diff"]) == pytest.approx((0.5, 0.6, -0.1))
+    old = [{k: v for k, v in r.items() if k != "operands"} for r in rows if r["operands"] == "canonical"]
+    assert [r["diff"] for r in paired.paired(old)] == pytest.approx([-0.1])  # rows without the column: canonical
 
 
 def test_ode_steps_are_paired_against_the_most_steps_of_the_same_run(reported) -> None:
