@@ -279,10 +279,11 @@ def shorten_cell_labels(records: list[dict]) -> None:
 
 
 def disambiguate(records: list[dict]) -> None:
-    """Append `` [<sweep or folder>]`` to labels that different setups share within an env and scale."""
+    """Append `` [<sweep or folder>]`` to labels that different setups share within an env and scale
+    (operand order aside: a run's shuffled and canonical series are told apart alike)."""
     groups: dict[tuple, list[dict]] = {}
     for r in records:
-        groups.setdefault((r["env"], r["scale"] or "", r["label"]), []).append(r)
+        groups.setdefault((r["env"], r["scale"] or "", r["label"].replace(SHUFFLED, "")), []).append(r)
     for group in groups.values():
         if len({r["signature"] for r in group}) < 2:
             continue

@@ -9,6 +9,7 @@ import csv
 import io
 import json
 import statistics
+from pathlib import Path
 
 import matplotlib
 import pytest
@@ -485,6 +486,13 @@ def test_shuffled_and_canonical_operands_are_two_series_never_pooled_or_paired_a
     assert shuffled["reference_label"] == "gcn+flow + shuffled operands" and canonical["reference_label"] == "gcn+flow"
     assert (shuffled["rate"], shuffled["reference_rate"], shuffled["diff"]) == pytest.approx((0.3, 0.6, -0.3))
     assert (canonical["rate"], canonical["reference_rate"], canonical["diff"]) == pytest.approx((0.5, 0.6, -0.1))
+    learned_run(root, "gcn-other", "linear", "gcn", "flow", 0,  # another setup of the same label, canonical only
+                [("-splitval-canonical", 10, 0, {"val": (0.5, 0.5)})])
+    config = root / "runs" / "gcn-other" / "config.yaml"
+    config.write_text(config.read_text().replace("dim: 16", "dim: 32"))
+    labels = {(Path(r["run_dir"]).name, r["label"]) for r in gather(root).rows if r["encoder"] == "gcn"}
+    assert labels == {("gcn-s0", "gcn+flow (10 steps) + shuffled operands [gcn-s0]"),  # told apart alike
+                      ("gcn-s0", "gcn+flow (10 steps) [gcn-s0]"), ("gcn-other", "gcn+flow (10 steps) [gcn-other]")}
     old = [{k: v for k, v in r.items() if k != "operands"} for r in rows if r["operands"] == "canonical"]
     assert [r["diff"] for r in paired.paired(old)] == pytest.approx([-0.1])  # rows without the column: canonical
 

@@ -3,14 +3,16 @@
 # and it goes on where it was. GCN's three seeds first (the cheapest encoder, about 1 h a seed on
 # this 2-core CPU), then the ODE-step evaluations of those same models (item 5: 100 ... 1 Euler
 # steps on val, shuffled operands as the fit's own 10-step evaluation), then every other
-# encoder, seed 0 first, so a partial study already compares them. ABLATE_HOME must be the same
+# encoder, seed 0 first, so a partial study already compares them, then Dubins (item 4). ABLATE_HOME must be the same
 # for every rerun. WORKERS=3 trains GCN's three seeds at once, one thread each. Finished cells
 # are exported and the report rebuilt after each step.
 set -u
 workers="${WORKERS:-1}"
 runs="${ABLATE_HOME:-$HOME/.cache/ablate}/runs"
 export_and_report() {
-  ablate runs "$runs/study-paper" --export reports/study/runs/study-paper
+  for name in study-paper study-paper-dubins; do
+    [ -d "$runs/$name" ] && ablate runs "$runs/$name" --export "reports/study/runs/$name"
+  done
   ablate report reports/study/runs --out reports/study
 }
 ablate sweep sweeps/study_paper.yaml --workers "$workers" --only 'gcn-*'; export_and_report
@@ -22,3 +24,4 @@ done
 export_and_report
 ablate sweep sweeps/study_paper.yaml --workers "$workers" --only '*-s0'; export_and_report
 ablate sweep sweeps/study_paper.yaml --workers "$workers"; export_and_report
+ablate sweep sweeps/study_paper_dubins.yaml --workers "$workers"; export_and_report  # item 4, a second env
