@@ -143,14 +143,15 @@ def _identity(run_dir: str) -> tuple:
 
 def duplicate_labels(rows: list[dict]) -> dict[tuple, str]:
     """(env, scale, label) -> the label shown instead, for the trained labels whose every
-    evaluation (run identity, ODE steps, samples) is one of another label's in the same env and
+    evaluation (run identity, ODE steps, samples, operand order) is one of another label's in the same env and
     scale: the same model shown twice under two names. Labels with more evaluations are kept
     first (ties: by name)."""
     evals: dict[tuple, set] = {}
     for r in rows:
         if learned(r) and r.get("run_dir"):
             key = (r["env"], _scale(r), r["label"])
-            evals.setdefault(key, set()).add((_identity(r["run_dir"]), r.get("ode_steps"), r.get("samples")))
+            evals.setdefault(key, set()).add((_identity(r["run_dir"]), r.get("ode_steps"), r.get("samples"),
+                                              r.get("operands") or "canonical"))
     kept: dict[tuple, list[tuple[str, set]]] = {}
     out = {}
     for key in sorted(evals, key=lambda k: (-len(evals[k]), k)):

@@ -463,7 +463,7 @@ def test_shuffled_and_canonical_operands_are_two_series_never_pooled_or_paired_a
     """#43's two protocols on the same weights: the fit's evaluation on shuffled operands
     (results.json) and the sweep's on canonical order (results-splitval-canonical.json). Each is its
     own labelled series and display name; encoders are paired within one order only."""
-    from reports import paired
+    from reports import paired, views
     from reports.names import display_name
 
     root = tmp_path / "home"
@@ -480,6 +480,7 @@ def test_shuffled_and_canonical_operands_are_two_series_never_pooled_or_paired_a
         ("gru", "shuffled", "gru+flow (10 steps) + shuffled operands", 0.3),
         ("gru", "canonical", "gru+flow (10 steps)", 0.5)}
     assert {display_name(r) for r in rows if r["encoder"] == "gru"} == {"GRU", "GRU (shuffled operands)"}
+    assert not views.duplicate_labels(rows)  # the same weights, another evaluation: both shown
     records = {r["label"]: r for r in paired.paired(rows)}
     assert set(records) == {"gru+flow + shuffled operands", "gru+flow"}
     shuffled, canonical = records["gru+flow + shuffled operands"], records["gru+flow"]

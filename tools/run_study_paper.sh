@@ -16,8 +16,8 @@ export_and_report() {
   ablate report reports/study/runs --out reports/study
 }
 ablate sweep sweeps/study_paper.yaml --workers "$workers" --only 'gcn-*'; export_and_report
-for steps in 100 50 25 5 3 2 1; do  # 10 is the fit's own evaluation; an evaluation done is not redone
-  for run in "$runs"/study-paper/gcn-s*; do
+for run in "$runs"/study-paper/gcn-s*; do  # a seed's every step count before the next seed's
+  for steps in 100 50 25 5 3 2 1; do  # 10 is the fit's own evaluation; an evaluation done is not redone
     ablate eval run="$run" split=val specs=all samples=1024 shuffle_operands=true ode_steps="$steps"
   done
 done
