@@ -14,6 +14,8 @@ from __future__ import annotations
 
 import re
 
+from reports.gather import SHUFFLED
+
 CLASSICAL = {"grad_lite": "Grad-lite", "grad": "Grad", "cem": "CEM"}
 GUIDED = {"ctg": "CTG", "ltldog": "LTLDoG"}
 ENCODERS = {"gcn": "GCN", "gru": "GRU", "transformer": "Transformer", "treelstm": "TreeLSTM", "goal": "Goal",
@@ -66,14 +68,14 @@ def variants(row: dict, steps: bool = True) -> list[str]:
     sweep = re.search(r"\[([^\]]+)\]", label)
     if sweep:
         out.append(sweep.group(1).removeprefix("study-"))
-    head = re.sub(r" \(\d+ steps\)| \+ refine \(\d+\)| \+ feasible plan| \+ shuffled operands|\s*\[[^\]]*\]", "",
-                  label).strip()
+    head = re.sub(r" \(\d+ steps\)| \+ refine \(\d+\)| \+ feasible plan|\s*\[[^\]]*\]", "",
+                  label.replace(SHUFFLED, "")).strip()
     if "_" in head and head not in CLASSICAL:
         out.append(head.split("_", 1)[1])
     if row.get("refine_steps"):
         out.append(f"refined {row['refine_steps']}")
     out += [d for d in str(row.get("deviations") or "").split(", ") if d]  # knots, states only, feasible plan
-    out += ["shuffled operands"] if row.get("operands") == "shuffled" else []
+    out += [SHUFFLED.removeprefix(" + ")] if row.get("operands") == "shuffled" else []
     return out
 
 

@@ -33,7 +33,7 @@ import numpy as np
 
 from reports.stats import MARGIN, cluster_bootstrap, cluster_t, mcnemar_exact, pooled_rate_interval, tost, wilson
 from reports.views import (ENCODER_ORDER, ENV_ORDER, METHOD_ORDER, SCALE_ORDER, _index, learned, most_samples,
-                           strip_steps)
+                           operands, strip_steps)
 
 REFERENCE = "gcn"
 # every paired table's last columns: the pooled McNemar, the test at the specification level,
@@ -77,7 +77,7 @@ def paired(rows: list[dict]) -> list[dict]:
     groups: dict[tuple, dict[str, dict]] = {}
     for r in sorted(rows, key=lambda r: (r["run_dir"], r["results_file"])):
         key = (r.get("scale") or "", r["env"], r["method"], r["split"], r.get("ode_steps"), r.get("samples"),
-               r.get("ood") or 0, r.get("refine_steps") or 0, r.get("operands") or "canonical", *_setup(r["run_dir"], cache))
+               r.get("ood") or 0, r.get("refine_steps") or 0, operands(r), *_setup(r["run_dir"], cache))
         seeds = groups.setdefault(key, {}).setdefault(r["encoder"], {})
         seeds.setdefault(r["seed"], r)  # the first results file of a seed's run counts
     out = []

@@ -33,7 +33,7 @@ import numpy as np
 from reports.gather import eval_csv
 from reports.paired import INFERENCE, _reference, _setup, _stats, matrix, outcomes
 from reports.stats import MARGIN, cluster_bootstrap, cluster_t, tost
-from reports.views import ENCODER_ORDER, ENV_ORDER, SCALE_ORDER, _index, learned, most_samples, strip_steps
+from reports.views import ENCODER_ORDER, ENV_ORDER, SCALE_ORDER, _index, learned, most_samples, operands, strip_steps
 
 CONTRASTS = ("interaction", "both solved at k = 0")
 COLUMNS = ["scale", "env", "method", "split", "ode_steps", "samples", "ood", "encoder", "label", "reference",
@@ -92,7 +92,7 @@ def interactions(rows: list[dict]) -> list[dict]:
     groups: dict[tuple, dict[str, dict[int, dict]]] = {}
     for r in sorted(rows, key=lambda r: (r["run_dir"], r["results_file"])):
         key = (r.get("scale") or "", r["env"], r["method"], r["split"], r.get("ode_steps"), r.get("samples"),
-               r.get("operands") or "canonical", *_setup(r["run_dir"], cache))
+               operands(r), *_setup(r["run_dir"], cache))
         by_k = groups.setdefault(key, {}).setdefault(r["encoder"], {})
         by_k.setdefault(r.get("ood") or 0, {}).setdefault(r["seed"], r)
     out = []

@@ -88,6 +88,11 @@ def spec_set(row: dict) -> str:
     return row.get("specs") or "solved"
 
 
+def operands(row: dict) -> str:
+    """``shuffled`` or ``canonical``: a row's operand order (rows without the column: canonical)."""
+    return row.get("operands") or "canonical"
+
+
 def figure_specs(rows: list[dict], declared: str | None = None) -> str:
     """The specifications the figures and paired tables score: ``declared`` (the analysis
     file's ``specs``) where given, else ``all`` where at least as many (run, split) were
@@ -119,7 +124,7 @@ def most_samples(rows: list[dict]) -> list[dict]:
     rows = [r for r in rows if (r.get("checkpoint") or "last") == "last"]
     def key(r: dict) -> tuple:
         return (r["run_dir"], r.get("ode_steps"), r.get("ood") or 0, r.get("refine_steps") or 0,
-                r.get("specs") or "solved", r.get("operands") or "canonical")
+                spec_set(r), operands(r))
 
     most: dict[tuple, int] = {}
     for r in rows:
@@ -150,8 +155,7 @@ def duplicate_labels(rows: list[dict]) -> dict[tuple, str]:
     for r in rows:
         if learned(r) and r.get("run_dir"):
             key = (r["env"], _scale(r), r["label"])
-            evals.setdefault(key, set()).add((_identity(r["run_dir"]), r.get("ode_steps"), r.get("samples"),
-                                              r.get("operands") or "canonical"))
+            evals.setdefault(key, set()).add((_identity(r["run_dir"]), r.get("ode_steps"), r.get("samples"), operands(r)))
     kept: dict[tuple, list[tuple[str, set]]] = {}
     out = {}
     for key in sorted(evals, key=lambda k: (-len(evals[k]), k)):

@@ -1,7 +1,7 @@
 #!/bin/bash
 # The encoder study rerun like for like (#43, docs/study.md), resumably: rerun it after any stop
-# and it goes on where it was. GCN's three seeds first (the cheapest encoder, about 1 h a seed on
-# this 2-core CPU), then the ODE-step evaluations of those same models (item 5: 100 ... 1 Euler
+# and it goes on where it was. GCN's three seeds first (the cheapest encoder: the three at once took
+# 80 minutes on this 2-core CPU), then the ODE-step evaluations of those same models (item 5: 100 ... 1 Euler
 # steps on val, shuffled operands as the fit's own 10-step evaluation), then every other
 # encoder, seed 0 first, so a partial study already compares them, then Dubins (item 4). ABLATE_HOME must be the same
 # for every rerun. WORKERS=3 trains GCN's three seeds at once, one thread each. Finished cells
